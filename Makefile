@@ -1,0 +1,54 @@
+# vlaskills: `make demo` sets everything up and runs the main job; `make test` runs the tests.
+# Both bootstrap the project venv at .venv (pip + npm from the package registries).
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+VLASKILLS := $(VENV)/bin/vlaskills
+INSTALLED := $(VENV)/.installed
+MODELS := $(VENV)/.models
+SAMPLES := build/samples
+
+# ROS 2 processes (tests, node) must keep DDS discovery on the loopback here
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export ROS_DOMAIN_ID ?= $(shell echo $$((RANDOM % 100 + 1)))
+
+.PHONY: setup demo test lint bench clean
+
+$(INSTALLED): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $@
+
+$(MODELS): $(INSTALLED) vlaskills/models.py
+	$(VLASKILLS) models pull
+	touch $@
+
+setup: $(MODELS)
+
+$(SAMPLES)/coffee.png: $(INSTALLED)
+	$(PY) scripts/export_samples.py $(SAMPLES)
+
+demo: setup $(SAMPLES)/coffee.png
+	$(VLASKILLS) plugins
+	$(VLASKILLS) find $(SAMPLES)/coffee.png --query "coffee cup" --annotate build/coffee_found.png
+	$(VLASKILLS) find $(SAMPLES)/coffee.png --query mug --json
+	$(VLASKILLS) find $(SAMPLES)/motorcycle.png --query bottle --depth $(SAMPLES)/motorcycle_depth.png \
+		--intrinsics $$(cat $(SAMPLES)/motorcycle_intrinsics.txt) --annotate build/motorcycle_found.png \
+		|| true
+	-$(VLASKILLS) find $(SAMPLES)/astronaut.png --query laptop
+	@echo "annotated images: build/coffee_found.png build/motorcycle_found.png"
+
+test: setup
+	$(PY) -m pytest -q
+
+lint: $(INSTALLED)
+	$(VENV)/bin/ruff check vlaskills tests
+	$(VENV)/bin/mypy vlaskills
+
+bench: setup
+	$(VLASKILLS) bench
+
+clean:
+	rm -rf build

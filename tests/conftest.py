@@ -1,0 +1,74 @@
+"""Shared fixtures: the model store (filled by `make setup`), real sample frames, a runtime."""
+
+from __future__ import annotations
+
+import os
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vlaskills.bench import sample_frame
+from vlaskills.models import ModelStatus, ModelStore, default_cache_dir
+from vlaskills.runtime import Perception
+from vlaskills.types import Frame
+
+# Any test process that starts rclpy must keep DDS discovery on the loopback.
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(1, 100)))
+
+
+@pytest.fixture(scope="session")
+def model_store() -> ModelStore:
+    """The real model cache; every built-in model must be pulled (`make setup` does it)."""
+    store = ModelStore(default_cache_dir())
+    missing = [n for n in store.specs if store.status(n) is not ModelStatus.READY]
+    if missing:
+        pytest.fail(f"models not ready: {missing}; run `vlaskills models pull` (make setup)")
+    return store
+
+
+@pytest.fixture(scope="session")
+def perception(model_store: ModelStore) -> Perception:
+    """The default CPU configuration, shared across tests (backends load once)."""
+    return Perception(models=model_store)
+
+
+@pytest.fixture(scope="session")
+def coffee() -> Frame:
+    from skimage import data
+
+    return Frame(rgb=data.coffee())
+
+
+@pytest.fixture(scope="session")
+def astronaut() -> Frame:
+    from skimage import data
+
+    return Frame(rgb=data.astronaut())
+
+
+@pytest.fixture(scope="session")
+def motorcycle() -> Frame:
+    """Middlebury 2014 motorcycle at 640x480 with ground-truth metric depth and intrinsics."""
+    return sample_frame()[0]
+
+
+@pytest.fixture(scope="session")
+def samples(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The real sample frames written to files, as a user would pass them to the CLI."""
+    import cv2
+    from skimage import data
+
+    out = tmp_path_factory.mktemp("samples")
+    for name in ("coffee", "astronaut"):
+        cv2.imwrite(str(out / f"{name}.png"), getattr(data, name)()[:, :, ::-1])
+    frame = sample_frame()[0]
+    assert frame.depth is not None and frame.intrinsics is not None
+    cv2.imwrite(str(out / "motorcycle.png"), frame.rgb[:, :, ::-1])
+    cv2.imwrite(str(out / "motorcycle_depth.png"), np.round(frame.depth * 1000).astype(np.uint16))
+    np.save(out / "motorcycle_depth.npy", frame.depth)
+    k = frame.intrinsics
+    (out / "intrinsics.txt").write_text(f"{k.fx},{k.fy},{k.cx},{k.cy}")
+    return out

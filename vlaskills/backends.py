@@ -1,0 +1,90 @@
+"""The four backend roles, as small protocols.
+
+Skills ask for a role ("a detector"), never a concrete model; the config
+decides which registered backend plays it. Constructing a backend is cheap and
+never loads weights: ``load()`` (or first use) does, so ``vlaskills plugins``
+and tree drawing work without models present.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from enum import StrEnum
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from .timing import Timings
+from .types import Detections, Frame, TextMatch
+
+__all__ = ["Detector", "Role", "Segmenter", "TextMatcher", "Verifier"]
+
+
+class Role(StrEnum):
+    DETECTOR = "detector"
+    SEGMENTER = "segmenter"
+    VERIFIER = "verifier"
+    TEXT_MATCHER = "text_matcher"
+
+
+@runtime_checkable
+class Detector(Protocol):
+    """Finds objects in an RGB image.
+
+    ``vocabulary`` is the closed label set, or None for an open-vocabulary
+    detector that accepts free-text prompts in ``detect(..., prompts=...)``.
+    """
+
+    vocabulary: tuple[str, ...] | None
+
+    def load(self) -> None: ...
+
+    def detect(
+        self,
+        rgb: np.ndarray,
+        *,
+        prompts: Sequence[str] | None = None,
+        timings: Timings | None = None,
+    ) -> Detections:
+        """rgb: HxWx3 uint8. Returns candidates in pixel xyxy, scores in [0, 1].
+
+        Score thresholding and NMS are applied by the caller (the perception
+        core) so that they behave the same for every backend; a backend may
+        pre-filter with a lower candidate threshold of its own.
+        """
+        ...
+
+
+@runtime_checkable
+class Segmenter(Protocol):
+    """Turns boxes into masks."""
+
+    def load(self) -> None: ...
+
+    def segment(self, frame: Frame, xyxy: np.ndarray) -> np.ndarray:
+        """xyxy: (N, 4) pixels. Returns (N, H, W) bool masks, each inside its box."""
+        ...
+
+
+@runtime_checkable
+class TextMatcher(Protocol):
+    """Maps a user's words onto a closed-set detector's labels."""
+
+    def load(self) -> None: ...
+
+    def match(self, query: str, vocabulary: Sequence[str]) -> tuple[TextMatch, ...]:
+        """Every label that the query may mean, best first; empty when none does."""
+        ...
+
+
+@runtime_checkable
+class Verifier(Protocol):
+    """Scores an object crop against contrasting text prompts."""
+
+    def load(self) -> None: ...
+
+    def score(
+        self, frame: Frame, xyxy: np.ndarray, mask: np.ndarray | None, prompts: Sequence[str]
+    ) -> np.ndarray:
+        """Returns (P,) probabilities over ``prompts`` (they sum to 1)."""
+        ...

@@ -1,0 +1,147 @@
+"""Model-free segmenters: ``depth`` (foreground by depth), ``grabcut`` (OpenCV) and ``box``.
+
+``box`` is the last fallback: it always succeeds and never lies about shape
+more than the box itself does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..hookspecs import hookimpl
+from ..models import ModelStore
+from ..perception.masks import box_masks
+from ..types import Frame
+
+
+class BoxSegmenter:
+    """Each mask is its box."""
+
+    def __init__(self, params: None = None, models: ModelStore | None = None) -> None:
+        pass
+
+    def load(self) -> None:
+        pass
+
+    def segment(self, frame: Frame, xyxy: np.ndarray) -> np.ndarray:
+        return box_masks(xyxy, frame.height, frame.width)
+
+
+@dataclass(frozen=True)
+class DepthSegmenterParams:
+    min_tolerance: float = 0.03  # metres: the object's depth band is at least ±this
+    mad_k: float = 3.0  # band half-width in robust sigmas of the box centre's depth
+    core_fraction: float = 0.5  # the central part of the box assumed to be on the object
+
+
+class DepthSegmenter:
+    """The box's pixels whose depth matches the depth at the box centre.
+
+    The object's depth is the median over the box's central ``core_fraction``;
+    pixels within max(min_tolerance, mad_k * 1.4826 * MAD) of it are kept, and
+    only the connected component that covers the core survives, so a table or
+    wall at the same depth elsewhere in the box does not join. Without depth
+    the masks are empty and the core falls back to the box.
+    """
+
+    def __init__(self, params: DepthSegmenterParams, models: ModelStore | None = None) -> None:
+        self.params = params
+
+    def load(self) -> None:
+        pass
+
+    def segment(self, frame: Frame, xyxy: np.ndarray) -> np.ndarray:
+        import cv2
+
+        masks = np.zeros((len(xyxy), frame.height, frame.width), dtype=bool)
+        if frame.depth is None:
+            return masks
+        depth = frame.depth
+        for i, box in enumerate(np.asarray(xyxy, dtype=np.float32)):
+            x1, y1 = int(np.floor(box[0])), int(np.floor(box[1]))
+            x2, y2 = int(np.ceil(box[2])), int(np.ceil(box[3]))
+            patch = depth[y1:y2, x1:x2]
+            if patch.size == 0:
+                continue
+            h, w = patch.shape
+            inset = (1 - self.params.core_fraction) / 2
+            core = patch[int(h * inset) : max(int(h * (1 - inset)), 1),
+                         int(w * inset) : max(int(w * (1 - inset)), 1)]  # fmt: skip
+            core = core[np.isfinite(core) & (core > 0)]
+            if core.size == 0:
+                continue
+            center = float(np.median(core))
+            mad = float(np.median(np.abs(core - center)))
+            band = max(self.params.min_tolerance, self.params.mad_k * 1.4826 * mad)
+            with np.errstate(invalid="ignore"):
+                near = np.abs(patch - center) <= band
+            count, labels, stats, _ = cv2.connectedComponentsWithStats(near.astype(np.uint8), 4)
+            if count <= 1:
+                continue
+            cy, cx = h // 2, w // 2
+            core_labels = labels[int(h * inset) : max(int(h * (1 - inset)), 1),
+                                 int(w * inset) : max(int(w * (1 - inset)), 1)]  # fmt: skip
+            votes = np.bincount(core_labels.ravel(), minlength=count)
+            votes[0] = 0
+            keep = int(votes.argmax()) if votes.max() > 0 else int(labels[cy, cx])
+            if keep == 0:
+                continue
+            masks[i, y1:y2, x1:x2] = labels == keep
+        return masks
+
+
+@dataclass(frozen=True)
+class GrabCutParams:
+    iterations: int = 3
+    margin: float = 0.1  # context around the box, as a fraction of its size per side
+
+
+class GrabCutSegmenter:
+    """OpenCV GrabCut initialised with the box (colour-model based, no weights)."""
+
+    def __init__(self, params: GrabCutParams, models: ModelStore | None = None) -> None:
+        self.params = params
+
+    def load(self) -> None:
+        pass
+
+    def segment(self, frame: Frame, xyxy: np.ndarray) -> np.ndarray:
+        import cv2
+
+        masks = np.zeros((len(xyxy), frame.height, frame.width), dtype=bool)
+        bgr = np.ascontiguousarray(frame.rgb[:, :, ::-1])
+        for i, (x1, y1, x2, y2) in enumerate(np.asarray(xyxy, dtype=np.float32)):
+            mx, my = (x2 - x1) * self.params.margin, (y2 - y1) * self.params.margin
+            cx1, cy1 = max(0, int(x1 - mx)), max(0, int(y1 - my))
+            cx2 = min(frame.width, int(np.ceil(x2 + mx)))
+            cy2 = min(frame.height, int(np.ceil(y2 + my)))
+            rect = (int(x1) - cx1, int(y1) - cy1, int(x2 - x1), int(y2 - y1))
+            if rect[2] < 2 or rect[3] < 2:
+                continue
+            crop = bgr[cy1:cy2, cx1:cx2]
+            label = np.zeros(crop.shape[:2], np.uint8)
+            bg, fg = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
+            try:
+                cv2.grabCut(crop, label, rect, bg, fg, self.params.iterations,
+                            cv2.GC_INIT_WITH_RECT)  # fmt: skip
+            except cv2.error:  # degenerate colour models (e.g. a flat crop): no mask
+                continue
+            masks[i, cy1:cy2, cx1:cx2] = (label == cv2.GC_FGD) | (label == cv2.GC_PR_FGD)
+        return masks & box_masks(xyxy, frame.height, frame.width)
+
+
+@hookimpl
+def register_segmenters(register: Any) -> None:
+    register("box", BoxSegmenter, description="the box itself (always available fallback)")
+    register(
+        "depth",
+        DepthSegmenter,
+        params=DepthSegmenterParams,
+        description="pixels of the box at the depth of its centre (needs depth)",
+    )
+    register(
+        "grabcut", GrabCutSegmenter, params=GrabCutParams, description="OpenCV GrabCut in the box"
+    )

@@ -1,0 +1,194 @@
+"""``mobilenet_ssd`` detector: SSD MobileNet on the CPU.
+
+Two models behind one backend:
+
+- default: MediaPipe's SSD MobileNetV2 trained on 24 Open Images classes
+  (model ``ssd_mobilenetv2_oidv4``), run with onnxruntime. Pre-processing and
+  decoding follow MediaPipe's ``object_detection_oid_v4`` graph: the image is
+  stretched to 300x300, scaled to [-1, 1], and boxes are decoded against its
+  SSD anchors with sigmoid class scores (class 0 is background).
+- classic Caffe ``MobileNetSSD_deploy`` (20 VOC classes) when the user sets
+  ``prototxt`` and ``caffemodel``; it runs on cv2.dnn and needs an OpenCV
+  with the Caffe importer (4.x; 5.x removed it).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..failures import BackendError, ModelMissingError
+from ..hookspecs import hookimpl
+from ..models import ModelStore
+from ..perception.ssd_anchors import BoxCoder, SsdAnchorOptions, decode_boxes, ssd_anchors
+from ..timing import Timings
+from ..types import Detections
+from .onnx_session import create_session
+
+OIDV4_ANCHORS = SsdAnchorOptions(
+    input_size_height=300,
+    input_size_width=300,
+    min_scale=0.2,
+    max_scale=0.95,
+    strides=(16, 32, 64, 128, 256, 512),
+    aspect_ratios=(1.0, 2.0, 0.5, 3.0, 0.3333),
+    reduce_boxes_in_lowest_layer=True,
+)
+
+# the model's label map (labelmap.txt in the model cache, pinned by sha256); index 0 is "???"
+OIDV4_LABELS = (
+    "???", "Bicycle", "Boot", "Laptop", "Person", "Chair", "Cattle", "Desk", "Cat",
+    "Computer mouse", "Computer monitor", "Box", "Mug", "Coffee cup", "Stationary bicycle",
+    "Table", "Bottle", "High heels", "Vehicle", "Footwear", "Dog", "Book", "Camera", "Car",
+)  # fmt: skip
+
+VOC_LABELS = (
+    "background", "aeroplane", "bicycle", "bird", "boat", "bottle", "bus", "car", "cat",
+    "chair", "cow", "diningtable", "dog", "horse", "motorbike", "person", "pottedplant",
+    "sheep", "sofa", "train", "tvmonitor",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class MobileNetSSDParams:
+    model: str = "ssd_mobilenetv2_oidv4"  # model-registry name of the default model
+    prototxt: str = ""  # path to MobileNetSSD_deploy.prototxt (classic Caffe model)
+    caffemodel: str = ""  # path to MobileNetSSD_deploy.caffemodel
+    candidate_threshold: float = 0.1  # scores below this are never reported, even as evidence
+    providers: tuple[str, ...] = ("CPUExecutionProvider",)
+    threads: int = 0  # 0: onnxruntime decides
+
+
+class MobileNetSSD:
+    """SSD MobileNet detector (closed vocabulary)."""
+
+    def __init__(self, params: MobileNetSSDParams, models: ModelStore) -> None:
+        self.params = params
+        self.models = models
+        self._caffe = bool(params.prototxt or params.caffemodel)
+        self._runner: Any = None
+        self._labels = VOC_LABELS if self._caffe else OIDV4_LABELS
+        self.vocabulary: tuple[str, ...] | None = self._labels[1:]
+        self._anchors = ssd_anchors(OIDV4_ANCHORS)
+        self._coder = BoxCoder()
+
+    def load(self) -> None:
+        if self._runner is not None:
+            return
+        if self._caffe:
+            self._runner = _load_caffe(Path(self.params.prototxt), Path(self.params.caffemodel))
+            return
+        folder = self.models.require(self.params.model)
+        session = create_session(
+            folder / "ssd_mobilenetv2_oidv4.onnx", self.params.providers, self.params.threads
+        )
+        self._input = session.get_inputs()[0].name
+        self._runner = session
+
+    # -- the three stages, separately timed by `vlaskills bench` --
+
+    def preprocess(self, rgb: np.ndarray) -> np.ndarray:
+        """HxWx3 uint8 → (1, 3, 300, 300) float32 in [-1, 1] (stretched, like MediaPipe)."""
+        import cv2
+
+        resized = cv2.resize(rgb, (300, 300), interpolation=cv2.INTER_LINEAR)
+        if self._caffe:  # Caffe MobileNet-SSD: BGR, (x - 127.5) * 0.007843
+            resized = resized[:, :, ::-1]
+        tensor = resized.astype(np.float32) * np.float32(1 / 127.5) - np.float32(1.0)
+        return np.ascontiguousarray(tensor.transpose(2, 0, 1)[None])
+
+    def forward(self, tensor: np.ndarray) -> list[np.ndarray]:
+        self.load()
+        if self._caffe:
+            self._runner.setInput(tensor)
+            return [self._runner.forward()]
+        outputs: list[np.ndarray] = self._runner.run(None, {self._input: tensor})
+        return outputs
+
+    def decode(self, outputs: list[np.ndarray], width: int, height: int) -> Detections:
+        if self._caffe:
+            return decode_caffe_ssd(outputs[0], width, height, self.params.candidate_threshold)
+        raw = next(o for o in outputs if o.shape[-1] == 4)[0]
+        logits = next(o for o in outputs if o.shape[-1] != 4)[0]
+        scores = 1.0 / (1.0 + np.exp(-logits[:, 1:]))  # sigmoid; column 0 is background
+        # every (anchor, class) above the floor is a candidate: the core's class-aware NMS
+        # then keeps "Mug" and "Coffee cup" apart, so a query for either can find it
+        anchor_idx, class_idx = np.nonzero(scores >= self.params.candidate_threshold)
+        boxes = decode_boxes(raw[anchor_idx], self._anchors[anchor_idx], self._coder)
+        boxes *= np.array([width, height, width, height], dtype=np.float32)
+        return Detections(
+            xyxy=_clip(boxes, width, height),
+            scores=scores[anchor_idx, class_idx],
+            labels=tuple(self._labels[c + 1] for c in class_idx),
+        )
+
+    def detect(
+        self,
+        rgb: np.ndarray,
+        *,
+        prompts: Sequence[str] | None = None,
+        timings: Timings | None = None,
+    ) -> Detections:
+        timings = timings or Timings()
+        with timings.stage("preprocess"):
+            tensor = self.preprocess(rgb)
+        with timings.stage("model"):
+            outputs = self.forward(tensor)
+        with timings.stage("decode"):
+            detections = self.decode(outputs, rgb.shape[1], rgb.shape[0])
+        if prompts is not None:
+            wanted = set(prompts)
+            detections = detections[np.array([lb in wanted for lb in detections.labels], bool)]
+        return detections
+
+
+def decode_caffe_ssd(output: np.ndarray, width: int, height: int, floor: float) -> Detections:
+    """Caffe DetectionOutput rows (image_id, label, score, x1, y1, x2, y2 normalised)."""
+    rows = np.asarray(output, dtype=np.float32).reshape(-1, 7)
+    rows = rows[(rows[:, 2] >= floor) & (rows[:, 1] >= 1) & (rows[:, 1] < len(VOC_LABELS))]
+    boxes = rows[:, 3:7] * np.array([width, height, width, height], dtype=np.float32)
+    return Detections(
+        _clip(boxes, width, height), rows[:, 2], tuple(VOC_LABELS[int(c)] for c in rows[:, 1])
+    )
+
+
+def _clip(boxes: np.ndarray, width: int, height: int) -> np.ndarray:
+    boxes[:, [0, 2]] = boxes[:, [0, 2]].clip(0, width)
+    boxes[:, [1, 3]] = boxes[:, [1, 3]].clip(0, height)
+    return boxes
+
+
+def _load_caffe(prototxt: Path, caffemodel: Path) -> Any:
+    import cv2
+
+    for path, what in ((prototxt, "prototxt"), (caffemodel, "caffemodel")):
+        if not path.is_file():
+            raise ModelMissingError(
+                f"detector.mobilenet_ssd.{what}: file {path} does not exist",
+                hints=["set both detector.mobilenet_ssd.prototxt and .caffemodel "
+                       "to the MobileNetSSD_deploy files"],
+            )  # fmt: skip
+    if not hasattr(cv2.dnn, "readNetFromCaffe"):
+        raise BackendError(
+            f"the installed OpenCV {cv2.__version__} has no Caffe importer (removed in 5.x)",
+            hints=["install opencv-python-headless<5 to run Caffe MobileNet-SSD models"],
+        )
+    try:
+        return cv2.dnn.readNetFromCaffe(str(prototxt), str(caffemodel))
+    except cv2.error as exc:
+        raise BackendError(f"OpenCV cannot read the Caffe model {caffemodel}: {exc}") from exc
+
+
+@hookimpl
+def register_detectors(register: Any) -> None:
+    register(
+        "mobilenet_ssd",
+        MobileNetSSD,
+        params=MobileNetSSDParams,
+        models=("ssd_mobilenetv2_oidv4",),
+        description="SSD MobileNetV2, 24 Open Images classes, CPU (or Caffe VOC MobileNet-SSD)",
+    )
