@@ -23,9 +23,12 @@ from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from ..hookspecs import hookimpl
+from ..models import ModelStore
 from ..types import TextMatch
 from .minilm import SentenceEncoder
 
@@ -82,6 +85,7 @@ _PREPOSITIONS = frozenset(
     {"of", "on", "in", "at", "by", "near", "under", "with", "from", "behind", "beside", "next"}
 )
 _MAX_CACHED_VOCABULARIES = 8
+_MAX_CACHED_QUERIES = 256
 
 
 def _singular(word: str) -> str:
@@ -149,12 +153,18 @@ class MiniLMTextMatcher:
     Label embeddings are cached per vocabulary.
     """
 
-    def __init__(self, params: MiniLMTextMatcherParams, model_dir: Path) -> None:
+    def __init__(self, params: MiniLMTextMatcherParams, model_dir: Path | ModelStore) -> None:
         self.params = params
-        self._encoder = SentenceEncoder(Path(model_dir), name=params.model)
+        # from the registry a ModelStore arrives: the model is verified (sha256) on load
+        self._store = model_dir if isinstance(model_dir, ModelStore) else None
+        folder = self._store.folder(params.model) if self._store else Path(model_dir)  # type: ignore[arg-type]
+        self._encoder = SentenceEncoder(folder, name=params.model)
         self._cache: OrderedDict[tuple[str, ...], np.ndarray] = OrderedDict()
+        self._queries: OrderedDict[str, np.ndarray] = OrderedDict()
 
     def load(self) -> None:
+        if self._store is not None and not self._encoder.loaded:
+            self._store.require(self.params.model)
         self._encoder.load()
 
     def match(self, query: str, vocabulary: Sequence[str]) -> tuple[TextMatch, ...]:
@@ -197,16 +207,30 @@ class MiniLMTextMatcher:
         labels = tuple(dict.fromkeys(vocabulary))
         if not labels:
             return ()
-        query_vec = self._encoder.encode([query.strip()])[0]  # (384,)
+        query_vec = self._query_embedding(query.strip())  # (384,)
         cosines = self._label_embeddings(labels) @ query_vec  # (L,)
         order = np.argsort(-cosines, kind="stable")
         return tuple((labels[i], float(cosines[i])) for i in order)
+
+    def _query_embedding(self, query: str) -> np.ndarray:
+        """A robot asks for the same thing frame after frame: remember recent queries."""
+        vec = self._queries.get(query)
+        if vec is None:
+            self.load()
+            vec = self._encoder.encode([query])[0]
+            self._queries[query] = vec
+            if len(self._queries) > _MAX_CACHED_QUERIES:
+                self._queries.popitem(last=False)
+        else:
+            self._queries.move_to_end(query)
+        return vec
 
     def _label_embeddings(self, labels: tuple[str, ...]) -> np.ndarray:
         """(L, 384) unit vectors of the templated labels, computed once per vocabulary."""
         cached = self._cache.get(labels)
         if cached is None:
             texts = [LABEL_TEMPLATE.format(label=label.lower()) for label in labels]
+            self.load()
             cached = self._encoder.encode(texts)
             self._cache[labels] = cached
             if len(self._cache) > _MAX_CACHED_VOCABULARIES:
@@ -230,3 +254,14 @@ def _lexical(query: str, labels: tuple[str, ...]) -> list[tuple[str, str]]:
         if hits:
             return list(hits.items())
     return []
+
+
+@hookimpl
+def register_text_matchers(register: Any) -> None:
+    register(
+        "minilm",
+        MiniLMTextMatcher,
+        params=MiniLMTextMatcherParams,
+        models=("all_minilm_l6_v2",),
+        description="exact → synonym → all-MiniLM-L6-v2 similarity onto closed labels",
+    )
