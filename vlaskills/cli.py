@@ -91,10 +91,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args = parser.parse_args(argv)
     except UsageError as exc:
         print(f"{exc}\n{parser.format_usage().strip()}", file=sys.stderr)
+        if "--json" in argv:  # a planner parsing stdout still gets one structured object
+            failure = SkillFailure(FailureCode.INVALID_INPUT, str(exc), hints=("see --help",))
+            print(json.dumps({"ok": False, "skill": argv[0] if argv else "",
+                              "failure": failure.to_json()}))  # fmt: skip
         return EXIT_USAGE
     logging.basicConfig(
         level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],

@@ -1,0 +1,195 @@
+"""The command line as a user runs it: a real subprocess, real files, JSON on stdout."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.model
+
+COFFEE_CUP = [178, 18, 418, 305]
+
+
+def run(*args: str, env: dict[str, str] | None = None) -> tuple[int, dict | None, str]:
+    proc = subprocess.run(
+        [sys.executable, "-m", "vlaskills", *args],
+        capture_output=True, text=True, timeout=120, env={**os.environ, **(env or {})},
+    )  # fmt: skip
+    assert "Traceback" not in proc.stderr, proc.stderr
+    payload = None
+    if "--json" in args:
+        lines = proc.stdout.strip().splitlines()
+        assert len(lines) == 1, proc.stdout  # exactly one object on stdout
+        payload = json.loads(lines[0])
+    return proc.returncode, payload, proc.stderr
+
+
+def iou(a, b) -> float:
+    from vlaskills.perception.boxes import box_iou
+
+    return float(box_iou(np.array([a]), np.array([b]))[0, 0])
+
+
+def test_find_coffee_cup_json_contract(samples: Path, tmp_path: Path):
+    out = tmp_path / "annotated.png"
+    code, payload, _ = run("find", str(samples / "coffee.png"), "--query", "coffee cup",
+                           "--json", "--annotate", str(out))  # fmt: skip
+    assert code == 0 and payload["ok"] is True and payload["skill"] == "find_object"
+    target = payload["result"]["target"]
+    assert set(target) >= {"bbox", "score", "label", "query", "mask_area", "mask_centroid"}
+    assert target["label"] == "Coffee cup" and iou(target["bbox"], COFFEE_CUP) >= 0.5
+    assert {"model", "segment"} <= set(payload["timing_ms"])
+    drawn = cv2.imread(str(out))
+    original = cv2.imread(str(samples / "coffee.png"))
+    assert drawn.shape == original.shape and np.abs(drawn.astype(int) - original).mean() > 1
+
+
+def test_find_mug_uses_the_text_matcher(samples: Path):
+    code, payload, _ = run("find", str(samples / "coffee.png"), "--query", "mug", "--json")
+    assert code == 0
+    assert iou(payload["result"]["target"]["bbox"], COFFEE_CUP) >= 0.5
+    assert "Mug" in [m["label"] for m in payload["result"]["label_matches"]]
+
+
+def test_not_found_exits_1_with_evidence_and_hints(samples: Path):
+    code, payload, _ = run("find", str(samples / "astronaut.png"), "--query", "laptop", "--json")
+    assert code == 1 and payload["ok"] is False
+    failure = payload["failure"]
+    assert failure["code"] == "NOT_FOUND"
+    assert "Person" in [c["label"] for c in failure["evidence"]["candidates"]]
+    assert failure["hints"]
+
+
+def test_human_output_for_person(samples: Path):
+    proc = subprocess.run([sys.executable, "-m", "vlaskills", "find",
+                           str(samples / "astronaut.png"), "--query", "person"],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 0 and proc.stdout.startswith("found Person")
+
+
+@pytest.mark.parametrize("depth_file", ["motorcycle_depth.png", "motorcycle_depth.npy"])
+def test_localize_on_the_real_rgbd_frame(samples: Path, depth_file: str):
+    code, payload, _ = run(
+        "localize", str(samples / "motorcycle.png"), "--query", "table",
+        "--depth", str(samples / depth_file),
+        "--intrinsics", (samples / "intrinsics.txt").read_text(),
+        "--set", "detection.score_threshold=0.15", "--json",
+    )  # fmt: skip
+    assert code == 0, payload
+    pose = payload["result"]["target"]["pose"]
+    assert 1.0 < pose["position"][2] < 5.0
+    assert np.isclose(np.linalg.norm(pose["orientation"]), 1.0, atol=1e-3)
+    assert pose["frame_id"] == "camera_color_optical_frame" and pose["points_used"] > 100
+
+
+def _write(path: Path, data) -> Path:
+    if isinstance(data, bytes):
+        path.write_bytes(data)
+    else:
+        assert cv2.imwrite(str(path), data)
+    return path
+
+
+def _image_variants(tmp: Path, samples: Path) -> dict[str, Path]:
+    bgr = cv2.imread(str(samples / "coffee.png"))
+    return {
+        "gray": _write(tmp / "gray.png", cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)),
+        "rgba": _write(tmp / "rgba.png", cv2.cvtColor(bgr, cv2.COLOR_BGR2BGRA)),
+        "16bit": _write(tmp / "16bit.png", bgr.astype(np.uint16) * 257),
+        "jpeg": _write(tmp / "coffee.jpg", bgr),
+    }
+
+
+@pytest.mark.parametrize("variant", ["gray", "rgba", "16bit", "jpeg"])
+def test_unusual_images_are_converted_not_refused(samples: Path, tmp_path: Path, variant: str):
+    path = _image_variants(tmp_path, samples)[variant]
+    code, payload, _ = run("find", str(path), "--query", "coffee cup", "--json")
+    assert code in (0, 1)  # a gray cup may be missed, but as a structured result
+    if code == 0:
+        assert iou(payload["result"]["target"]["bbox"], COFFEE_CUP) >= 0.5
+    else:
+        assert payload["failure"]["code"] in {"NOT_FOUND", "LOW_CONFIDENCE"}
+
+
+def _bad_cases(tmp: Path, samples: Path) -> dict[str, tuple[list[str], int, str]]:
+    image = str(samples / "coffee.png")
+    k = "500,500,300,200"
+    text = _write(tmp / "notes.png", b"this is not an image")
+    empty = _write(tmp / "empty.png", b"")
+    small_depth = _write(tmp / "small_depth.png", np.full((10, 10), 1000, np.uint16))
+    zero_depth = _write(tmp / "zero_depth.png", np.zeros((400, 600), np.uint16))
+    return {
+        "missing file": (["find", str(tmp / "nope.png"), "--query", "cup"], 2, "INVALID_INPUT"),
+        "directory": (["find", str(tmp), "--query", "cup"], 2, "INVALID_INPUT"),
+        "not an image": (["find", str(text), "--query", "cup"], 2, "INVALID_INPUT"),
+        "zero-size file": (["find", str(empty), "--query", "cup"], 2, "INVALID_INPUT"),
+        "empty query": (["find", image, "--query", ""], 2, "INVALID_INPUT"),
+        "whitespace query": (["find", image, "--query", "   "], 2, "INVALID_INPUT"),
+        "depth size": (["find", image, "--query", "cup", "--depth", str(small_depth),
+                        "--intrinsics", k], 2, "INVALID_INPUT"),  # fmt: skip
+        "depth without intrinsics": (["find", image, "--query", "cup", "--depth",
+                                      str(zero_depth)], 2, "NO_CAMERA_INFO"),  # fmt: skip
+        "all-invalid depth": (["localize", image, "--query", "coffee cup", "--depth",
+                               str(zero_depth), "--intrinsics", k], 1, "DEPTH_INVALID"),  # fmt: skip
+        "malformed intrinsics": (["find", image, "--query", "cup", "--depth", str(zero_depth),
+                                  "--intrinsics", "500,abc"], 2, "INVALID_INPUT"),  # fmt: skip
+        "negative focal length": (["find", image, "--query", "cup", "--depth", str(zero_depth),
+                                   "--intrinsics=-5,500,300,200"], 2, "INVALID_INPUT"),  # fmt: skip
+        "unknown --set key": (["find", image, "--query", "cup", "--set", "detection.bogus=1"],
+                              2, "INVALID_INPUT"),  # fmt: skip
+        "bad --set value": (["find", image, "--query", "cup", "--set",
+                             "detection.score_threshold=high"], 2, "INVALID_INPUT"),  # fmt: skip
+        "huge query": (["find", image, "--query", "cup " * 200], 2, "INVALID_INPUT"),
+    }
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["missing file", "directory", "not an image", "zero-size file", "empty query",
+     "whitespace query", "depth size", "depth without intrinsics", "all-invalid depth",
+     "malformed intrinsics", "negative focal length", "unknown --set key", "bad --set value",
+     "huge query"],  # fmt: skip
+)
+def test_bad_input_is_a_structured_failure(samples: Path, tmp_path: Path, case: str):
+    args, expected_code, failure_code = _bad_cases(tmp_path, samples)[case]
+    code, payload, _ = run(*args, "--json")
+    assert code == expected_code, payload
+    assert payload["ok"] is False and payload["failure"]["code"] == failure_code
+    assert payload["failure"]["message"]
+
+
+def test_usage_error_with_json_still_prints_one_object(samples: Path):
+    code, payload, _ = run("find", str(samples / "coffee.png"), "--json")  # no --query
+    assert code == 2 and payload["failure"]["code"] == "INVALID_INPUT"
+    assert "--query" in payload["failure"]["message"]
+
+
+def test_usage_errors_exit_2_without_traceback(samples: Path):
+    for args in (["find", str(samples / "coffee.png")], ["nonsense"], ["localize", "x.png",
+                 "--query", "cup"]):  # fmt: skip
+        code, _, stderr = run(*args)
+        assert code == 2 and "usage:" in stderr
+
+
+def test_corrupt_model_is_reported_with_the_fix(samples: Path, tmp_path: Path, model_store):
+    import shutil
+
+    cache = tmp_path / "cache"
+    shutil.copytree(model_store.folder("ssd_mobilenetv2_oidv4"), cache / "ssd_mobilenetv2_oidv4")
+    onnx = cache / "ssd_mobilenetv2_oidv4" / "ssd_mobilenetv2_oidv4.onnx"
+    data = bytearray(onnx.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    onnx.write_bytes(bytes(data))
+    code, payload, _ = run("find", str(samples / "coffee.png"), "--query", "cup", "--json",
+                           env={"VLASKILLS_MODEL_CACHE": str(cache)})  # fmt: skip
+    assert code == 1
+    failure = payload["failure"]
+    assert failure["code"] == "BACKEND_UNAVAILABLE" and "sha256" in failure["message"]
+    assert "vlaskills models pull ssd_mobilenetv2_oidv4 --force" in failure["hints"][0]

@@ -1,0 +1,127 @@
+"""The plugin system: built-ins, third-party entry points, broken plugins, the author docs."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from vlaskills import hookimpl, hookspecs
+from vlaskills.backends import Role
+from vlaskills.config import RoleConfig
+from vlaskills.failures import BackendError
+from vlaskills.models import ModelStore
+from vlaskills.plugins import DEFAULT_PLUGINS, Registry
+
+ROOT = Path(__file__).resolve().parent.parent
+PLUGINS = Path(__file__).parent / "assets" / "plugins"
+
+
+@pytest.fixture
+def site(tmp_path: Path) -> Path:
+    """A site dir with two 'installed' distributions declaring vlaskills entry points."""
+    for dist, version, entry in (
+        ("acme_vision", "1.2.3", "acme = acme_vision"),
+        ("acme_broken", "0.1.0", "acme_broken = broken_plugin"),
+    ):
+        info = tmp_path / f"{dist}-{version}.dist-info"
+        info.mkdir()
+        (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: {version}\n")
+        (info / "entry_points.txt").write_text(f"[vlaskills]\n{entry}\n")
+    for module in ("acme_vision.py", "broken_plugin.py"):
+        (tmp_path / module).write_text((PLUGINS / module).read_text())
+    return tmp_path
+
+
+def vlaskills(*args: str, pythonpath: Path | None = None, **env: str):
+    environ = {**os.environ, **env}
+    if pythonpath:
+        environ["PYTHONPATH"] = f"{pythonpath}{os.pathsep}{environ.get('PYTHONPATH', '')}"
+    proc = subprocess.run([sys.executable, "-m", "vlaskills", *args], capture_output=True,
+                          text=True, timeout=120, env=environ)  # fmt: skip
+    assert "Traceback" not in proc.stderr, proc.stderr
+    return proc
+
+
+def test_builtins_are_registered_as_plugins_with_their_provider():
+    registry = Registry.discover(entry_points=False)
+    names = {(info.role, info.name) for info in registry.backends.values()}
+    assert {(Role.DETECTOR, "mobilenet_ssd"), (Role.SEGMENTER, "u2netp"),
+            (Role.SEGMENTER, "grabcut"), (Role.SEGMENTER, "depth"), (Role.SEGMENTER, "box"),
+            (Role.TEXT_MATCHER, "minilm"), (Role.VERIFIER, "color")} <= names  # fmt: skip
+    assert all(i.package == "vlaskills" for i in registry.backends.values())
+    assert not registry.problems
+
+
+@pytest.mark.model
+def test_plugins_json_lists_every_backend_with_model_status():
+    proc = vlaskills("plugins", "--json")
+    assert proc.returncode == 0
+    rows = {(r["role"], r["name"]): r for r in json.loads(proc.stdout)["backends"]}
+    ssd = rows[("detector", "mobilenet_ssd")]
+    assert ssd["models"] == {"ssd_mobilenetv2_oidv4": "ready"} and ssd["selected"]
+    assert ssd["package"] == "vlaskills" and ssd["version"]
+    assert rows[("segmenter", "box")]["models"] == {}
+
+
+@pytest.mark.model
+def test_third_party_entry_point_plugin_is_listed_and_runs(site: Path, samples: Path):
+    proc = vlaskills("plugins", "--json", pythonpath=site)
+    listing = json.loads(proc.stdout)
+    red = next(r for r in listing["backends"] if r["name"] == "red_blob")
+    assert (red["role"], red["package"], red["version"]) == ("detector", "acme_vision", "1.2.3")
+    # the broken one is reported, and did not take the tool down
+    assert [p["plugin"] for p in listing["problems"]] == ["acme_broken"]
+    assert "not installed" in listing["problems"][0]["error"]
+
+    found = vlaskills("find", str(samples / "coffee.png"), "--query", "red blob", "--json",
+                      "--set", "detector.backend=red_blob", "--set", "segmenter.backend=box",
+                      "--set", "detector.red_blob.dominance=30", pythonpath=site)  # fmt: skip
+    assert found.returncode == 0, found.stdout
+    assert json.loads(found.stdout)["result"]["target"]["label"] == "red blob"
+
+
+def test_plugins_can_be_blocked_by_name(site: Path):
+    proc = vlaskills("plugins", "--json", pythonpath=site,
+                     VLASKILLS_DISABLE_PLUGINS="acme,acme_broken")  # fmt: skip
+    listing = json.loads(proc.stdout)
+    assert not any(r["name"] == "red_blob" for r in listing["backends"])
+    assert listing["problems"] == []
+
+
+def test_duplicate_names_are_refused_naming_both_providers():
+    class Copycat:
+        @hookimpl
+        def register_segmenters(self, register):
+            register("grabcut", lambda params, models: None)
+
+    registry = Registry.discover(entry_points=False, extra=[Copycat()])
+    assert registry.get("segmenter", "grabcut").package == "vlaskills"
+    assert "already registered by vlaskills" in registry.problems[0].error
+
+
+def test_a_backend_that_breaks_its_protocol_is_refused():
+    class Hollow:
+        @hookimpl
+        def register_detectors(self, register):
+            register("hollow", lambda params, models: SimpleNamespace(vocabulary=None))
+
+    registry = Registry.discover(entry_points=False, extra=[Hollow()])
+    with pytest.raises(BackendError, match="does not implement the Detector protocol"):
+        registry.create("detector", RoleConfig("hollow"), ModelStore())
+
+
+def test_every_hook_is_documented_for_plugin_authors():
+    guide = (ROOT / "docs" / "plugins.md").read_text()
+    hooks = [name for name in dir(hookspecs) if name.startswith("register_")]
+    assert len(hooks) == 4
+    for hook in hooks:
+        assert re.search(rf"\b{hook}\b", guide), f"{hook} is missing from docs/plugins.md"
+    for module in DEFAULT_PLUGINS:
+        assert module.rsplit(".", 1)[1] in guide, f"{module} is missing from docs/plugins.md"
