@@ -20,8 +20,11 @@ COFFEE_CUP = [178, 18, 418, 305]
 def run(*args: str, env: dict[str, str] | None = None) -> tuple[int, dict | None, str]:
     proc = subprocess.run(
         [sys.executable, "-m", "vlaskills", *args],
-        capture_output=True, text=True, timeout=120, env={**os.environ, **(env or {})},
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, **(env or {})},
+    )
     assert "Traceback" not in proc.stderr, proc.stderr
     payload = None
     if "--json" in args:
@@ -39,8 +42,15 @@ def iou(a, b) -> float:
 
 def test_find_coffee_cup_json_contract(samples: Path, tmp_path: Path):
     out = tmp_path / "annotated.png"
-    code, payload, _ = run("find", str(samples / "coffee.png"), "--query", "coffee cup",
-                           "--json", "--annotate", str(out))  # fmt: skip
+    code, payload, _ = run(
+        "find",
+        str(samples / "coffee.png"),
+        "--query",
+        "coffee cup",
+        "--json",
+        "--annotate",
+        str(out),
+    )
     assert code == 0 and payload["ok"] is True and payload["skill"] == "find_object"
     target = payload["result"]["target"]
     assert set(target) >= {"bbox", "score", "label", "query", "mask_area", "mask_centroid"}
@@ -68,20 +78,38 @@ def test_not_found_exits_1_with_evidence_and_hints(samples: Path):
 
 
 def test_human_output_for_person(samples: Path):
-    proc = subprocess.run([sys.executable, "-m", "vlaskills", "find",
-                           str(samples / "astronaut.png"), "--query", "person"],
-                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "vlaskills",
+            "find",
+            str(samples / "astronaut.png"),
+            "--query",
+            "person",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0 and proc.stdout.startswith("found Person")
 
 
 @pytest.mark.parametrize("depth_file", ["motorcycle_depth.png", "motorcycle_depth.npy"])
 def test_localize_on_the_real_rgbd_frame(samples: Path, depth_file: str):
     code, payload, _ = run(
-        "localize", str(samples / "motorcycle.png"), "--query", "table",
-        "--depth", str(samples / depth_file),
-        "--intrinsics", (samples / "intrinsics.txt").read_text(),
-        "--set", "detection.score_threshold=0.15", "--json",
-    )  # fmt: skip
+        "localize",
+        str(samples / "motorcycle.png"),
+        "--query",
+        "table",
+        "--depth",
+        str(samples / depth_file),
+        "--intrinsics",
+        (samples / "intrinsics.txt").read_text(),
+        "--set",
+        "detection.score_threshold=0.15",
+        "--json",
+    )
     assert code == 0, payload
     pose = payload["result"]["target"]["pose"]
     assert 1.0 < pose["position"][2] < 5.0
@@ -132,30 +160,89 @@ def _bad_cases(tmp: Path, samples: Path) -> dict[str, tuple[list[str], int, str]
         "zero-size file": (["find", str(empty), "--query", "cup"], 2, "INVALID_INPUT"),
         "empty query": (["find", image, "--query", ""], 2, "INVALID_INPUT"),
         "whitespace query": (["find", image, "--query", "   "], 2, "INVALID_INPUT"),
-        "depth size": (["find", image, "--query", "cup", "--depth", str(small_depth),
-                        "--intrinsics", k], 2, "INVALID_INPUT"),  # fmt: skip
-        "depth without intrinsics": (["find", image, "--query", "cup", "--depth",
-                                      str(zero_depth)], 2, "NO_CAMERA_INFO"),  # fmt: skip
-        "all-invalid depth": (["localize", image, "--query", "coffee cup", "--depth",
-                               str(zero_depth), "--intrinsics", k], 1, "DEPTH_INVALID"),  # fmt: skip
-        "malformed intrinsics": (["find", image, "--query", "cup", "--depth", str(zero_depth),
-                                  "--intrinsics", "500,abc"], 2, "INVALID_INPUT"),  # fmt: skip
-        "negative focal length": (["find", image, "--query", "cup", "--depth", str(zero_depth),
-                                   "--intrinsics=-5,500,300,200"], 2, "INVALID_INPUT"),  # fmt: skip
-        "unknown --set key": (["find", image, "--query", "cup", "--set", "detection.bogus=1"],
-                              2, "INVALID_INPUT"),  # fmt: skip
-        "bad --set value": (["find", image, "--query", "cup", "--set",
-                             "detection.score_threshold=high"], 2, "INVALID_INPUT"),  # fmt: skip
+        "depth size": (
+            ["find", image, "--query", "cup", "--depth", str(small_depth), "--intrinsics", k],
+            2,
+            "INVALID_INPUT",
+        ),
+        "depth without intrinsics": (
+            ["find", image, "--query", "cup", "--depth", str(zero_depth)],
+            2,
+            "NO_CAMERA_INFO",
+        ),
+        "all-invalid depth": (
+            [
+                "localize",
+                image,
+                "--query",
+                "coffee cup",
+                "--depth",
+                str(zero_depth),
+                "--intrinsics",
+                k,
+            ],
+            1,
+            "DEPTH_INVALID",
+        ),
+        "malformed intrinsics": (
+            [
+                "find",
+                image,
+                "--query",
+                "cup",
+                "--depth",
+                str(zero_depth),
+                "--intrinsics",
+                "500,abc",
+            ],
+            2,
+            "INVALID_INPUT",
+        ),
+        "negative focal length": (
+            [
+                "find",
+                image,
+                "--query",
+                "cup",
+                "--depth",
+                str(zero_depth),
+                "--intrinsics=-5,500,300,200",
+            ],
+            2,
+            "INVALID_INPUT",
+        ),
+        "unknown --set key": (
+            ["find", image, "--query", "cup", "--set", "detection.bogus=1"],
+            2,
+            "INVALID_INPUT",
+        ),
+        "bad --set value": (
+            ["find", image, "--query", "cup", "--set", "detection.score_threshold=high"],
+            2,
+            "INVALID_INPUT",
+        ),
         "huge query": (["find", image, "--query", "cup " * 200], 2, "INVALID_INPUT"),
     }
 
 
 @pytest.mark.parametrize(
     "case",
-    ["missing file", "directory", "not an image", "zero-size file", "empty query",
-     "whitespace query", "depth size", "depth without intrinsics", "all-invalid depth",
-     "malformed intrinsics", "negative focal length", "unknown --set key", "bad --set value",
-     "huge query"],  # fmt: skip
+    [
+        "missing file",
+        "directory",
+        "not an image",
+        "zero-size file",
+        "empty query",
+        "whitespace query",
+        "depth size",
+        "depth without intrinsics",
+        "all-invalid depth",
+        "malformed intrinsics",
+        "negative focal length",
+        "unknown --set key",
+        "bad --set value",
+        "huge query",
+    ],
 )
 def test_bad_input_is_a_structured_failure(samples: Path, tmp_path: Path, case: str):
     args, expected_code, failure_code = _bad_cases(tmp_path, samples)[case]
@@ -172,8 +259,11 @@ def test_usage_error_with_json_still_prints_one_object(samples: Path):
 
 
 def test_usage_errors_exit_2_without_traceback(samples: Path):
-    for args in (["find", str(samples / "coffee.png")], ["nonsense"], ["localize", "x.png",
-                 "--query", "cup"]):  # fmt: skip
+    for args in (
+        ["find", str(samples / "coffee.png")],
+        ["nonsense"],
+        ["localize", "x.png", "--query", "cup"],
+    ):
         code, _, stderr = run(*args)
         assert code == 2 and "usage:" in stderr
 
@@ -187,8 +277,14 @@ def test_corrupt_model_is_reported_with_the_fix(samples: Path, tmp_path: Path, m
     data = bytearray(onnx.read_bytes())
     data[len(data) // 2] ^= 0xFF
     onnx.write_bytes(bytes(data))
-    code, payload, _ = run("find", str(samples / "coffee.png"), "--query", "cup", "--json",
-                           env={"VLASKILLS_MODEL_CACHE": str(cache)})  # fmt: skip
+    code, payload, _ = run(
+        "find",
+        str(samples / "coffee.png"),
+        "--query",
+        "cup",
+        "--json",
+        env={"VLASKILLS_MODEL_CACHE": str(cache)},
+    )
     assert code == 1
     failure = payload["failure"]
     assert failure["code"] == "BACKEND_UNAVAILABLE" and "sha256" in failure["message"]

@@ -13,8 +13,13 @@ def test_default_config_loads_and_matches_dataclass_defaults():
 
 
 def test_overrides_are_typed_yaml_scalars():
-    config = load_config(overrides=["detection.score_threshold=0.5", "pose.min_points=10",
-                                    "detector.mobilenet_ssd.providers=[CUDAExecutionProvider]"])
+    config = load_config(
+        overrides=[
+            "detection.score_threshold=0.5",
+            "pose.min_points=10",
+            "detector.mobilenet_ssd.providers=[CUDAExecutionProvider]",
+        ]
+    )
     assert config.detection.score_threshold == 0.5
     assert config.pose.min_points == 10
     assert config.detector.selected_params["providers"] == ["CUDAExecutionProvider"]

@@ -43,8 +43,13 @@ def vlaskills(*args: str, pythonpath: Path | None = None, **env: str):
     environ = {**os.environ, **env}
     if pythonpath:
         environ["PYTHONPATH"] = f"{pythonpath}{os.pathsep}{environ.get('PYTHONPATH', '')}"
-    proc = subprocess.run([sys.executable, "-m", "vlaskills", *args], capture_output=True,
-                          text=True, timeout=120, env=environ)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "vlaskills", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=environ,
+    )
     assert "Traceback" not in proc.stderr, proc.stderr
     return proc
 
@@ -52,9 +57,15 @@ def vlaskills(*args: str, pythonpath: Path | None = None, **env: str):
 def test_builtins_are_registered_as_plugins_with_their_provider():
     registry = Registry.discover(entry_points=False)
     names = {(info.role, info.name) for info in registry.backends.values()}
-    assert {(Role.DETECTOR, "mobilenet_ssd"), (Role.SEGMENTER, "u2netp"),
-            (Role.SEGMENTER, "grabcut"), (Role.SEGMENTER, "depth"), (Role.SEGMENTER, "box"),
-            (Role.TEXT_MATCHER, "minilm"), (Role.VERIFIER, "color")} <= names  # fmt: skip
+    assert {
+        (Role.DETECTOR, "mobilenet_ssd"),
+        (Role.SEGMENTER, "u2netp"),
+        (Role.SEGMENTER, "grabcut"),
+        (Role.SEGMENTER, "depth"),
+        (Role.SEGMENTER, "box"),
+        (Role.TEXT_MATCHER, "minilm"),
+        (Role.VERIFIER, "color"),
+    } <= names
     assert all(i.package == "vlaskills" for i in registry.backends.values())
     assert not registry.problems
 
@@ -80,16 +91,28 @@ def test_third_party_entry_point_plugin_is_listed_and_runs(site: Path, samples: 
     assert [p["plugin"] for p in listing["problems"]] == ["acme_broken"]
     assert "not installed" in listing["problems"][0]["error"]
 
-    found = vlaskills("find", str(samples / "coffee.png"), "--query", "red blob", "--json",
-                      "--set", "detector.backend=red_blob", "--set", "segmenter.backend=box",
-                      "--set", "detector.red_blob.dominance=30", pythonpath=site)  # fmt: skip
+    found = vlaskills(
+        "find",
+        str(samples / "coffee.png"),
+        "--query",
+        "red blob",
+        "--json",
+        "--set",
+        "detector.backend=red_blob",
+        "--set",
+        "segmenter.backend=box",
+        "--set",
+        "detector.red_blob.dominance=30",
+        pythonpath=site,
+    )
     assert found.returncode == 0, found.stdout
     assert json.loads(found.stdout)["result"]["target"]["label"] == "red blob"
 
 
 def test_plugins_can_be_blocked_by_name(site: Path):
-    proc = vlaskills("plugins", "--json", pythonpath=site,
-                     VLASKILLS_DISABLE_PLUGINS="acme,acme_broken")  # fmt: skip
+    proc = vlaskills(
+        "plugins", "--json", pythonpath=site, VLASKILLS_DISABLE_PLUGINS="acme,acme_broken"
+    )
     listing = json.loads(proc.stdout)
     assert not any(r["name"] == "red_blob" for r in listing["backends"])
     assert listing["problems"] == []

@@ -26,17 +26,31 @@ def annotate(
         colour = _TARGET if found is result.target else _CANDIDATE
         tint = np.zeros_like(canvas)
         tint[found.mask] = colour
-        canvas = np.where(found.mask[:, :, None], cv2.addWeighted(canvas, 0.6, tint, 0.4, 0),
-                          canvas)  # fmt: skip
-        x1, y1, x2, y2 = (int(round(v)) for v in found.bbox)
+        canvas = np.where(
+            found.mask[:, :, None], cv2.addWeighted(canvas, 0.6, tint, 0.4, 0), canvas
+        )
+        x1, y1, x2, y2 = (round(v) for v in found.bbox)
         cv2.rectangle(canvas, (x1, y1), (x2, y2), colour, 2)
         text = f"{found.label} {found.score:.2f}"
-        cv2.putText(canvas, text, (x1 + 2, max(y1 - 6, 12)), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
-                    colour, 1, cv2.LINE_AA)  # fmt: skip
+        cv2.putText(
+            canvas,
+            text,
+            (x1 + 2, max(y1 - 6, 12)),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.5,
+            colour,
+            1,
+            cv2.LINE_AA,
+        )
     pose = result.target.pose
     if pose is not None and intrinsics is not None:
-        _draw_axes(canvas, pose.position, quaternion_to_rotation(pose.orientation), intrinsics,
-                   length=max(max(pose.extents) / 2, 0.03))  # fmt: skip
+        _draw_axes(
+            canvas,
+            pose.position,
+            quaternion_to_rotation(pose.orientation),
+            intrinsics,
+            length=max(max(pose.extents) / 2, 0.03),
+        )
     return canvas
 
 

@@ -13,10 +13,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from functools import partial
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
+from .backends import Segmenter
 from .config import RoleConfig
 from .perception.geometry import estimate_pose
 from .runtime import Perception
@@ -24,23 +27,29 @@ from .skills.find_object import find_object
 from .timing import Timings
 from .types import CameraIntrinsics, Frame
 
-__all__ = ["format_report", "run_bench", "sample_frame"]
+__all__ = ["format_report", "run_bench", "sample_frame", "sample_photo"]
 
 WIDTH, HEIGHT = 640, 480
 
 
-def sample_frame(image: str | None = None) -> tuple[Frame, str]:
-    """The Middlebury 2014 motorcycle frame (real RGB + ground-truth depth) at 640x480.
-
-    With ``image``, that file instead (no depth).
-    """
+def sample_photo(image: str | None = None) -> tuple[Frame, str]:
+    """A real photo at 640x480: ``image``, else scikit-image's coffee cup."""
     import cv2
 
     if image is not None:
         from .io import read_image
 
-        rgb = cv2.resize(read_image(image), (WIDTH, HEIGHT), interpolation=cv2.INTER_AREA)
-        return Frame(rgb=rgb), "query 'person'"
+        rgb, source = read_image(image), image
+    else:
+        from skimage import data
+
+        rgb, source = data.coffee(), "scikit-image coffee.png"
+    return Frame(rgb=cv2.resize(rgb, (WIDTH, HEIGHT), interpolation=cv2.INTER_AREA)), source
+
+
+def sample_frame() -> tuple[Frame, str]:
+    """The Middlebury 2014 motorcycle frame (real RGB + ground-truth depth) at 640x480."""
+    import cv2
     from skimage import data
 
     left, _, disparity = data.stereo_motorcycle()
@@ -62,12 +71,16 @@ def _measure(fn: Callable[[], Any], repeat: int, warmup: int = 2) -> dict[str, f
         start = time.perf_counter()
         fn()
         samples.append((time.perf_counter() - start) * 1000)
-    return {"median_ms": round(float(np.median(samples)), 3),
-            "p95_ms": round(float(np.percentile(samples, 95)), 3), "runs": repeat}  # fmt: skip
+    return {
+        "median_ms": round(float(np.median(samples)), 3),
+        "p95_ms": round(float(np.percentile(samples, 95)), 3),
+        "runs": repeat,
+    }
 
 
 def run_bench(perception: Perception, repeat: int = 30, image: str | None = None) -> dict[str, Any]:
-    frame, source = sample_frame(image)
+    photo, photo_source = sample_photo(image)
+    rgbd, rgbd_source = sample_frame()
     detector: Any = perception.detector
     stages: dict[str, dict[str, float]] = {}
 
@@ -75,40 +88,44 @@ def run_bench(perception: Perception, repeat: int = 30, image: str | None = None
     detector.load()
     stages["load"] = {"median_ms": round((time.perf_counter() - start) * 1000, 1), "runs": 1}
     if hasattr(detector, "preprocess"):  # the three-stage split of the built-in detectors
-        tensor = detector.preprocess(frame.rgb)
+        tensor = detector.preprocess(photo.rgb)
         outputs = detector.forward(tensor)
-        stages["preprocess"] = _measure(lambda: detector.preprocess(frame.rgb), repeat)
+        stages["preprocess"] = _measure(lambda: detector.preprocess(photo.rgb), repeat)
         stages["model"] = _measure(lambda: detector.forward(tensor), repeat)
         stages["decode"] = _measure(lambda: detector.decode(outputs, WIDTH, HEIGHT), repeat)
-    stages["detect"] = _measure(lambda: detector.detect(frame.rgb), repeat)
+    stages["detect"] = _measure(lambda: detector.detect(photo.rgb), repeat)
 
-    query = _bench_query(detector, frame)
-    box_only = Perception(
-        _with_segmenter(perception, "box"), perception.registry, perception.models
-    )
-    no_depth = Frame(rgb=frame.rgb)
-    stages["find_box_masks"] = _measure(lambda: find_object(box_only, no_depth, query), repeat)
+    query = _bench_query(detector, photo)
+    # the same detector instance, box masks: what find adds on top of the model itself
+    box_only = perception.derive(replace(perception.config, segmenter=RoleConfig("box")))
+    stages["find_box_masks"] = _measure(lambda: find_object(box_only, photo, query), repeat)
     stages["find_configured"] = _measure(
-        lambda: find_object(perception, frame, query), max(3, repeat // 5), warmup=1
+        lambda: find_object(perception, photo, query), max(3, repeat // 5), warmup=1
     )
 
     boxes = np.array([[160, 120, 480, 360]], dtype=np.float32)  # 25% of the frame
     for name in ("box", "depth", "grabcut", "u2netp"):
-        segmenter = perception.backend_named("segmenter", name)
+        segmenter: Segmenter = perception.backend_named("segmenter", name)
         segmenter.load()
         stages[f"segment_{name}"] = _measure(
-            lambda s=segmenter: s.segment(frame, boxes), max(3, repeat // 5), warmup=1
+            partial(segmenter.segment, rgbd, boxes), max(3, repeat // 5), warmup=1
         )
     mask = np.zeros((HEIGHT, WIDTH), dtype=bool)
     mask[120:360, 160:480] = True
-    stages["pose"] = _measure(lambda: estimate_pose(frame, mask, perception.config.pose), repeat)
+    stages["pose"] = _measure(lambda: estimate_pose(rgbd, mask, perception.config.pose), repeat)
 
     timings = Timings()
-    find_object(perception, frame, query, timings=timings)
+    find_object(perception, photo, query, timings=timings)
     model_ms = stages.get("model", stages["detect"])["median_ms"]
     ratio = stages["find_box_masks"]["median_ms"] / model_ms
     return {
-        "frame": {"source": source, "width": WIDTH, "height": HEIGHT, "query": query},
+        "frames": {
+            "photo": photo_source,
+            "rgbd": rgbd_source,
+            "width": WIDTH,
+            "height": HEIGHT,
+            "query": query,
+        },
         "detector": perception.config.detector.backend,
         "segmenter": perception.config.segmenter.backend,
         "stages": stages,
@@ -131,22 +148,21 @@ def _bench_query(detector: Any, frame: Frame) -> str:
     return str(seen.labels[int(np.argmax(seen.scores))]).lower()
 
 
-def _with_segmenter(perception: Perception, name: str) -> Any:
-    from dataclasses import replace
-
-    return replace(perception.config, segmenter=RoleConfig(name))
-
-
 def format_report(report: dict[str, Any]) -> str:
-    lines = [f"frame: {report['frame']['source']} {report['frame']['width']}x"
-             f"{report['frame']['height']}, query '{report['frame']['query']}'",
-             f"detector: {report['detector']}, segmenter: {report['segmenter']}",
-             f"{'stage':<18}{'median ms':>12}{'p95 ms':>10}"]  # fmt: skip
+    frames = report["frames"]
+    lines = [
+        f"frames ({frames['width']}x{frames['height']}): photo {frames['photo']} "
+        f"(query '{frames['query']}'), depth {frames['rgbd']}",
+        f"detector: {report['detector']}, segmenter: {report['segmenter']}",
+        f"{'stage':<18}{'median ms':>12}{'p95 ms':>10}",
+    ]
     for name, row in report["stages"].items():
         p95 = row.get("p95_ms")
         lines.append(f"{name:<18}{row['median_ms']:>12.2f}{'' if p95 is None else f'{p95:10.2f}'}")
     r = report["ratios"]
-    lines.append(f"find / model: {r['find_vs_model']:.3f} (pipeline overhead "
-                 f"{r['pipeline_overhead']:.1%}, target ≤ {r['pipeline_overhead_target']:.0%})")
+    lines.append(
+        f"find / model: {r['find_vs_model']:.3f} (pipeline overhead "
+        f"{r['pipeline_overhead']:.1%}, target ≤ {r['pipeline_overhead_target']:.0%})"
+    )
     lines.append(f"pose: {report['pose_ms']:.2f} ms (target ≤ {report['pose_target_ms']:.0f} ms)")
     return "\n".join(lines)

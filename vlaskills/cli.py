@@ -40,9 +40,17 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _common(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--config", metavar="FILE", help="config YAML (default: config/default.yaml)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a config key, e.g. detection.score_threshold=0.4")  # fmt: skip
+    parser.add_argument(
+        "--config", metavar="FILE", help="config YAML (default: config/default.yaml)"
+    )
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config key, e.g. detection.score_threshold=0.4",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="log more (to stderr)")
 
@@ -50,14 +58,28 @@ def _common(parser: argparse.ArgumentParser) -> None:
 def _frame_args(parser: argparse.ArgumentParser, depth_required: bool = False) -> None:
     parser.add_argument("image", help="colour image (PNG/JPEG; gray, RGBA, 16-bit converted)")
     parser.add_argument("--query", required=True, help="what to look for, e.g. 'coffee cup'")
-    parser.add_argument("--depth", required=depth_required, metavar="FILE",
-                        help="depth: 16-bit PNG (scaled by --depth-scale) or .npy metres")  # fmt: skip
-    parser.add_argument("--depth-scale", type=float, default=0.001, metavar="S",
-                        help="metres per depth-PNG unit (default 0.001: millimetres)")  # fmt: skip
-    parser.add_argument("--intrinsics", required=depth_required, metavar="FX,FY,CX,CY",
-                        help="pinhole intrinsics in pixels")  # fmt: skip
-    parser.add_argument("--frame-id", default="camera_color_optical_frame",
-                        help="frame of the resulting pose")  # fmt: skip
+    parser.add_argument(
+        "--depth",
+        required=depth_required,
+        metavar="FILE",
+        help="depth: 16-bit PNG (scaled by --depth-scale) or .npy metres",
+    )
+    parser.add_argument(
+        "--depth-scale",
+        type=float,
+        default=0.001,
+        metavar="S",
+        help="metres per depth-PNG unit (default 0.001: millimetres)",
+    )
+    parser.add_argument(
+        "--intrinsics",
+        required=depth_required,
+        metavar="FX,FY,CX,CY",
+        help="pinhole intrinsics in pixels",
+    )
+    parser.add_argument(
+        "--frame-id", default="camera_color_optical_frame", help="frame of the resulting pose"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -98,8 +120,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{exc}\n{parser.format_usage().strip()}", file=sys.stderr)
         if "--json" in argv:  # a planner parsing stdout still gets one structured object
             failure = SkillFailure(FailureCode.INVALID_INPUT, str(exc), hints=("see --help",))
-            print(json.dumps({"ok": False, "skill": argv[0] if argv else "",
-                              "failure": failure.to_json()}))  # fmt: skip
+            print(
+                json.dumps(
+                    {"ok": False, "skill": argv[0] if argv else "", "failure": failure.to_json()}
+                )
+            )
         return EXIT_USAGE
     logging.basicConfig(
         level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
@@ -193,22 +218,31 @@ def _print_found(result: Any) -> None:
     target = result.target
     x1, y1, x2, y2 = target.bbox
     how = ", ".join(f"{m.label} ({m.method} {m.similarity:.2f})" for m in result.label_matches)
-    print(f"found {target.label} {target.score:.2f} at [{x1:.0f}, {y1:.0f}, {x2:.0f}, {y2:.0f}]"
-          + (f"  (query '{result.query}' → {how})" if how else ""))  # fmt: skip
+    print(
+        f"found {target.label} {target.score:.2f} at [{x1:.0f}, {y1:.0f}, {x2:.0f}, {y2:.0f}]"
+        + (f"  (query '{result.query}' → {how})" if how else "")
+    )
     centroid = target.mask_centroid
     if centroid:
-        print(f"  mask: {target.mask_area} px from {target.mask_source}, "
-              f"centroid ({centroid[0]:.1f}, {centroid[1]:.1f})")  # fmt: skip
+        print(
+            f"  mask: {target.mask_area} px from {target.mask_source}, "
+            f"centroid ({centroid[0]:.1f}, {centroid[1]:.1f})"
+        )
     if target.pose is not None:
         p = target.pose
-        print(f"  position: [{p.position[0]:.3f}, {p.position[1]:.3f}, {p.position[2]:.3f}] m "
-              f"in {p.frame_id}; extents [{', '.join(f'{e:.3f}' for e in p.extents)}] m")  # fmt: skip
-        print(f"  orientation (xyzw): [{', '.join(f'{q:.3f}' for q in p.orientation)}]; "
-              f"valid depth {p.valid_depth_fraction:.0%}, {p.points_used} points")  # fmt: skip
+        print(
+            f"  position: [{p.position[0]:.3f}, {p.position[1]:.3f}, {p.position[2]:.3f}] m "
+            f"in {p.frame_id}; extents [{', '.join(f'{e:.3f}' for e in p.extents)}] m"
+        )
+        print(
+            f"  orientation (xyzw): [{', '.join(f'{q:.3f}' for q in p.orientation)}]; "
+            f"valid depth {p.valid_depth_fraction:.0%}, {p.points_used} points"
+        )
     elif result.pose_failure is not None:
         print(f"  no pose: {result.pose_failure.code}: {result.pose_failure.message}")
     for other in result.candidates[1:]:
-        print(f"  also: {other.label} {other.score:.2f} at [{', '.join(f'{v:.0f}' for v in other.bbox)}]")
+        box = ", ".join(f"{v:.0f}" for v in other.bbox)
+        print(f"  also: {other.label} {other.score:.2f} at [{box}]")
 
 
 def _cmd_plugins(args: argparse.Namespace) -> int:
@@ -219,14 +253,20 @@ def _cmd_plugins(args: argparse.Namespace) -> int:
     registry = Registry.discover()
     config = load_config(args.config, args.overrides)
     store = ModelStore(default_cache_dir(config.model_cache))
-    rows = []
+    rows: list[dict[str, Any]] = []
     for info in sorted(registry.backends.values(), key=lambda i: (i.role, i.name)):
         statuses = {name: store.status(name).value for name in info.models}
-        rows.append({
-            "name": info.name, "role": info.role.value, "package": info.package,
-            "version": info.version, "description": info.description,
-            "models": statuses, "selected": config.role(info.role.value).backend == info.name,
-        })  # fmt: skip
+        rows.append(
+            {
+                "name": info.name,
+                "role": info.role.value,
+                "package": info.package,
+                "version": info.version,
+                "description": info.description,
+                "models": statuses,
+                "selected": config.role(info.role.value).backend == info.name,
+            }
+        )
     problems = [{"plugin": p.plugin, "error": p.error} for p in registry.problems]
     if args.json:
         print(json.dumps({"backends": rows, "problems": problems}))
@@ -234,8 +274,10 @@ def _cmd_plugins(args: argparse.Namespace) -> int:
     for row in rows:
         models = ", ".join(f"{n}: {s}" for n, s in row["models"].items()) or "no model files"
         mark = "*" if row["selected"] else " "
-        print(f"{mark} {row['role']:<12} {row['name']:<14} {row['package']} {row['version']:<8} "
-              f"[{models}]  {row['description']}")  # fmt: skip
+        print(
+            f"{mark} {row['role']:<12} {row['name']:<14} {row['package']} {row['version']:<8} "
+            f"[{models}]  {row['description']}"
+        )
     for problem in problems:
         print(f"! plugin {problem['plugin']} failed: {problem['error']}")
     print("(* = selected by the config)")
@@ -256,14 +298,16 @@ def _cmd_models(args: argparse.Namespace) -> int:
             store.pull(name, force=args.force, log=lambda m: print(m, file=sys.stderr))
     rows = [
         {
-            "name": name, "status": store.status(name).value,
-            "path": str(store.folder(name)), "license": MODELS[name].license,
+            "name": name,
+            "status": store.status(name).value,
+            "path": str(store.folder(name)),
+            "license": MODELS[name].license,
             "source": f"{MODELS[name].source.registry}:{MODELS[name].source.package}"
-                      f"=={MODELS[name].source.version}",
+            f"=={MODELS[name].source.version}",
             "description": MODELS[name].description,
         }
         for name in names
-    ]  # fmt: skip
+    ]
     if args.json:
         print(json.dumps({"cache": str(store.root), "models": rows}))
     else:

@@ -187,8 +187,10 @@ def _role_config(value: Any, key: str) -> RoleConfig:
         if section is None:
             section = {}
         if not isinstance(section, Mapping):
-            raise ConfigError(f"config key '{key}.{name}': expected the parameters of "
-                              f"backend '{name}' as a mapping, got {section!r}")  # fmt: skip
+            raise ConfigError(
+                f"config key '{key}.{name}': expected the parameters of "
+                f"backend '{name}' as a mapping, got {section!r}"
+            )
         params[name] = dict(section)
     return RoleConfig(value["backend"], params)
 

@@ -24,14 +24,16 @@ def read_image(path: str | Path) -> np.ndarray:
     data = _read_bytes(path, "image")
     image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     if image is None:
-        raise InputError(f"{path} is not an image OpenCV can decode",
-                         hints=["pass a PNG or JPEG file"])  # fmt: skip
+        raise InputError(
+            f"{path} is not an image OpenCV can decode", hints=["pass a PNG or JPEG file"]
+        )
     if image.size == 0:
         raise InputError(f"{path} has zero size")
     if image.dtype == np.uint16:  # 16-bit colour or gray: keep the top 8 bits of range
-        image = (image >> 8).astype(np.uint8)
+        image = (np.asarray(image, dtype=np.uint16) >> 8).astype(np.uint8)
     elif image.dtype != np.uint8:
-        image = cv2.normalize(image, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+        lo, hi = float(np.nanmin(image)), float(np.nanmax(image))  # float images: stretch
+        image = ((image - lo) * (255.0 / max(hi - lo, 1e-12))).astype(np.uint8)
     if image.ndim == 2:
         return np.ascontiguousarray(np.repeat(image[:, :, None], 3, axis=2))
     channels = image.shape[2]
@@ -67,12 +69,16 @@ def read_depth(path: str | Path, depth_scale: float = 0.001) -> np.ndarray:
         data = _read_bytes(path, "depth")
         depth = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_ANYDEPTH)
         if depth is None:
-            raise InputError(f"{path} is not a depth image OpenCV can decode",
-                             hints=["pass a 16-bit PNG in millimetres or a .npy in metres"])  # fmt: skip
+            raise InputError(
+                f"{path} is not a depth image OpenCV can decode",
+                hints=["pass a 16-bit PNG in millimetres or a .npy in metres"],
+            )
     if depth.ndim == 3 and depth.shape[2] == 1:
         depth = depth[:, :, 0]
     if depth.ndim != 2 or depth.size == 0:
-        raise InputError(f"{path}: expected a single-channel HxW depth map, got shape {depth.shape}")
+        raise InputError(
+            f"{path}: expected a single-channel HxW depth map, got shape {depth.shape}"
+        )
     if np.issubdtype(depth.dtype, np.integer):
         return depth.astype(np.float32) * np.float32(depth_scale)
     if np.issubdtype(depth.dtype, np.floating):
@@ -90,7 +96,8 @@ def parse_intrinsics(text: str, width: int, height: int) -> CameraIntrinsics:
     if len(values) != 4:
         raise InputError(f"--intrinsics: expected fx,fy,cx,cy (4 numbers), got {text!r}")
     try:
-        return CameraIntrinsics(*values, width=width, height=height)
+        fx, fy, cx, cy = values
+        return CameraIntrinsics(fx, fy, cx, cy, width=width, height=height)
     except ValueError as exc:
         raise InputError(f"--intrinsics: {exc}") from exc
 

@@ -15,6 +15,7 @@ import logging
 import os
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from functools import partial
 from importlib import metadata
 from types import ModuleType
 from typing import Any
@@ -94,7 +95,7 @@ class Registry:
             manager.set_blocked(name)
         own = ("vlaskills", _own_version())
         for module_name in DEFAULT_PLUGINS:
-            registry._add(manager, module_name, lambda m=module_name: importlib.import_module(m), own)
+            registry._add(manager, module_name, partial(importlib.import_module, module_name), own)
         if entry_points:
             for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
                 dist = ep.dist
@@ -102,7 +103,7 @@ class Registry:
                 registry._add(manager, ep.name, ep.load, origin)
         for plugin in extra:
             name = getattr(plugin, "__name__", type(plugin).__name__)
-            registry._add(manager, name, lambda p=plugin: p, ("(in-process)", ""))
+            registry._add(manager, name, partial(_identity, plugin), ("(in-process)", ""))
         return registry
 
     def _add(
@@ -184,12 +185,16 @@ class Registry:
         for name, section in config.params.items():
             if (role, name) not in self.backends:
                 known = ", ".join(n for r, n in sorted(self.backends) if r is role)
-                raise ConfigError(f"unknown config key '{role}.{name}'; expected 'backend' "
-                                  f"or a {role} backend name: {known}")  # fmt: skip
+                raise ConfigError(
+                    f"unknown config key '{role}.{name}'; expected 'backend' "
+                    f"or a {role} backend name: {known}"
+                )
             other = self.backends[(role, name)]
             if other.params is None and section:
-                raise ConfigError(f"unknown config key '{role}.{name}.{next(iter(section))}'; "
-                                  f"backend '{name}' takes no parameters")  # fmt: skip
+                raise ConfigError(
+                    f"unknown config key '{role}.{name}.{next(iter(section))}'; "
+                    f"backend '{name}' takes no parameters"
+                )
             if other.params is not None:
                 build(other.params, section, f"{role}.{name}")
         if info.params is None:
@@ -208,6 +213,10 @@ class Registry:
                 f"{_PROTOCOLS[role].__name__} protocol"
             )
         return backend
+
+
+def _identity(plugin: object) -> object:
+    return plugin
 
 
 def _own_version() -> str:

@@ -41,6 +41,18 @@ class Perception:
     ) -> Perception:
         return cls(load_config(path, overrides))
 
+    def derive(self, config: Config) -> Perception:
+        """A runtime for ``config`` that shares the loaded backends of unchanged roles.
+
+        Cheap: a retry with a relaxed threshold or another segmenter reuses the
+        detector already in memory.
+        """
+        derived = Perception(config, self.registry, self.models)
+        for role, backend in self._backends.items():
+            if config.role(role.value) == self.config.role(role.value):
+                derived._backends[role] = backend
+        return derived
+
     def backend(self, role: Role | str) -> Any:
         role = Role(role)
         if role not in self._backends:

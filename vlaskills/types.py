@@ -53,17 +53,13 @@ class CameraIntrinsics:
     def __post_init__(self) -> None:
         for name in ("fx", "fy"):
             value = getattr(self, name)
-            _expect(
-                math.isfinite(value) and value > 0, name, "a positive focal length", value
-            )
+            _expect(math.isfinite(value) and value > 0, name, "a positive focal length", value)
         for name in ("cx", "cy"):
             value = getattr(self, name)
             _expect(math.isfinite(value), name, "a finite principal point", value)
         for name in ("width", "height"):
             value = getattr(self, name)
-            _expect(
-                isinstance(value, int) and value > 0, name, "a positive integer", value
-            )
+            _expect(isinstance(value, int) and value > 0, name, "a positive integer", value)
 
     @classmethod
     def from_matrix(cls, k: Any, width: int, height: int) -> CameraIntrinsics:
@@ -91,9 +87,7 @@ class CameraIntrinsics:
     @property
     def matrix(self) -> np.ndarray:
         """The 3x3 camera matrix K (float64)."""
-        return np.array(
-            [[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]]
-        )
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
     def scaled(self, width: int, height: int) -> CameraIntrinsics:
         """The same camera for an image resized to ``width`` x ``height``."""

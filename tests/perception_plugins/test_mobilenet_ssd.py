@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from vlaskills.failures import BackendError, ModelMissingError
 from vlaskills.models import ModelStore
 from vlaskills.perception.boxes import box_iou, select
 from vlaskills.perception_plugins.mobilenet_ssd import (
@@ -11,7 +12,6 @@ from vlaskills.perception_plugins.mobilenet_ssd import (
     decode_caffe_ssd,
 )
 from vlaskills.timing import Timings
-from vlaskills.failures import BackendError, ModelMissingError
 
 # Hand-labelled on scikit-image's photos (xyxy pixels)
 COFFEE_CUP = [178, 18, 418, 305]  # the cup from rim to handle, without the saucer
@@ -29,8 +29,11 @@ def detector(model_store: ModelStore) -> MobileNetSSD:
 @pytest.mark.model
 @pytest.mark.parametrize(
     ("image", "label", "truth"),
-    [("coffee", "Coffee cup", COFFEE_CUP), ("astronaut", "Person", ASTRONAUT),
-     ("chelsea", "Cat", CAT)],  # fmt: skip
+    [
+        ("coffee", "Coffee cup", COFFEE_CUP),
+        ("astronaut", "Person", ASTRONAUT),
+        ("chelsea", "Cat", CAT),
+    ],
 )
 def test_top_detection_lands_on_the_labelled_object(detector, image, label, truth):
     from skimage import data
@@ -57,8 +60,9 @@ def test_vocabulary_is_known_before_loading(model_store):
 
 
 def test_caffe_model_files_missing_is_a_clear_error(tmp_path):
-    params = MobileNetSSDParams(prototxt=str(tmp_path / "x.prototxt"),
-                                caffemodel=str(tmp_path / "x.caffemodel"))  # fmt: skip
+    params = MobileNetSSDParams(
+        prototxt=str(tmp_path / "x.prototxt"), caffemodel=str(tmp_path / "x.caffemodel")
+    )
     ssd = MobileNetSSD(params, ModelStore(tmp_path))
     assert ssd.vocabulary is not None and "person" in ssd.vocabulary
     with pytest.raises(ModelMissingError, match="does not exist"):
@@ -69,17 +73,22 @@ def test_caffe_garbage_files_fail_as_backend_error(tmp_path):
     proto, weights = tmp_path / "m.prototxt", tmp_path / "m.caffemodel"
     proto.write_text("this is not a prototxt {")
     weights.write_bytes(b"\x00\x01garbage")
-    ssd = MobileNetSSD(MobileNetSSDParams(prototxt=str(proto), caffemodel=str(weights)),
-                       ModelStore(tmp_path))  # fmt: skip
+    ssd = MobileNetSSD(
+        MobileNetSSDParams(prototxt=str(proto), caffemodel=str(weights)), ModelStore(tmp_path)
+    )
     with pytest.raises(BackendError, match="Caffe"):
         ssd.load()
 
 
 def test_caffe_detection_output_decoding():
-    rows = np.array([[0, 15, 0.9, 0.1, 0.2, 0.5, 0.8],  # person
-                     [0, 5, 0.05, 0, 0, 1, 1],          # bottle below the floor
-                     [0, 0, 0.99, 0, 0, 1, 1]],         # background class
-                    np.float32).reshape(1, 1, 3, 7)  # fmt: skip
+    rows = np.array(
+        [
+            [0, 15, 0.9, 0.1, 0.2, 0.5, 0.8],  # person
+            [0, 5, 0.05, 0, 0, 1, 1],  # bottle below the floor
+            [0, 0, 0.99, 0, 0, 1, 1],
+        ],  # background class
+        np.float32,
+    ).reshape(1, 1, 3, 7)
     dets = decode_caffe_ssd(rows, 200, 100, 0.1)
     assert dets.labels == ("person",)
     np.testing.assert_allclose(dets.xyxy[0], [20, 20, 100, 80], rtol=1e-6)

@@ -20,10 +20,30 @@ from vlaskills.perception_plugins.text_matcher import (
 )
 
 VOCABULARY = (
-    "Bicycle", "Boot", "Laptop", "Person", "Chair", "Cattle", "Desk", "Cat",
-    "Computer mouse", "Computer monitor", "Box", "Mug", "Coffee cup", "Stationary bicycle",
-    "Table", "Bottle", "High heels", "Vehicle", "Footwear", "Dog", "Book", "Camera", "Car",
-)  # fmt: skip
+    "Bicycle",
+    "Boot",
+    "Laptop",
+    "Person",
+    "Chair",
+    "Cattle",
+    "Desk",
+    "Cat",
+    "Computer mouse",
+    "Computer monitor",
+    "Box",
+    "Mug",
+    "Coffee cup",
+    "Stationary bicycle",
+    "Table",
+    "Bottle",
+    "High heels",
+    "Vehicle",
+    "Footwear",
+    "Dog",
+    "Book",
+    "Camera",
+    "Car",
+)
 EMBEDDING_ONLY = "something to drink coffee from"
 
 

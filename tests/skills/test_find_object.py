@@ -63,8 +63,9 @@ def test_unknown_word_is_not_found_with_the_vocabulary_as_hint(perception, coffe
 
 
 def test_weak_detection_is_low_confidence_not_absent(model_store, coffee):
-    strict = Perception(load_config(overrides=["detection.score_threshold=0.9"]),
-                        models=model_store)  # fmt: skip
+    strict = Perception(
+        load_config(overrides=["detection.score_threshold=0.9"]), models=model_store
+    )
     failure = find_object(strict, coffee, "coffee cup")
     assert isinstance(failure, SkillFailure) and failure.code is FailureCode.LOW_CONFIDENCE
     assert failure.evidence["candidates"][0]["label"] == "Coffee cup"
@@ -96,8 +97,11 @@ def test_pose_on_the_real_rgbd_frame_matches_an_independent_lift(model_store, mo
 
 
 def test_depth_without_valid_readings_reports_why_there_is_no_pose(perception, coffee):
-    frame = Frame(rgb=coffee.rgb, depth=np.zeros(coffee.rgb.shape[:2], np.float32),
-                  intrinsics=_intrinsics(coffee))  # fmt: skip
+    frame = Frame(
+        rgb=coffee.rgb,
+        depth=np.zeros(coffee.rgb.shape[:2], np.float32),
+        intrinsics=_intrinsics(coffee),
+    )
     result = _found(find_object(perception, frame, "coffee cup"))
     assert result.target.pose is None
     assert result.pose_failure is not None and result.pose_failure.code is FailureCode.DEPTH_INVALID

@@ -68,8 +68,11 @@ class DepthSegmenter:
                 continue
             h, w = patch.shape
             inset = (1 - self.params.core_fraction) / 2
-            core = patch[int(h * inset) : max(int(h * (1 - inset)), 1),
-                         int(w * inset) : max(int(w * (1 - inset)), 1)]  # fmt: skip
+            inner = (
+                slice(int(h * inset), max(int(h * (1 - inset)), 1)),
+                slice(int(w * inset), max(int(w * (1 - inset)), 1)),
+            )
+            core = patch[inner]
             core = core[np.isfinite(core) & (core > 0)]
             if core.size == 0:
                 continue
@@ -78,18 +81,15 @@ class DepthSegmenter:
             band = max(self.params.min_tolerance, self.params.mad_k * 1.4826 * mad)
             with np.errstate(invalid="ignore"):
                 near = np.abs(patch - center) <= band
-            count, labels, stats, _ = cv2.connectedComponentsWithStats(near.astype(np.uint8), 4)
+            count, labels = cv2.connectedComponents(near.astype(np.uint8), connectivity=4)
             if count <= 1:
                 continue
-            cy, cx = h // 2, w // 2
-            core_labels = labels[int(h * inset) : max(int(h * (1 - inset)), 1),
-                                 int(w * inset) : max(int(w * (1 - inset)), 1)]  # fmt: skip
-            votes = np.bincount(core_labels.ravel(), minlength=count)
+            votes = np.bincount(np.asarray(labels)[inner].ravel(), minlength=count)
             votes[0] = 0
-            keep = int(votes.argmax()) if votes.max() > 0 else int(labels[cy, cx])
-            if keep == 0:
+            if votes.max() == 0:  # the core has no depth of its own: nothing to anchor on
                 continue
-            masks[i, y1:y2, x1:x2] = labels == keep
+            keep = int(votes.argmax())
+            masks[i, y1:y2, x1:x2] = np.asarray(labels) == keep
         return masks
 
 
@@ -125,8 +125,9 @@ class GrabCutSegmenter:
             label = np.zeros(crop.shape[:2], np.uint8)
             bg, fg = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
             try:
-                cv2.grabCut(crop, label, rect, bg, fg, self.params.iterations,
-                            cv2.GC_INIT_WITH_RECT)  # fmt: skip
+                cv2.grabCut(
+                    crop, label, rect, bg, fg, self.params.iterations, cv2.GC_INIT_WITH_RECT
+                )
             except cv2.error:  # degenerate colour models (e.g. a flat crop): no mask
                 continue
             masks[i, cy1:cy2, cx1:cx2] = (label == cv2.GC_FGD) | (label == cv2.GC_PR_FGD)

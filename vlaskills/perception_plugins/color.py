@@ -91,7 +91,7 @@ class ColorVerifier:
             error.code = FailureCode.BACKEND_UNAVAILABLE
             raise error
         if mask is None:
-            x1, y1, x2, y2 = (int(round(v)) for v in np.asarray(xyxy).ravel()[:4])
+            x1, y1, x2, y2 = (round(v) for v in np.asarray(xyxy).ravel()[:4])
             pixels = frame.rgb[max(y1, 0) : y2, max(x1, 0) : x2].reshape(-1, 3)
         else:
             pixels = frame.rgb[mask]

@@ -41,16 +41,55 @@ OIDV4_ANCHORS = SsdAnchorOptions(
 
 # the model's label map (labelmap.txt in the model cache, pinned by sha256); index 0 is "???"
 OIDV4_LABELS = (
-    "???", "Bicycle", "Boot", "Laptop", "Person", "Chair", "Cattle", "Desk", "Cat",
-    "Computer mouse", "Computer monitor", "Box", "Mug", "Coffee cup", "Stationary bicycle",
-    "Table", "Bottle", "High heels", "Vehicle", "Footwear", "Dog", "Book", "Camera", "Car",
-)  # fmt: skip
+    "???",
+    "Bicycle",
+    "Boot",
+    "Laptop",
+    "Person",
+    "Chair",
+    "Cattle",
+    "Desk",
+    "Cat",
+    "Computer mouse",
+    "Computer monitor",
+    "Box",
+    "Mug",
+    "Coffee cup",
+    "Stationary bicycle",
+    "Table",
+    "Bottle",
+    "High heels",
+    "Vehicle",
+    "Footwear",
+    "Dog",
+    "Book",
+    "Camera",
+    "Car",
+)
 
 VOC_LABELS = (
-    "background", "aeroplane", "bicycle", "bird", "boat", "bottle", "bus", "car", "cat",
-    "chair", "cow", "diningtable", "dog", "horse", "motorbike", "person", "pottedplant",
-    "sheep", "sofa", "train", "tvmonitor",
-)  # fmt: skip
+    "background",
+    "aeroplane",
+    "bicycle",
+    "bird",
+    "boat",
+    "bottle",
+    "bus",
+    "car",
+    "cat",
+    "chair",
+    "cow",
+    "diningtable",
+    "dog",
+    "horse",
+    "motorbike",
+    "person",
+    "pottedplant",
+    "sheep",
+    "sofa",
+    "train",
+    "tvmonitor",
+)
 
 
 @dataclass(frozen=True)
@@ -169,9 +208,11 @@ def _load_caffe(prototxt: Path, caffemodel: Path) -> Any:
         if not path.is_file():
             raise ModelMissingError(
                 f"detector.mobilenet_ssd.{what}: file {path} does not exist",
-                hints=["set both detector.mobilenet_ssd.prototxt and .caffemodel "
-                       "to the MobileNetSSD_deploy files"],
-            )  # fmt: skip
+                hints=[
+                    "set both detector.mobilenet_ssd.prototxt and .caffemodel "
+                    "to the MobileNetSSD_deploy files"
+                ],
+            )
     if not hasattr(cv2.dnn, "readNetFromCaffe"):
         raise BackendError(
             f"the installed OpenCV {cv2.__version__} has no Caffe importer (removed in 5.x)",

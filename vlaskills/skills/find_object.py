@@ -111,8 +111,12 @@ def find_object(
         wanted = {m.label for m in matches}
 
     with timings.stage("select"):
-        seen = select(raw, config.detection.evidence_threshold, config.detection.nms_iou,
-                      config.detection.max_detections)  # fmt: skip
+        seen = select(
+            raw,
+            config.detection.evidence_threshold,
+            config.detection.nms_iou,
+            config.detection.max_detections,
+        )
         if vocabulary is not None and not matches:
             return _no_label_failure(query, vocabulary, seen)
         relevant = seen[np.array([label in wanted for label in seen.labels], dtype=bool)]
@@ -145,11 +149,14 @@ def find_object(
         else:
             target = _with_pose(target, pose)
             candidates[0] = target
-    return FindResult(query, target, tuple(candidates), matches, seen, frame.frame_id,
-                      frame.stamp, pose_failure)  # fmt: skip
+    return FindResult(
+        query, target, tuple(candidates), matches, seen, frame.frame_id, frame.stamp, pose_failure
+    )
 
 
-def _segment(perception: Perception, frame: Frame, xyxy: np.ndarray) -> tuple[np.ndarray, list[str]]:
+def _segment(
+    perception: Perception, frame: Frame, xyxy: np.ndarray
+) -> tuple[np.ndarray, list[str]]:
     """Masks from the configured segmenter; a mask too small for its box falls back."""
     segmenter = perception.segmenter
     segmenter.load()
@@ -157,7 +164,9 @@ def _segment(perception: Perception, frame: Frame, xyxy: np.ndarray) -> tuple[np
     name = perception.config.segmenter.backend
     sources = [name] * len(xyxy)
     settings = perception.config.segmentation
-    box_areas = np.clip(xyxy[:, 2] - xyxy[:, 0], 0, None) * np.clip(xyxy[:, 3] - xyxy[:, 1], 0, None)
+    box_areas = np.clip(xyxy[:, 2] - xyxy[:, 0], 0, None) * np.clip(
+        xyxy[:, 3] - xyxy[:, 1], 0, None
+    )
     weak = masks.reshape(len(xyxy), -1).sum(axis=1) < settings.min_mask_fraction * box_areas
     if weak.any():
         if settings.fallback == "box":
@@ -174,8 +183,9 @@ def _segment(perception: Perception, frame: Frame, xyxy: np.ndarray) -> tuple[np
 
 
 def _with_pose(found: FoundObject, pose: Pose6D) -> FoundObject:
-    return FoundObject(found.bbox, found.score, found.label, found.query, found.mask,
-                       found.mask_source, pose)  # fmt: skip
+    return FoundObject(
+        found.bbox, found.score, found.label, found.query, found.mask, found.mask_source, pose
+    )
 
 
 def seen_evidence(seen: Detections, limit: int = 8) -> list[dict[str, object]]:
@@ -227,15 +237,19 @@ def _miss_failure(
     ]
     if len(relevant):
         best = float(relevant.scores[0])
+        relaxed = max(best - 0.05, 0.05)
         return SkillFailure(
             FailureCode.LOW_CONFIDENCE,
             f"'{query}' may be there ({relevant.labels[0]} {best:.2f}) but scores below "
             f"the threshold {config.detection.score_threshold:.2f}",
-            evidence={"candidates": seen_evidence(relevant), "labels": label_evidence,
-                      "score_threshold": config.detection.score_threshold},  # fmt: skip
+            evidence={
+                "candidates": seen_evidence(relevant),
+                "labels": label_evidence,
+                "score_threshold": config.detection.score_threshold,
+            },
             hints=(
                 "move closer or improve the view of the object",
-                f"relax the threshold: --set detection.score_threshold={max(best - 0.05, 0.05):.2f}",
+                f"relax the threshold: --set detection.score_threshold={relaxed:.2f}",
             ),
         )
     return SkillFailure(

@@ -39,5 +39,6 @@ class RedBlobDetector:
 
 @hookimpl
 def register_detectors(register):
-    register("red_blob", RedBlobDetector, params=RedBlobParams,
-             description="red pixels' bounding box")
+    register(
+        "red_blob", RedBlobDetector, params=RedBlobParams, description="red pixels' bounding box"
+    )
