@@ -38,3 +38,7 @@ pose:
   min_points: 30
   min_valid_fraction: 0.05
   max_points: 20000
+verification:
+  min_margin: 0.1                 # description's probability minus the best alternative's
+grounding:
+  ambiguity_margin: 0.1           # "the cup" with two cups scoring within this: AMBIGUOUS

@@ -22,9 +22,11 @@ from .failures import ConfigError
 __all__ = [
     "Config",
     "DetectionConfig",
+    "GroundingConfig",
     "PoseConfig",
     "RoleConfig",
     "SegmentationConfig",
+    "VerificationConfig",
     "build",
     "default_config_path",
     "load_config",
@@ -88,6 +90,20 @@ class PoseConfig:
 
 
 @dataclass(frozen=True)
+class VerificationConfig:
+    """Contrastive verification: the description must beat every alternative by a margin."""
+
+    min_margin: float = 0.1  # probability of the description minus the best alternative's
+
+
+@dataclass(frozen=True)
+class GroundingConfig:
+    """Choosing one object when the query says "the" and several remain."""
+
+    ambiguity_margin: float = 0.1  # AMBIGUOUS when the runner-up scores within this of the best
+
+
+@dataclass(frozen=True)
 class Config:
     detector: RoleConfig = RoleConfig("mobilenet_ssd")
     segmenter: RoleConfig = RoleConfig("u2netp")
@@ -96,6 +112,8 @@ class Config:
     detection: DetectionConfig = DetectionConfig()
     segmentation: SegmentationConfig = SegmentationConfig()
     pose: PoseConfig = PoseConfig()
+    verification: VerificationConfig = VerificationConfig()
+    grounding: GroundingConfig = GroundingConfig()
     model_cache: str | None = None  # default: $XDG_CACHE_HOME/vlaskills/models
 
     def role(self, name: str) -> RoleConfig:
@@ -150,8 +168,12 @@ def _apply_override(data: dict[str, Any], item: str) -> None:
     node[parts[-1]] = value
 
 
-def build(cls: type[T], data: Any, path: str) -> T:
-    """Fill dataclass ``cls`` from ``data``, checking keys and types; ``path`` prefixes errors."""
+def build(cls: type[T], data: Any, path: str, label: str = "config key") -> T:
+    """Fill dataclass ``cls`` from ``data``, checking keys and types.
+
+    ``path`` prefixes the dotted keys in errors; ``label`` names what a key is
+    ("config key", or "argument" for skill calls).
+    """
     where = path or "config"
     if data is None:
         data = {}
@@ -161,12 +183,12 @@ def build(cls: type[T], data: Any, path: str) -> T:
     unknown = sorted(set(data) - set(fields))
     if unknown:
         key = f"{path}.{unknown[0]}" if path else unknown[0]
-        raise ConfigError(f"unknown config key '{key}'; expected one of: {', '.join(fields)}")
+        raise ConfigError(f"unknown {label} '{key}'; expected one of: {', '.join(fields)}")
     hints = typing.get_type_hints(cls)
     values = {}
     for name, value in data.items():
         key = f"{path}.{name}" if path else name
-        values[name] = _coerce(hints[name], value, key)
+        values[name] = _coerce(hints[name], value, key, label)
     try:
         return cls(**values)
     except TypeError as exc:  # a required field is missing
@@ -195,7 +217,7 @@ def _role_config(value: Any, key: str) -> RoleConfig:
     return RoleConfig(value["backend"], params)
 
 
-def _coerce(kind: Any, value: Any, key: str) -> Any:
+def _coerce(kind: Any, value: Any, key: str, label: str = "config key") -> Any:
     origin = typing.get_origin(kind)
     args = typing.get_args(kind)
     if origin in (typing.Union, types.UnionType):
@@ -204,39 +226,39 @@ def _coerce(kind: Any, value: Any, key: str) -> Any:
         errors = []
         for option in (a for a in args if a is not type(None)):
             try:
-                return _coerce(option, value, key)
+                return _coerce(option, value, key, label)
             except ConfigError as exc:
                 errors.append(str(exc))
         raise ConfigError(errors[0])
     if kind is RoleConfig:
         return _role_config(value, key)
     if dataclasses.is_dataclass(kind):
-        return build(kind, value, key)  # type: ignore[arg-type]
+        return build(kind, value, key, label)  # type: ignore[arg-type]
     if kind is typing.Any:
         return value
     if origin in (Mapping, dict) or kind is dict:
         if not isinstance(value, Mapping):
-            raise ConfigError(f"config key '{key}': expected a mapping, got {value!r}")
+            raise ConfigError(f"{label} '{key}': expected a mapping, got {value!r}")
         return dict(value)
     if origin is tuple:
         if isinstance(value, str) or not isinstance(value, (list, tuple)):
             value = [value]
         item = args[0] if args else typing.Any
-        return tuple(_coerce(item, v, f"{key}[{i}]") for i, v in enumerate(value))
+        return tuple(_coerce(item, v, f"{key}[{i}]", label) for i, v in enumerate(value))
     if kind is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f"config key '{key}': expected true or false, got {value!r}")
+            raise ConfigError(f"{label} '{key}': expected true or false, got {value!r}")
         return value
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"config key '{key}': expected a number, got {value!r}")
+            raise ConfigError(f"{label} '{key}': expected a number, got {value!r}")
         return float(value)
     if kind is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"config key '{key}': expected an integer, got {value!r}")
+            raise ConfigError(f"{label} '{key}': expected an integer, got {value!r}")
         return value
     if kind is str:
         if not isinstance(value, str):
-            raise ConfigError(f"config key '{key}': expected a string, got {value!r}")
+            raise ConfigError(f"{label} '{key}': expected a string, got {value!r}")
         return value
-    raise ConfigError(f"config key '{key}': unsupported type {kind!r}")  # pragma: no cover
+    raise ConfigError(f"{label} '{key}': unsupported type {kind!r}")  # pragma: no cover

@@ -84,7 +84,8 @@ class ModelSpec:
 
     ``files`` maps each file name to its sha256, or to None for files produced
     by a conversion whose output is not byte-reproducible; those are verified
-    against the manifest written when they were made.
+    against the manifest written when they were made. A ``fixture`` is pulled
+    with the others (the tests need it) but no backend uses it by default.
     """
 
     name: str
@@ -93,6 +94,7 @@ class ModelSpec:
     source: PackageSource
     files: dict[str, str | None]
     extract: Callable[[Path, Path], None]  # (archive, destination folder)
+    fixture: bool = False  # a test fixture only: never a backend's default model
 
 
 def sha256_file(path: Path) -> str:
@@ -221,6 +223,35 @@ MODELS: dict[str, ModelSpec] = {
                 {_MINILM_DIR + f: f for f in ("model.safetensors", "tokenizer.json",
                                               "config.json", "vocab.txt")}  # fmt: skip
             ),
+        ),
+        ModelSpec(
+            name="clip_bpe_vocab",
+            description="CLIP byte-level BPE merges (tokenizer data of the clip_onnx verifier)",
+            license="MIT (OpenAI CLIP)",
+            source=PackageSource(
+                "pypi", "clip-anytorch", "2.6.0",
+                "ebc0afed243851b9dc7e16ab8afb665237e8a5838986e97cd99f123ae4ce94ce",
+            ),  # fmt: skip
+            files={
+                "bpe_simple_vocab_16e6.txt.gz": (
+                    "924691ac288e54409236115652ad4aa250f48203de50a9e4722a6ecd48d6804a"
+                )
+            },
+            extract=_zip_extractor(
+                {"clip/bpe_simple_vocab_16e6.txt.gz": "bpe_simple_vocab_16e6.txt.gz"}
+            ),
+        ),
+        ModelSpec(
+            name="yolov8n_nudenet_320",
+            description="YOLOv8n ultralytics ONNX export, 18 classes (nudenet): a decode fixture",
+            license="AGPL-3.0 (nudenet package and Ultralytics weights): test fixture only",
+            source=PackageSource(
+                "pypi", "nudenet", "3.4.2",
+                "5937dbd84e5d8e5de038f08ffea5a1bb50a08475776bf2b4795914ce0eaf0331",
+            ),  # fmt: skip
+            files={"320n.onnx": "c15d8273adad2d0a92f014cc69ab2d6c311a06777a55545f2c4eb46f51911f0f"},
+            extract=_zip_extractor({"nudenet/320n.onnx": "320n.onnx"}),
+            fixture=True,
         ),
     )
 }

@@ -1,41 +1,244 @@
-"""onnxruntime sessions with execution-provider preference and a logged fallback."""
+"""onnxruntime sessions: execution-provider preference, logged fallback, FP16 inputs, warm-up.
+
+Providers are tried in the order the config lists them (typically TensorRT,
+CUDA, CPU). One this onnxruntime build lacks is skipped with a log line that
+says so; CPU is always appended last so a robot without a GPU still runs.
+After the session is built, the providers it actually uses are logged, and a
+requested GPU provider that onnxruntime dropped (missing CUDA/cuDNN/TensorRT
+libraries, an unsupported graph) is logged as a warning naming the fallback.
+
+TensorRT engines take minutes to build; with ``trt_cache_dir`` set they are
+cached on disk (``trt_engine_cache_enable``) and reused across processes.
+
+:class:`OnnxModel` wraps a session with its signature: inputs are cast to the
+dtypes the model declares (an FP16 export gets float16 tensors, an int32 text
+encoder int32 ids), and float16 outputs come back as float32.
+"""
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..failures import BackendError
+import numpy as np
 
-__all__ = ["create_session"]
+from ..failures import BackendError, ModelMissingError
+
+__all__ = [
+    "GRAPH_OPTIMIZATION_LEVELS",
+    "OnnxModel",
+    "RuntimeParams",
+    "TensorInfo",
+    "choose_providers",
+    "create_session",
+    "load_onnx_model",
+]
 
 log = logging.getLogger(__name__)
 
+CPU = "CPUExecutionProvider"
+CUDA = "CUDAExecutionProvider"
+TENSORRT = "TensorrtExecutionProvider"
+GRAPH_OPTIMIZATION_LEVELS = ("disable", "basic", "extended", "all")
+# onnxruntime's type strings → numpy dtypes
+_DTYPES: dict[str, Any] = {
+    "tensor(float)": np.float32,
+    "tensor(float16)": np.float16,
+    "tensor(double)": np.float64,
+    "tensor(int64)": np.int64,
+    "tensor(int32)": np.int32,
+    "tensor(uint8)": np.uint8,
+    "tensor(int8)": np.int8,
+    "tensor(bool)": np.bool_,
+}
 
-def create_session(path: Path, providers: Sequence[str], threads: int = 0) -> Any:
+
+@dataclass(frozen=True)
+class RuntimeParams:
+    """How a backend's ONNX files run: config section ``<role>.<backend>.runtime``."""
+
+    # preference order; unavailable ones are skipped (logged), CPU is always the last resort
+    providers: tuple[str, ...] = (CUDA, CPU)
+    threads: int = 0  # intra-op threads on CPU; 0: onnxruntime decides
+    graph_optimization: str = "all"  # one of GRAPH_OPTIMIZATION_LEVELS
+    warmup_runs: int = 1  # inference runs on load, so the first frame is not the slow one
+    cuda_device: int = 0
+    trt_cache_dir: str = ""  # TensorRT engine + timing cache folder ("" = no engine cache)
+    trt_fp16: bool = False  # let TensorRT build FP16 engines from an FP32 model
+
+    def __post_init__(self) -> None:
+        if self.graph_optimization not in GRAPH_OPTIMIZATION_LEVELS:
+            raise ValueError(
+                f"graph_optimization: expected one of {', '.join(GRAPH_OPTIMIZATION_LEVELS)}, "
+                f"got {self.graph_optimization!r}"
+            )
+        if self.threads < 0 or self.warmup_runs < 0:
+            raise ValueError("threads and warmup_runs: expected integers >= 0")
+
+
+def choose_providers(
+    requested: Sequence[str], available: Sequence[str]
+) -> tuple[list[str], list[str]]:
+    """(providers to ask onnxruntime for, in order; a reason for each one skipped)."""
+    chosen = [p for p in dict.fromkeys(requested) if p in available]
+    reasons = [
+        f"{p} is not available in this onnxruntime build (it has: {', '.join(available)})"
+        for p in dict.fromkeys(requested)
+        if p not in available
+    ]
+    if CPU not in chosen:
+        chosen.append(CPU)
+    return chosen, reasons
+
+
+def _provider_options(name: str, runtime: RuntimeParams) -> dict[str, Any]:
+    if name == TENSORRT:
+        options: dict[str, Any] = {"device_id": runtime.cuda_device}
+        if runtime.trt_cache_dir:
+            cache = Path(runtime.trt_cache_dir).expanduser()
+            cache.mkdir(parents=True, exist_ok=True)
+            options.update(
+                trt_engine_cache_enable=True,
+                trt_engine_cache_path=str(cache),
+                trt_timing_cache_enable=True,
+                trt_timing_cache_path=str(cache),
+            )
+        if runtime.trt_fp16:
+            options["trt_fp16_enable"] = True
+        return options
+    if name == CUDA:
+        return {"device_id": runtime.cuda_device}
+    return {}
+
+
+def create_session(
+    path: Path,
+    providers: Sequence[str],
+    threads: int = 0,
+    *,
+    runtime: RuntimeParams | None = None,
+) -> Any:
     """An InferenceSession over the first available of ``providers`` (preference order).
 
-    Providers this onnxruntime build lacks are skipped with a log line saying
-    so; CPU is always appended last so a robot without a GPU still runs.
-    ``threads`` = 0 lets onnxruntime choose.
+    ``threads`` = 0 lets onnxruntime choose. ``runtime`` adds the graph
+    optimisation level, the CUDA device and the TensorRT engine cache; its own
+    ``providers``/``threads`` are ignored in favour of the positional ones.
     """
     import onnxruntime as ort  # heavy: imported on load, never at plugin import
 
-    available = set(ort.get_available_providers())
-    chosen = [p for p in providers if p in available]
-    for missing in (p for p in providers if p not in available):
-        log.info("%s: provider %s is not available in this onnxruntime", path.name, missing)
-    if "CPUExecutionProvider" not in chosen:
-        chosen.append("CPUExecutionProvider")
+    runtime = runtime or RuntimeParams()
+    chosen, reasons = choose_providers(providers, ort.get_available_providers())
+    for reason in reasons:
+        log.info("%s: %s", path.name, reason)
     options = ort.SessionOptions()
     options.log_severity_level = 3  # warnings from graph optimisers are noise to users
     if threads > 0:
         options.intra_op_num_threads = threads
+    levels = ort.GraphOptimizationLevel
+    options.graph_optimization_level = {
+        "disable": levels.ORT_DISABLE_ALL, "basic": levels.ORT_ENABLE_BASIC,
+        "extended": levels.ORT_ENABLE_EXTENDED, "all": levels.ORT_ENABLE_ALL,
+    }[runtime.graph_optimization]  # fmt: skip
+    with_options = [(p, _provider_options(p, runtime)) for p in chosen]
     try:
-        session = ort.InferenceSession(str(path), sess_options=options, providers=chosen)
+        session = ort.InferenceSession(str(path), sess_options=options, providers=with_options)
     except Exception as exc:  # onnxruntime raises its own unrelated exception types
-        raise BackendError(f"onnxruntime cannot load {path}: {exc}") from exc
-    log.info("%s: running on %s", path.name, ", ".join(session.get_providers()))
+        raise BackendError(
+            f"onnxruntime cannot load {path}: {exc}",
+            hints=[f"check the file with: vlaskills models check {path} --role ROLE"],
+        ) from exc
+    used = session.get_providers()
+    for dropped in (p for p in chosen if p not in used):
+        log.warning("%s: %s was requested and is installed but onnxruntime could not use it "
+                    "(missing GPU libraries or unsupported nodes); running on %s",
+                    path.name, dropped, ", ".join(used))  # fmt: skip
+    log.info("%s: running on %s", path.name, ", ".join(used))
     return session
+
+
+@dataclass(frozen=True)
+class TensorInfo:
+    """One declared input or output: name, onnxruntime type string, shape (int, str or None)."""
+
+    name: str
+    type: str
+    shape: tuple[int | str | None, ...]
+
+    @property
+    def dtype(self) -> Any:
+        return _DTYPES.get(self.type, np.float32)
+
+    def static_dim(self, axis: int) -> int | None:
+        """The axis' size when fixed in the file, else None (dynamic)."""
+        dim = self.shape[axis] if -len(self.shape) <= axis < len(self.shape) else None
+        return dim if isinstance(dim, int) and dim > 0 else None
+
+
+class OnnxModel:
+    """A loaded ONNX file: its session, signature, metadata and the providers in use."""
+
+    def __init__(self, session: Any, path: Path) -> None:
+        self.session = session
+        self.path = path
+        self.inputs = {
+            i.name: TensorInfo(i.name, i.type, tuple(i.shape)) for i in session.get_inputs()
+        }
+        self.outputs = {
+            o.name: TensorInfo(o.name, o.type, tuple(o.shape)) for o in session.get_outputs()
+        }
+        self.metadata: dict[str, str] = dict(session.get_modelmeta().custom_metadata_map)
+
+    @property
+    def providers(self) -> list[str]:
+        providers: list[str] = self.session.get_providers()
+        return providers
+
+    def run(
+        self, feeds: Mapping[str, np.ndarray], outputs: Sequence[str] | None = None
+    ) -> dict[str, np.ndarray]:
+        """Cast ``feeds`` to the declared dtypes, run; outputs by name (float16 → float32)."""
+        cast = {}
+        for name, value in feeds.items():
+            info = self.inputs.get(name)
+            if info is None:
+                raise BackendError(
+                    f"{self.path.name} has no input '{name}'; it has: {', '.join(self.inputs)}"
+                )
+            cast[name] = np.ascontiguousarray(value, dtype=info.dtype)
+        names = list(outputs) if outputs is not None else list(self.outputs)
+        try:
+            values = self.session.run(names, cast)
+        except Exception as exc:  # onnxruntime's own exception types
+            raise BackendError(f"{self.path.name} failed to run: {exc}") from exc
+        return {
+            n: v.astype(np.float32) if v.dtype == np.float16 else v
+            for n, v in zip(names, values, strict=True)
+        }
+
+    def warm_up(self, feeds: Mapping[str, np.ndarray], runs: int) -> float:
+        """Run ``runs`` times (CUDA kernels, TensorRT engines, arenas); returns the last ms."""
+        elapsed = 0.0
+        for _ in range(runs):
+            start = time.perf_counter()
+            self.run(feeds)
+            elapsed = (time.perf_counter() - start) * 1000
+        if runs:
+            log.info("%s: warm-up run %.1f ms on %s", self.path.name, elapsed, self.providers[0])
+        return elapsed
+
+
+def load_onnx_model(path: str | Path, runtime: RuntimeParams, *, key: str) -> OnnxModel:
+    """Open ``path`` with ``runtime``; ``key`` is the config key naming the file (for errors)."""
+    file = Path(path).expanduser() if path else None
+    if file is None or not file.is_file():
+        raise ModelMissingError(
+            f"{key}: " + (f"file {file} does not exist" if file else "no ONNX file is set"),
+            hints=[f"export the model to ONNX and set {key}=/path/to/model.onnx "
+                   "(see docs/gpu.md); check it with `vlaskills models check`"],
+        )  # fmt: skip
+    session = create_session(file, runtime.providers, runtime.threads, runtime=runtime)
+    return OnnxModel(session, file)

@@ -3,6 +3,8 @@
     detect → keep what the query's words mean (text matcher) → threshold + NMS
     → choose the best → segment → pose (with depth)
 
+Queries with attributes or relations ("the red cup left of the bottle") are
+handed to GroundQuery, which filters and selects among the same candidates.
 Misses are results: NOT_FOUND when no detection means the query (with what
 *was* seen and the words the detector knows), LOW_CONFIDENCE when the object
 is there but below the threshold.
@@ -10,7 +12,7 @@ is there but below the threshold.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -18,50 +20,16 @@ from ..config import Config
 from ..failures import FailureCode, SkillFailure
 from ..perception.boxes import nms, select
 from ..perception.geometry import estimate_pose
-from ..perception.masks import box_masks, mask_area, mask_centroid
+from ..perception.masks import box_masks
+from ..perception.query_parser import parse_query
 from ..runtime import Perception
 from ..timing import Timings
 from ..types import Detections, Frame, Pose6D, TextMatch
+from .results import FindResult, FoundObject
 
-__all__ = ["FindResult", "FoundObject", "find_object", "validate_query"]
+__all__ = ["Detected", "FindResult", "FoundObject", "detect_noun", "find_object", "validate_query"]
 
 MAX_QUERY_CHARS = 300
-
-
-@dataclass(frozen=True, eq=False)
-class FoundObject:
-    """One located object. bbox: pixel xyxy; mask: HxW bool (not serialised)."""
-
-    bbox: tuple[float, float, float, float]
-    score: float
-    label: str
-    query: str
-    mask: np.ndarray
-    mask_source: str  # the segmenter that produced the mask ("box" after a fallback)
-    pose: Pose6D | None = None
-
-    @property
-    def mask_area(self) -> int:
-        return mask_area(self.mask)
-
-    @property
-    def mask_centroid(self) -> tuple[float, float] | None:
-        return mask_centroid(self.mask)
-
-
-@dataclass(frozen=True, eq=False)
-class FindResult:
-    """The chosen target, the ranked candidates (target first) and how the query was read."""
-
-    query: str
-    target: FoundObject
-    candidates: tuple[FoundObject, ...]
-    label_matches: tuple[TextMatch, ...]
-    seen: Detections  # everything above the evidence threshold, any label
-    frame_id: str
-    stamp: float
-    pose_failure: SkillFailure | None = None  # why there is no pose although depth was given
-    extras: dict[str, object] = field(default_factory=dict)
 
 
 def validate_query(query: str) -> SkillFailure | None:
@@ -80,6 +48,96 @@ def validate_query(query: str) -> SkillFailure | None:
     return None
 
 
+@dataclass(frozen=True, eq=False)
+class Detected:
+    """What one detector pass holds for a noun phrase."""
+
+    noun: str
+    raw: Detections  # every candidate the detector returned (reused for reference nouns)
+    seen: Detections  # any label, above the evidence threshold, after NMS
+    matches: tuple[TextMatch, ...]  # the labels the noun may mean
+    relevant: Detections  # matching labels above the evidence threshold
+    strong: Detections  # matching labels above the score threshold, one box per object
+
+
+def detect_noun(
+    perception: Perception,
+    frame: Frame,
+    noun: str,
+    timings: Timings,
+    raw: Detections | None = None,
+) -> Detected | SkillFailure:
+    """Detect (or reuse ``raw``) and keep the detections whose label ``noun`` means.
+
+    ``noun`` "object" means any label. Returns NOT_FOUND when no label of a
+    closed-set detector means the noun.
+    """
+    config = perception.config.detection
+    detector = perception.detector
+    with timings.stage("load"):
+        detector.load()
+    vocabulary = detector.vocabulary
+    matches: tuple[TextMatch, ...] = ()
+    if vocabulary is None:  # open vocabulary: the detector reads the noun itself
+        raw = detector.detect(frame.rgb, prompts=[noun], timings=timings)
+        wanted = set(raw.labels)
+    else:
+        if raw is None:
+            raw = detector.detect(frame.rgb, timings=timings)
+        with timings.stage("text_match"):
+            if noun == "object":
+                matches = tuple(TextMatch(noun, v, 1.0, "any") for v in vocabulary)
+            else:
+                perception.text_matcher.load()
+                matches = perception.text_matcher.match(noun, vocabulary)
+        wanted = {m.label for m in matches}
+    with timings.stage("select"):
+        seen = select(raw, config.evidence_threshold, config.nms_iou, config.max_detections)
+        if vocabulary is not None and not matches:
+            return _no_label_failure(noun, vocabulary, seen)
+        relevant = seen[np.array([label in wanted for label in seen.labels], dtype=bool)]
+        strong = relevant[relevant.scores >= config.score_threshold]
+        # one object may score as several matching labels (Mug and Coffee cup): keep the best
+        strong = strong[nms(strong.xyxy, strong.scores, config.nms_iou)]
+    return Detected(noun, raw, seen, matches, relevant, strong)
+
+
+def locate(
+    perception: Perception,
+    frame: Frame,
+    detections: Detections,
+    query: str,
+    timings: Timings,
+    with_pose: bool,
+) -> tuple[list[FoundObject], dict[int, SkillFailure]]:
+    """Segment every detection; with depth, give each a pose (failures by index)."""
+    with timings.stage("segment"):
+        masks, sources = _segment(perception, frame, detections.xyxy)
+    found = []
+    failures: dict[int, SkillFailure] = {}
+    for i in range(len(detections)):
+        pose = None
+        if with_pose and frame.depth is not None:
+            with timings.stage("pose"):
+                outcome = estimate_pose(frame, masks[i], perception.config.pose)
+            if isinstance(outcome, Pose6D):
+                pose = outcome
+            else:
+                failures[i] = outcome
+        found.append(
+            FoundObject(
+                bbox=tuple(float(v) for v in detections.xyxy[i]),  # type: ignore[arg-type]
+                score=float(detections.scores[i]),
+                label=detections.labels[i],
+                query=query,
+                mask=masks[i],
+                mask_source=sources[i],
+                pose=pose,
+            )
+        )
+    return found, failures
+
+
 def find_object(
     perception: Perception,
     frame: Frame,
@@ -93,65 +151,45 @@ def find_object(
         return failure
     query = query.strip()
     timings = timings or Timings()
-    config = perception.config
-    detector = perception.detector
-    with timings.stage("load"):
-        detector.load()
+    parsed = parse_query(query)
+    if (not parsed.is_plain or parsed.unparsed) and not _is_label(query, perception):
+        from .ground_query import ground_query
 
-    vocabulary = detector.vocabulary
-    matches: tuple[TextMatch, ...] = ()
-    if vocabulary is None:  # open vocabulary: the detector reads the query itself
-        raw = detector.detect(frame.rgb, prompts=[query], timings=timings)
-        wanted = set(raw.labels)
-    else:
-        raw = detector.detect(frame.rgb, timings=timings)
-        with timings.stage("text_match"):
-            perception.text_matcher.load()
-            matches = perception.text_matcher.match(query, vocabulary)
-        wanted = {m.label for m in matches}
-
-    with timings.stage("select"):
-        seen = select(
-            raw,
-            config.detection.evidence_threshold,
-            config.detection.nms_iou,
-            config.detection.max_detections,
-        )
-        if vocabulary is not None and not matches:
-            return _no_label_failure(query, vocabulary, seen)
-        relevant = seen[np.array([label in wanted for label in seen.labels], dtype=bool)]
-        strong = relevant[relevant.scores >= config.detection.score_threshold]
-        # one object may score as several matching labels (Mug and Coffee cup): keep the best
-        strong = strong[nms(strong.xyxy, strong.scores, config.detection.nms_iou)]
-    if len(strong) == 0:
-        return _miss_failure(query, matches, relevant, seen, config)
-
-    with timings.stage("segment"):
-        masks, sources = _segment(perception, frame, strong.xyxy)
-    candidates = [
-        FoundObject(
-            bbox=tuple(float(v) for v in strong.xyxy[i]),  # type: ignore[arg-type]
-            score=float(strong.scores[i]),
-            label=strong.labels[i],
-            query=query,
-            mask=masks[i],
-            mask_source=sources[i],
-        )
-        for i in range(len(strong))
-    ]
+        return ground_query(perception, frame, query, with_pose=with_pose, timings=timings)
+    detected = detect_noun(perception, frame, parsed.noun, timings)
+    if isinstance(detected, SkillFailure):
+        return detected
+    if len(detected.strong) == 0:
+        return miss_failure(query, detected, perception.config)
+    # only the target gets a pose: candidates are alternatives, not destinations
+    candidates, _ = locate(perception, frame, detected.strong, query, timings, with_pose=False)
     target = candidates[0]
     pose_failure = None
     if with_pose and frame.depth is not None:
         with timings.stage("pose"):
-            pose = estimate_pose(frame, target.mask, config.pose)
+            pose = estimate_pose(frame, target.mask, perception.config.pose)
         if isinstance(pose, SkillFailure):
             pose_failure = pose
         else:
-            target = _with_pose(target, pose)
+            target = with_pose_of(target, pose)
             candidates[0] = target
     return FindResult(
-        query, target, tuple(candidates), matches, seen, frame.frame_id, frame.stamp, pose_failure
+        query,
+        target,
+        tuple(candidates),
+        detected.matches,
+        detected.seen,
+        frame.frame_id,
+        frame.stamp,
+        pose_failure,
     )
+
+
+def _is_label(query: str, perception: Perception) -> bool:
+    """A label that reads like an attribute ("red blob", "High heels") is still just a label."""
+    vocabulary = perception.detector.vocabulary or ()
+    words = [w for w in query.lower().split() if w not in ("the", "a", "an", "any")]
+    return " ".join(words) in {label.lower() for label in vocabulary}
 
 
 def _segment(
@@ -182,10 +220,8 @@ def _segment(
     return masks, sources
 
 
-def _with_pose(found: FoundObject, pose: Pose6D) -> FoundObject:
-    return FoundObject(
-        found.bbox, found.score, found.label, found.query, found.mask, found.mask_source, pose
-    )
+def with_pose_of(found: FoundObject, pose: Pose6D) -> FoundObject:
+    return replace(found, pose=pose)
 
 
 def seen_evidence(seen: Detections, limit: int = 8) -> list[dict[str, object]]:
@@ -224,13 +260,9 @@ def _no_label_failure(query: str, vocabulary: tuple[str, ...], seen: Detections)
     )
 
 
-def _miss_failure(
-    query: str,
-    matches: tuple[TextMatch, ...],
-    relevant: Detections,
-    seen: Detections,
-    config: Config,
-) -> SkillFailure:
+def miss_failure(query: str, detected: Detected, config: Config) -> SkillFailure:
+    """NOT_FOUND or LOW_CONFIDENCE for a noun with no strong detection."""
+    matches, relevant, seen = detected.matches, detected.relevant, detected.seen
     label_evidence = [
         {"label": m.label, "similarity": round(m.similarity, 3), "method": m.method}
         for m in matches

@@ -1,0 +1,80 @@
+"""What skills return: located objects and the answer to a find (typed, JSON at the edge)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..failures import SkillFailure
+from ..perception.masks import mask_area, mask_centroid
+from ..perception.query_parser import ParsedQuery
+from ..perception.relations import Placed
+from ..types import Detections, Pose6D, TextMatch
+
+__all__ = ["FindResult", "FoundObject", "Grounding"]
+
+
+@dataclass(frozen=True, eq=False)
+class FoundObject:
+    """One located object. bbox: pixel xyxy; mask: HxW bool (not serialised)."""
+
+    bbox: tuple[float, float, float, float]
+    score: float
+    label: str
+    query: str
+    mask: np.ndarray
+    mask_source: str  # the segmenter that produced the mask ("box" after a fallback)
+    pose: Pose6D | None = None
+
+    @property
+    def mask_area(self) -> int:
+        return mask_area(self.mask)
+
+    @property
+    def mask_centroid(self) -> tuple[float, float] | None:
+        return mask_centroid(self.mask)
+
+    def placed(self) -> Placed:
+        pose = self.pose
+        return Placed(
+            self.bbox,
+            self.mask_area,
+            None if pose is None else pose.position,
+            None if pose is None else pose.extents,
+        )
+
+    def evidence(self) -> dict[str, object]:
+        """A JSON-ready summary for failure evidence."""
+        out: dict[str, object] = {
+            "label": self.label,
+            "score": round(self.score, 3),
+            "bbox": [round(v, 1) for v in self.bbox],
+        }
+        if self.pose is not None:
+            out["position"] = [round(v, 3) for v in self.pose.position]
+        return out
+
+
+@dataclass(frozen=True)
+class Grounding:
+    """How an attributed or relational query picked its target."""
+
+    parsed: ParsedQuery
+    steps: tuple[str, ...]  # each constraint applied, in order, with what it kept
+    unevaluated: tuple[str, ...]  # constraints that could not be applied, and why
+
+
+@dataclass(frozen=True, eq=False)
+class FindResult:
+    """The chosen target, the ranked candidates (target first) and how the query was read."""
+
+    query: str
+    target: FoundObject
+    candidates: tuple[FoundObject, ...]
+    label_matches: tuple[TextMatch, ...]
+    seen: Detections  # everything above the evidence threshold, any label
+    frame_id: str
+    stamp: float
+    pose_failure: SkillFailure | None = None  # why there is no pose although depth was given
+    grounding: Grounding | None = None
