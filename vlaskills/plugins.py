@@ -35,6 +35,7 @@ log = logging.getLogger(__name__)
 ENTRY_POINT_GROUP = "vlaskills"
 DEFAULT_PLUGINS = (
     "vlaskills.perception_plugins.mobilenet_ssd",
+    "vlaskills.perception_plugins.annotations",
     "vlaskills.perception_plugins.u2netp",
     "vlaskills.perception_plugins.classic_segmenters",
     "vlaskills.perception_plugins.text_matcher",

@@ -10,7 +10,7 @@ and returns ``logits`` ``[B, 900, 256]`` (raw, per query and text token) and
 ``boxes`` ``[B, 900, 4]`` (normalised cx, cy, w, h). The text inputs come from
 :mod:`.grounding_text`; the image is resized as the original's
 ``RandomResize([800], max_size=1333)`` (shorter side 800, longer at most
-1333; bilinear), or stretched to the export's size when its H and W are fixed.
+1333; PIL bilinear), or stretched to the export's size when its H and W are fixed.
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ from .grounding_text import (
 )
 from .onnx_session import OnnxModel, RuntimeParams, load_onnx_model
 from .onnx_signatures import require
+from .pil_resize import pil_resize
 
 __all__ = ["GroundingDinoOnnx", "GroundingDinoOnnxParams", "resized_size"]
 
@@ -123,17 +124,12 @@ class GroundingDinoOnnx:
 
     def preprocess_image(self, rgb: np.ndarray) -> np.ndarray:
         """HxWx3 uint8 RGB → (1, 3, H', W') float32, resized and ImageNet-normalised."""
-        import cv2
-
         h, w = rgb.shape[:2]
         if self._fixed_size is not None:
             new_h, new_w = self._fixed_size
         else:
             new_h, new_w = resized_size(h, w, self.params.shorter_side, self.params.max_size)
-        if (new_h, new_w) != (h, w):
-            shrink = new_h * new_w < h * w  # area averaging stands in for PIL's antialiasing
-            rgb = cv2.resize(rgb, (new_w, new_h),
-                             interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)  # fmt: skip
+        rgb = pil_resize(rgb, new_w, new_h, "bilinear")
         image = (rgb.astype(np.float32) * np.float32(1 / 255) - IMAGENET_MEAN) / IMAGENET_STD
         return np.ascontiguousarray(image.transpose(2, 0, 1)[None])
 
@@ -172,8 +168,10 @@ class GroundingDinoOnnx:
         xyxy[:, [1, 3]] = xyxy[:, [1, 3]].clip(0, height)
         order = np.argsort(-found.scores, kind="stable")
         labels = tuple(text.prompts[int(found.prompt_ids[i])] for i in order)
-        ordered = GroundedPhrases(found.queries[order], found.prompt_ids[order],
-                                  found.scores[order], tuple(found.phrases[i] for i in order))  # fmt: skip
+        phrases = tuple(found.phrases[i] for i in order)
+        ordered = GroundedPhrases(
+            found.queries[order], found.prompt_ids[order], found.scores[order], phrases
+        )
         return Detections(xyxy[order], found.scores[order], labels), ordered
 
     def detect(

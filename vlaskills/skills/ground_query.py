@@ -20,7 +20,7 @@ from ..timing import Timings
 from ..types import Frame
 from .find_object import detect_noun, locate, miss_failure, validate_query
 from .results import FindResult, FoundObject, Grounding
-from .verify_object import score_description
+from .verify_object import PALETTE, score_description
 
 __all__ = ["ground_query"]
 
@@ -177,14 +177,14 @@ def _filter_colour(
             verdict = score_description(perception, frame, candidate, description)
         except VlaskillsError as exc:
             return exc.to_failure({"candidates": [c.evidence() for c in candidates]})
-        best = verdict.scores[0][0]
-        seen.append({**candidate.evidence(), "colour": best, "scores": dict(verdict.scores[:3])})
+        colour = next((w for w in verdict.scores[0][0].split() if w in PALETTE), "?")
+        seen.append({**candidate.evidence(), "colour": colour, "scores": dict(verdict.scores[:3])})
         if verdict.passed:
             kept.append(candidate)
     steps.append(f"colour {' '.join(parsed.colours)}: kept {len(kept)} of {len(candidates)}")
     if kept:
         return kept
-    names = ", ".join(f"{s['colour']} {s['label']}".lower() for s in seen)
+    names = ", ".join(f"{s['colour']} {s['label']} {s['score']:.2f}".lower() for s in seen)
     return SkillFailure(
         FailureCode.NOT_FOUND,
         f"no {description} in view; saw: {names}",
