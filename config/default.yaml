@@ -42,3 +42,15 @@ verification:
   min_margin: 0.1                 # description's probability minus the best alternative's
 grounding:
   ambiguity_margin: 0.1           # "the cup" with two cups scoring within this: AMBIGUOUS
+frames:
+  base_frame: ""                  # e.g. base_link: poses are then also given in it
+  camera_translation: [0.0, 0.0, 0.0]     # camera optical frame origin in the base frame (m)
+  camera_rotation: [0.0, 0.0, 0.0, 1.0]   # its orientation, quaternion xyzw
+grasp:
+  max_opening: 0.085              # metres (a 2F-85-class parallel gripper)
+  min_opening: 0.0
+  clearance: 0.01
+  finger_depth: 0.03
+  pre_grasp_distance: 0.10
+  max_reach: 0.0                  # metres from the base; 0: not checked
+  upright_tolerance_deg: 30.0

@@ -28,6 +28,12 @@ from .failures import (
 log = logging.getLogger("vlaskills")
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
+_SKILL_OF = {
+    "find": "find_object",
+    "localize": "localize_pose",
+    "verify": "verify_object",
+    "grasp": "propose_grasp",
+}
 
 
 class UsageError(Exception):
@@ -95,6 +101,18 @@ def build_parser() -> argparse.ArgumentParser:
     _frame_args(localize, depth_required=True)
     _common(localize)
 
+    grasp = sub.add_parser("grasp", help="a parallel-gripper grasp for an object (needs depth)")
+    _frame_args(grasp, depth_required=True)
+    grasp.add_argument("--max-opening", type=float, default=0.0, help="gripper opening in m")
+    _common(grasp)
+
+    verify = sub.add_parser("verify", help="check an object against a description")
+    verify.add_argument("image", help="colour image")
+    verify.add_argument("--query", required=True, help="the description, e.g. 'red cup'")
+    verify.add_argument("--box", metavar="X1,Y1,X2,Y2", help="the object's box (else: found)")
+    verify.add_argument("--object", default="", help="what to find (default: the noun)")
+    _common(verify)
+
     plugins = sub.add_parser("plugins", help="list backends by role")
     _common(plugins)
 
@@ -134,11 +152,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     handlers: dict[str, Callable[[argparse.Namespace], int]] = {
         "find": _cmd_find,
         "localize": _cmd_localize,
+        "verify": _cmd_verify,
+        "grasp": _cmd_grasp,
         "plugins": _cmd_plugins,
         "models": _cmd_models,
         "bench": _cmd_bench,
     }
-    skill = {"find": "find_object", "localize": "localize_pose"}.get(args.command, args.command)
+    skill = _SKILL_OF.get(args.command, args.command)
     try:
         return handlers[args.command](args)
     except (ConfigError, InputError) as exc:
@@ -172,20 +192,14 @@ def _perception(args: argparse.Namespace) -> Any:
     return Perception.from_config(args.config, args.overrides)
 
 
-def _cmd_find(args: argparse.Namespace, skill: str = "find_object") -> int:
-    from .io import load_frame
+def _run_skill(args: argparse.Namespace, skill: str, skill_args: dict[str, Any], frame: Any) -> int:
     from .jsonio import envelope
-    from .skills.find_object import find_object, validate_query
+    from .skills.registry import run_skill
     from .timing import Timings
 
-    if failure := validate_query(args.query):  # before any model loads
-        return _report(args, skill, failure, EXIT_USAGE)
     perception = _perception(args)
-    frame = load_frame(args.image, args.depth, args.intrinsics, args.depth_scale, args.frame_id)
     timings = Timings()
-    outcome = find_object(perception, frame, args.query, timings=timings)
-    if not isinstance(outcome, SkillFailure) and skill == "localize_pose" and outcome.pose_failure:
-        outcome = outcome.pose_failure
+    outcome = run_skill(skill, perception, frame, skill_args, timings)
     if isinstance(outcome, SkillFailure):
         if args.json:
             print(json.dumps(envelope(skill, outcome, timings.rounded())))
@@ -196,12 +210,54 @@ def _cmd_find(args: argparse.Namespace, skill: str = "find_object") -> int:
     if args.json:
         print(json.dumps(envelope(skill, outcome, timings.rounded())))
     else:
-        _print_found(outcome)
+        _print_outcome(outcome)
     return EXIT_OK
 
 
+def _cmd_find(args: argparse.Namespace) -> int:
+    from .io import load_frame
+    from .skills.find_object import validate_query
+
+    if failure := validate_query(args.query):  # before any model loads
+        return _report(args, "find_object", failure, EXIT_USAGE)
+    frame = load_frame(args.image, args.depth, args.intrinsics, args.depth_scale, args.frame_id)
+    return _run_skill(args, "find_object", {"query": args.query}, frame)
+
+
 def _cmd_localize(args: argparse.Namespace) -> int:
-    return _cmd_find(args, skill="localize_pose")
+    from .io import load_frame
+    from .skills.find_object import validate_query
+
+    if failure := validate_query(args.query):
+        return _report(args, "localize_pose", failure, EXIT_USAGE)
+    frame = load_frame(args.image, args.depth, args.intrinsics, args.depth_scale, args.frame_id)
+    return _run_skill(args, "localize_pose", {"query": args.query}, frame)
+
+
+def _cmd_grasp(args: argparse.Namespace) -> int:
+    from .io import load_frame
+    from .skills.find_object import validate_query
+
+    if failure := validate_query(args.query):
+        return _report(args, "propose_grasp", failure, EXIT_USAGE)
+    frame = load_frame(args.image, args.depth, args.intrinsics, args.depth_scale, args.frame_id)
+    skill_args = {"query": args.query, "max_opening": args.max_opening}
+    return _run_skill(args, "propose_grasp", skill_args, frame)
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from .io import load_frame
+    from .skills.find_object import validate_query
+
+    if failure := validate_query(args.query):
+        return _report(args, "verify_object", failure, EXIT_USAGE)
+    skill_args: dict[str, Any] = {"description": args.query, "query": args.object}
+    if args.box:
+        try:
+            skill_args["box"] = [float(v) for v in args.box.split(",")]
+        except ValueError:
+            raise InputError(f"--box: expected x1,y1,x2,y2 in pixels, got {args.box!r}") from None
+    return _run_skill(args, "verify_object", skill_args, load_frame(args.image))
 
 
 def _write_annotation(path: Path, frame: Any, result: Any) -> None:
@@ -212,6 +268,43 @@ def _write_annotation(path: Path, frame: Any, result: Any) -> None:
     image = annotate(frame.rgb, result, frame.intrinsics)
     if not cv2.imwrite(str(path), image[:, :, ::-1]):
         raise InputError(f"--annotate: cannot write {path}")
+
+
+def _print_outcome(outcome: Any) -> None:
+    from .skills.localize_pose import Localization
+    from .skills.registry import GraspPlan, VerifiedObject
+
+    if isinstance(outcome, GraspPlan):
+        g = outcome.grasp
+        _print_target(outcome.localization.target, outcome.localization.pose)
+        print(
+            f"  grasp: {g.strategy}, open {g.width * 100:.1f} cm, approach "
+            f"[{', '.join(f'{v:.2f}' for v in g.approach)}], at "
+            f"[{', '.join(f'{v:.3f}' for v in g.pose.position)}] m"
+        )
+    elif isinstance(outcome, Localization):
+        _print_target(outcome.target, outcome.pose)
+    elif isinstance(outcome, VerifiedObject):
+        v = outcome.verification
+        print(
+            f"verified '{v.description}' on {outcome.target.label}: {v.probability:.2f}, "
+            f"margin {v.margin:.2f} over '{v.best_alternative[0]}' ({v.verifier})"
+        )
+    else:
+        _print_found(outcome)
+
+
+def _print_target(target: Any, pose: Any) -> None:
+    x1, y1, x2, y2 = target.bbox
+    print(f"{target.label} {target.score:.2f} at [{x1:.0f}, {y1:.0f}, {x2:.0f}, {y2:.0f}]")
+    print(
+        f"  position: [{', '.join(f'{v:.3f}' for v in pose.position)}] m in {pose.frame_id}; "
+        f"extents [{', '.join(f'{e:.3f}' for e in pose.extents)}] m"
+    )
+    print(
+        f"  orientation (xyzw): [{', '.join(f'{q:.3f}' for q in pose.orientation)}]; "
+        f"valid depth {pose.valid_depth_fraction:.0%}, {pose.points_used} points"
+    )
 
 
 def _print_found(result: Any) -> None:

@@ -22,6 +22,8 @@ from .failures import ConfigError
 __all__ = [
     "Config",
     "DetectionConfig",
+    "FramesConfig",
+    "GraspConfig",
     "GroundingConfig",
     "PoseConfig",
     "RoleConfig",
@@ -104,6 +106,33 @@ class GroundingConfig:
 
 
 @dataclass(frozen=True)
+class FramesConfig:
+    """An optional static camera → base transform (tf2 is not on PyPI; this is its stand-in).
+
+    With ``base_frame`` set, poses and grasps are also given in that frame:
+    p_base = R · p_camera + t, where (t, R) is the camera optical frame's pose in
+    the base frame.
+    """
+
+    base_frame: str = ""  # e.g. "base_link"; empty: camera frame only
+    camera_translation: tuple[float, ...] = (0.0, 0.0, 0.0)  # metres, in the base frame
+    camera_rotation: tuple[float, ...] = (0.0, 0.0, 0.0, 1.0)  # quaternion xyzw
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    """A parallel-jaw gripper and how grasps are placed."""
+
+    max_opening: float = 0.085  # metres between the fingers, fully open
+    min_opening: float = 0.0  # narrower objects slip through
+    clearance: float = 0.01  # metres added to the object's width when opening
+    finger_depth: float = 0.03  # how far the fingertips reach past the grasped surface
+    pre_grasp_distance: float = 0.10  # metres back along the approach
+    max_reach: float = 0.0  # metres from the base origin; 0: not checked
+    upright_tolerance_deg: float = 30.0  # major axis this close to vertical: side grasp
+
+
+@dataclass(frozen=True)
 class Config:
     detector: RoleConfig = RoleConfig("mobilenet_ssd")
     segmenter: RoleConfig = RoleConfig("u2netp")
@@ -114,6 +143,8 @@ class Config:
     pose: PoseConfig = PoseConfig()
     verification: VerificationConfig = VerificationConfig()
     grounding: GroundingConfig = GroundingConfig()
+    frames: FramesConfig = FramesConfig()
+    grasp: GraspConfig = GraspConfig()
     model_cache: str | None = None  # default: $XDG_CACHE_HOME/vlaskills/models
 
     def role(self, name: str) -> RoleConfig:
@@ -184,6 +215,14 @@ def build(cls: type[T], data: Any, path: str, label: str = "config key") -> T:
     if unknown:
         key = f"{path}.{unknown[0]}" if path else unknown[0]
         raise ConfigError(f"unknown {label} '{key}'; expected one of: {', '.join(fields)}")
+    required = [
+        name
+        for name, f in fields.items()
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    ]
+    for name in required:
+        if name not in data:
+            raise ConfigError(f"missing {label} '{f'{path}.{name}' if path else name}'")
     hints = typing.get_type_hints(cls)
     values = {}
     for name, value in data.items():

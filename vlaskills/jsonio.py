@@ -5,10 +5,14 @@ from __future__ import annotations
 from typing import Any
 
 from .failures import SkillFailure
-from .skills.find_object import FindResult, FoundObject
+from .skills.localize_pose import Localization
+from .skills.propose_grasp import Grasp
+from .skills.registry import GraspPlan, Outcome, VerifiedObject
+from .skills.results import FindResult, FoundObject
+from .skills.verify_object import Verification
 from .types import Pose6D, TextMatch
 
-__all__ = ["envelope", "found_to_json", "pose_to_json"]
+__all__ = ["envelope", "found_to_json", "outcome_to_json", "pose_to_json"]
 
 
 def _r(value: float, digits: int = 4) -> float:
@@ -58,17 +62,84 @@ def find_result_to_json(result: FindResult) -> dict[str, Any]:
     }
     if result.pose_failure is not None:
         out["pose_failure"] = result.pose_failure.to_json()
+    if result.grounding is not None:
+        g = result.grounding
+        p = g.parsed
+        out["grounding"] = {
+            "noun": p.noun,
+            "colours": list(p.colours),
+            "selector": {
+                "superlative": p.superlative,
+                "ordinal": p.ordinal,
+                "ordinal_from": p.ordinal_from,
+                "position": p.position,
+                "size": p.size,
+            },
+            "relation": None
+            if p.relation is None
+            else {"kind": p.relation.kind, "reference": p.relation.reference},
+            "steps": list(g.steps),
+            "unevaluated": list(g.unevaluated),
+            "ignored_words": list(p.ignored),
+        }
     return out
 
 
+def verification_to_json(v: Verification) -> dict[str, Any]:
+    return {
+        "description": v.description,
+        "passed": v.passed,
+        "probability": _r(v.probability),
+        "margin": _r(v.margin),
+        "scores": {prompt: _r(score) for prompt, score in v.scores},
+        "verifier": v.verifier,
+    }
+
+
+def grasp_to_json(g: Grasp) -> dict[str, Any]:
+    return {
+        "strategy": g.strategy,
+        "pose": pose_to_json(g.pose),
+        "pre_grasp": pose_to_json(g.pre_grasp),
+        "approach": [_r(v) for v in g.approach],
+        "width": _r(g.width),
+        "object_width": _r(g.object_width),
+    }
+
+
+def outcome_to_json(outcome: Outcome | Verification) -> dict[str, Any]:
+    """Any skill result as its DESIGN.md JSON object (failures: use SkillFailure.to_json)."""
+    if isinstance(outcome, FindResult):
+        return find_result_to_json(outcome)
+    if isinstance(outcome, Localization):
+        out = {"target": found_to_json(outcome.target), "pose": pose_to_json(outcome.pose)}
+        if outcome.pose_in_base is not None:
+            out["pose_in_base"] = pose_to_json(outcome.pose_in_base)
+        return out
+    if isinstance(outcome, VerifiedObject):
+        return {
+            "target": found_to_json(outcome.target),
+            "verification": verification_to_json(outcome.verification),
+        }
+    if isinstance(outcome, Verification):
+        return verification_to_json(outcome)
+    if isinstance(outcome, GraspPlan):
+        plan = outcome_to_json(outcome.localization)
+        plan["grasp"] = grasp_to_json(outcome.grasp)
+        if outcome.grasp_in_base is not None:
+            plan["grasp_in_base"] = grasp_to_json(outcome.grasp_in_base)
+        return plan
+    raise TypeError(f"no JSON form for {type(outcome).__name__}")
+
+
 def envelope(
-    skill: str, outcome: FindResult | SkillFailure, timing_ms: dict[str, float] | None = None
+    skill: str, outcome: Outcome, timing_ms: dict[str, float] | None = None
 ) -> dict[str, Any]:
     """``{"ok": true, "skill", "result", "timing_ms"}`` or ``{"ok": false, "skill", "failure"}``."""
     if isinstance(outcome, SkillFailure):
         out: dict[str, Any] = {"ok": False, "skill": skill, "failure": outcome.to_json()}
     else:
-        out = {"ok": True, "skill": skill, "result": find_result_to_json(outcome)}
+        out = {"ok": True, "skill": skill, "result": outcome_to_json(outcome)}
     if timing_ms is not None:
         out["timing_ms"] = timing_ms
     return out

@@ -196,6 +196,7 @@ class SamOnnx:
             embedding = self._encode(blank)
             coords, labels = box_prompts(np.array([[100, 100, 300, 300]]), (480, 640))
             self._decode(embedding, coords[:1], labels[:1], (480, 640))
+            self.encoder_runs = self.decoder_runs = 0
 
     # -- the two phases --
 
@@ -242,7 +243,11 @@ class SamOnnx:
     def _decode(
         self, embedding: np.ndarray, coords: np.ndarray, labels: np.ndarray, size: tuple[int, int]
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Prompts (B, P, 2), (B, P) → mask logits (B, C, h, w) and IoU (B, C)."""
+        """Prompts (B, P, 2), (B, P) → mask logits (B, C, h', w') and IoU (B, C).
+
+        The logits are ``low_res_masks`` (256x256) or, with ``mask_source:
+        masks``, the export's own full-size ``masks``.
+        """
         assert self._decoder is not None
         wanted = "low_res_masks" if self.params.mask_source == "low_res" else "masks"
         n = len(coords)
@@ -262,10 +267,16 @@ class SamOnnx:
             self.decoder_runs += 1
             masks.append(out[wanted])
             ious.append(out["iou_predictions"])
-        logits = np.concatenate(masks)
-        if wanted == "low_res_masks":
-            logits = upscale_masks(logits, size, self.params.image_size)
-        return logits, np.concatenate(ious)
+        return np.concatenate(masks), np.concatenate(ious)
+
+    def _masks(
+        self, logits: np.ndarray, iou: np.ndarray, multimask: bool, size: tuple[int, int]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Choose one mask per prompt, then upscale only that one: (B, h, w) bool, (B,) IoU."""
+        chosen, score = select_masks(logits, iou, multimask)
+        if self.params.mask_source == "low_res":
+            chosen = upscale_masks(chosen[:, None], size, self.params.image_size)[:, 0]
+        return chosen > self.params.mask_threshold, score
 
     def segment(self, frame: Frame, xyxy: np.ndarray) -> np.ndarray:
         """(N, 4) pixel boxes → (N, H, W) bool masks."""
@@ -276,8 +287,7 @@ class SamOnnx:
         embedding = self.embedding(frame)
         coords, labels = box_prompts(boxes, size, self.params.image_size)
         logits, iou = self._decode(embedding, coords, labels, size)
-        chosen, _ = select_masks(logits, iou, self.params.box_multimask)
-        masks = chosen > self.params.mask_threshold
+        masks, _ = self._masks(logits, iou, self.params.box_multimask, size)
         if self.params.clip_to_box:
             masks &= box_masks(boxes, *size)
         return masks
@@ -293,8 +303,8 @@ class SamOnnx:
         embedding = self.embedding(frame)
         coords, point_labels = point_prompts(points, labels, size, self.params.image_size)
         logits, iou = self._decode(embedding, coords, point_labels, size)
-        chosen, score = select_masks(logits, iou, self.params.point_multimask)
-        return chosen[0] > self.params.mask_threshold, float(score[0])
+        masks, score = self._masks(logits, iou, self.params.point_multimask, size)
+        return masks[0], float(score[0])
 
 
 @hookimpl

@@ -1,0 +1,253 @@
+"""The skills as one table: typed arguments, one run function, one JSON shape.
+
+Every face of vlaskills reads this table — the CLI, the py_trees behaviours'
+query-level leaves, the ROS 2 actions and the MCP tools — so a skill is
+implemented once. ``args`` is a frozen dataclass whose fields (with a
+``help`` in their metadata) are the skill's parameters; :func:`args_schema`
+derives the JSON schema from it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..config import build
+from ..failures import ConfigError, FailureCode, InputError, SkillFailure
+from ..perception.query_parser import parse_query
+from ..runtime import Perception
+from ..timing import Timings
+from ..types import Detections, Frame
+from .find_object import find_object, locate
+from .ground_query import ground_query
+from .localize_pose import Localization, base_transform, localize_pose
+from .propose_grasp import Grasp, propose_grasp
+from .results import FindResult, FoundObject
+from .verify_object import Verification, verify_object
+
+__all__ = ["SKILLS", "GraspPlan", "SkillSpec", "VerifiedObject", "args_schema", "run_skill"]
+
+
+def _help(text: str) -> dict[str, str]:
+    return {"help": text}
+
+
+@dataclass(frozen=True)
+class QueryArgs:
+    query: str = field(metadata=_help("the object: 'mug', 'the red cup on the left'"))
+
+
+@dataclass(frozen=True)
+class VerifyArgs:
+    description: str = field(metadata=_help("what the object should be: 'red cup'"))
+    query: str = field(default="", metadata=_help("the object to check; default: its noun"))
+    box: tuple[float, ...] = field(default=(), metadata=_help("or its box [x1, y1, x2, y2] px"))
+
+
+@dataclass(frozen=True)
+class GraspArgs:
+    query: str = field(metadata=_help("the object to grasp"))
+    max_opening: float = field(default=0.0, metadata=_help("gripper opening in m; 0: config"))
+
+
+@dataclass(frozen=True)
+class VerifiedObject:
+    target: FoundObject
+    verification: Verification
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    localization: Localization
+    grasp: Grasp
+    grasp_in_base: Grasp | None = None
+
+
+Outcome = FindResult | Localization | VerifiedObject | GraspPlan | SkillFailure
+
+
+@dataclass(frozen=True)
+class SkillSpec:
+    name: str
+    summary: str  # one line for tool lists: what it answers
+    args: type
+    run: Callable[[Perception, Frame, Any, Timings], Outcome]
+    needs_depth: bool = False
+
+
+def _find(perception: Perception, frame: Frame, args: QueryArgs, timings: Timings) -> Outcome:
+    return find_object(perception, frame, args.query, timings=timings)
+
+
+def _ground(perception: Perception, frame: Frame, args: QueryArgs, timings: Timings) -> Outcome:
+    return ground_query(perception, frame, args.query, timings=timings)
+
+
+def _localize(perception: Perception, frame: Frame, args: QueryArgs, timings: Timings) -> Outcome:
+    if frame.depth is None:
+        return SkillFailure(
+            FailureCode.NO_DEPTH,
+            "localizing needs a depth image",
+            hints=("pass a depth image registered to the colour image",),
+        )
+    if frame.intrinsics is None:
+        return SkillFailure(
+            FailureCode.NO_CAMERA_INFO,
+            "localizing needs camera intrinsics",
+            hints=("pass the camera's fx, fy, cx, cy",),
+        )
+    found = find_object(perception, frame, args.query, timings=timings)
+    if isinstance(found, SkillFailure):
+        return found
+    with timings.stage("pose"):
+        return localize_pose(perception, frame, found.target)
+
+
+def _verify(perception: Perception, frame: Frame, args: VerifyArgs, timings: Timings) -> Outcome:
+    """The object comes from ``box``, else from finding ``query`` (default: the noun alone,
+    so that "red cup" finds any cup and then checks that it is red)."""
+    if args.box:
+        target = object_in_box(perception, frame, args.box, args.query or args.description)
+    else:
+        query = args.query or parse_query(args.description).noun
+        found = find_object(perception, frame, query, with_pose=False, timings=timings)
+        if isinstance(found, SkillFailure):
+            return found
+        target = found.target
+    with timings.stage("verify"):
+        verdict = verify_object(perception, frame, target, args.description)
+    return verdict if isinstance(verdict, SkillFailure) else VerifiedObject(target, verdict)
+
+
+def object_in_box(
+    perception: Perception, frame: Frame, box: tuple[float, ...], label: str
+) -> FoundObject:
+    """A FoundObject for a box the caller already knows (segmented, no detection)."""
+    if len(box) != 4 or not box[0] < box[2] or not box[1] < box[3]:
+        raise InputError(f"box: expected [x1, y1, x2, y2] with x1 < x2 and y1 < y2, got {box}")
+    xyxy = np.array([box], dtype=np.float32)
+    found, _ = locate(
+        perception, frame, Detections(xyxy, np.ones(1), (label,)), label, Timings(), with_pose=False
+    )
+    return found[0]
+
+
+def _grasp(perception: Perception, frame: Frame, args: GraspArgs, timings: Timings) -> Outcome:
+    located = _localize(perception, frame, QueryArgs(args.query), timings)
+    if not isinstance(located, Localization):
+        return located
+    config = perception.config.grasp
+    if args.max_opening > 0:
+        config = dataclasses.replace(config, max_opening=args.max_opening)
+    base = base_transform(perception.config.frames, frame.frame_id)
+    with timings.stage("grasp"):
+        grasp = propose_grasp(located.pose, config, base)
+    if isinstance(grasp, SkillFailure):
+        return SkillFailure(
+            grasp.code,
+            grasp.message,
+            {**grasp.evidence, "target": located.target.evidence()},
+            grasp.hints,
+        )
+    in_base = None
+    if base is not None:
+        in_base = dataclasses.replace(
+            grasp,
+            pose=base.pose(grasp.pose),
+            pre_grasp=base.pose(grasp.pre_grasp),
+            approach=tuple(float(v) for v in base.vector(grasp.approach)),  # type: ignore[arg-type]
+        )
+    return GraspPlan(located, grasp, in_base)
+
+
+SKILLS: dict[str, SkillSpec] = {
+    spec.name: spec
+    for spec in (
+        SkillSpec(
+            "find_object", "Find an object by description; pose with depth.", QueryArgs, _find
+        ),
+        SkillSpec(
+            "ground_query",
+            "Resolve attributes and spatial relations to one object.",
+            QueryArgs,
+            _ground,
+        ),
+        SkillSpec(
+            "localize_pose",
+            "6D pose of an object from depth.",
+            QueryArgs,
+            _localize,
+            needs_depth=True,
+        ),
+        SkillSpec(
+            "verify_object",
+            "Check an object against a description, contrastively.",
+            VerifyArgs,
+            _verify,
+        ),
+        SkillSpec(
+            "propose_grasp",
+            "Parallel-gripper grasp and pre-grasp for an object.",
+            GraspArgs,
+            _grasp,
+            needs_depth=True,
+        ),
+    )
+}
+
+
+def parse_args(spec: SkillSpec, args: Mapping[str, Any]) -> Any:
+    """Typed arguments, or InputError naming the bad argument."""
+    try:
+        return build(spec.args, dict(args), "", label="argument")
+    except ConfigError as exc:
+        raise InputError(f"{spec.name}: {exc.message}") from exc
+
+
+def run_skill(
+    name: str,
+    perception: Perception,
+    frame: Frame,
+    args: Mapping[str, Any],
+    timings: Timings | None = None,
+) -> Outcome:
+    """Run skill ``name``; bad arguments raise InputError, misses return SkillFailure."""
+    if name not in SKILLS:
+        raise InputError(f"unknown skill '{name}'; known: {', '.join(SKILLS)}")
+    spec = SKILLS[name]
+    return spec.run(perception, frame, parse_args(spec, args), timings or Timings())
+
+
+_JSON_TYPES = {str: "string", float: "number", int: "integer", bool: "boolean"}
+
+
+def args_schema(args: type) -> dict[str, Any]:
+    """The JSON schema of an args dataclass (types, defaults, descriptions, required)."""
+    hints = typing.get_type_hints(args)
+    properties: dict[str, Any] = {}
+    required = []
+    for f in dataclasses.fields(args):
+        kind = hints[f.name]
+        if typing.get_origin(kind) is tuple:
+            item = typing.get_args(kind)[0]
+            prop: dict[str, Any] = {"type": "array", "items": {"type": _JSON_TYPES[item]}}
+        else:
+            prop = {"type": _JSON_TYPES[kind]}
+        if "help" in f.metadata:
+            prop["description"] = f.metadata["help"]
+        if f.default is dataclasses.MISSING:
+            required.append(f.name)
+        else:
+            prop["default"] = list(f.default) if isinstance(f.default, tuple) else f.default
+        properties[f.name] = prop
+    return {
+        "type": "object",
+        "properties": properties,
+        "required": required,
+        "additionalProperties": False,
+    }
