@@ -113,6 +113,23 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--object", default="", help="what to find (default: the noun)")
     _common(verify)
 
+    tree = sub.add_parser("tree", help="run or show a behaviour tree spec (config/trees)")
+    tree_sub = tree.add_subparsers(dest="tree_command", required=True, parser_class=_Parser)
+    run = tree_sub.add_parser("run", help="tick a tree on a frame until it finishes")
+    run.add_argument("spec", help="tree spec YAML, e.g. config/trees/grasp_object.yaml")
+    run.add_argument("--image", required=True, help="colour image")
+    run.add_argument("--query", default="", help="the blackboard query for leaves without one")
+    run.add_argument("--depth", metavar="FILE", help="depth image (PNG or .npy)")
+    run.add_argument("--depth-scale", type=float, default=0.001, metavar="S")
+    run.add_argument("--intrinsics", metavar="FX,FY,CX,CY")
+    run.add_argument("--frame-id", default="camera_color_optical_frame")
+    run.add_argument("--timeout", type=float, default=60.0, help="seconds before TIMEOUT")
+    _common(run)
+    show = tree_sub.add_parser("show", help="render a tree spec (ASCII, or --dot)")
+    show.add_argument("spec")
+    show.add_argument("--dot", action="store_true", help="Graphviz dot instead of text")
+    _common(show)
+
     plugins = sub.add_parser("plugins", help="list backends by role")
     _common(plugins)
 
@@ -154,6 +171,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "localize": _cmd_localize,
         "verify": _cmd_verify,
         "grasp": _cmd_grasp,
+        "tree": _cmd_tree,
         "plugins": _cmd_plugins,
         "models": _cmd_models,
         "bench": _cmd_bench,
@@ -336,6 +354,58 @@ def _print_found(result: Any) -> None:
     for other in result.candidates[1:]:
         box = ", ".join(f"{v:.0f}" for v in other.bbox)
         print(f"  also: {other.label} {other.score:.2f} at [{box}]")
+
+
+def _cmd_tree(args: argparse.Namespace) -> int:
+    from .tree import build_tree, load_spec
+
+    spec = load_spec(args.spec)
+    if args.tree_command == "show":
+        import py_trees
+
+        root = build_tree(spec, "show")
+        if args.dot:
+            print(py_trees.display.dot_tree(root).to_string())
+        else:
+            print(f"{spec.name}: {spec.description}")
+            print(py_trees.display.ascii_tree(root))
+        return EXIT_OK
+    from .io import load_frame
+    from .jsonio import tree_outcome_to_json
+    from .tree import run_tree
+
+    frame = load_frame(args.image, args.depth, args.intrinsics, args.depth_scale, args.frame_id)
+    outcome = run_tree(spec, _perception(args), frame, args.query, timeout_s=args.timeout)
+    if outcome.failure is not None:
+        if args.json:
+            print(
+                json.dumps(
+                    {
+                        "ok": False,
+                        "skill": "run_tree",
+                        "tree": outcome.tree,
+                        "failure": outcome.failure.to_json(),
+                    }
+                )
+            )
+            return EXIT_FAILURE
+        for name, message in outcome.feedback:
+            if message:
+                print(f"  {name}: {message}", file=sys.stderr)
+        return _report(args, "run_tree", outcome.failure, EXIT_FAILURE)
+    if args.json:
+        print(
+            json.dumps({"ok": True, "skill": "run_tree", "result": tree_outcome_to_json(outcome)})
+        )
+    else:
+        print(
+            f"{outcome.tree}: {outcome.status} after {outcome.ticks} ticks, "
+            f"{outcome.elapsed_ms:.0f} ms"
+        )
+        for name, message in outcome.feedback:
+            if message:
+                print(f"  {name}: {message}")
+    return EXIT_OK
 
 
 def _cmd_plugins(args: argparse.Namespace) -> int:

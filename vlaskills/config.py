@@ -32,6 +32,7 @@ __all__ = [
     "build",
     "default_config_path",
     "load_config",
+    "override_config",
 ]
 
 T = TypeVar("T")
@@ -178,6 +179,25 @@ def load_config(path: str | Path | None = None, overrides: Iterable[str] = ()) -
     for item in overrides:
         _apply_override(data, item)
     return build(Config, data, "")
+
+
+def override_config(config: Config, overrides: Iterable[str]) -> Config:
+    """``config`` with ``key=value`` overrides applied (validated like the command line's)."""
+    data = to_mapping(config)
+    for item in overrides:
+        _apply_override(data, item)
+    return build(Config, data, "")
+
+
+def to_mapping(value: Any) -> Any:
+    """A config dataclass back in its YAML layout (roles: ``backend`` beside its sections)."""
+    if isinstance(value, RoleConfig):
+        return {"backend": value.backend, **{k: dict(v) for k, v in value.params.items()}}
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: to_mapping(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, tuple):
+        return list(value)
+    return value
 
 
 def _apply_override(data: dict[str, Any], item: str) -> None:

@@ -10,6 +10,7 @@ from .skills.propose_grasp import Grasp
 from .skills.registry import GraspPlan, Outcome, VerifiedObject
 from .skills.results import FindResult, FoundObject
 from .skills.verify_object import Verification
+from .tree.runner import TreeOutcome
 from .types import Pose6D, TextMatch
 
 __all__ = ["envelope", "found_to_json", "outcome_to_json", "pose_to_json"]
@@ -130,6 +131,27 @@ def outcome_to_json(outcome: Outcome | Verification) -> dict[str, Any]:
             plan["grasp_in_base"] = grasp_to_json(outcome.grasp_in_base)
         return plan
     raise TypeError(f"no JSON form for {type(outcome).__name__}")
+
+
+def tree_outcome_to_json(outcome: TreeOutcome) -> dict[str, Any]:
+    """``run_tree``'s answer: status, each output in its skill's JSON shape, the feedback."""
+    out: dict[str, Any] = {
+        "tree": outcome.tree,
+        "status": outcome.status,
+        "ticks": outcome.ticks,
+        "elapsed_ms": outcome.elapsed_ms,
+    }
+    o = outcome.outputs
+    if "target" in o:
+        out["target"] = found_to_json(o["target"])
+    if "verification" in o:
+        out["verification"] = verification_to_json(o["verification"])
+    if "localization" in o:
+        out.update(outcome_to_json(o["localization"]))
+    if "grasp" in o:
+        out["grasp"] = grasp_to_json(o["grasp"])
+    out["feedback"] = [{"behaviour": name, "message": msg} for name, msg in outcome.feedback if msg]
+    return out
 
 
 def envelope(

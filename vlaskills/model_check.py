@@ -25,8 +25,16 @@ from .perception_plugins.onnx_signatures import SIGNATURES, Difference, Signatur
 __all__ = ["CheckReport", "check_model", "format_report", "read_signature", "targets"]
 
 # onnx TensorProto element types → onnxruntime's type strings (as TensorInfo stores them)
-_ELEM_TYPES = {1: "tensor(float)", 10: "tensor(float16)", 11: "tensor(double)", 7: "tensor(int64)",
-               6: "tensor(int32)", 9: "tensor(bool)", 2: "tensor(uint8)", 3: "tensor(int8)"}  # fmt: skip
+_ELEM_TYPES = {
+    1: "tensor(float)",
+    10: "tensor(float16)",
+    11: "tensor(double)",
+    7: "tensor(int64)",
+    6: "tensor(int32)",
+    9: "tensor(bool)",
+    2: "tensor(uint8)",
+    3: "tensor(int8)",
+}
 
 
 @dataclass(frozen=True)
@@ -118,7 +126,12 @@ def check_model(path: str | Path, role_or_backend: str) -> CheckReport:
 
 
 def _shape(t: TensorInfo) -> str:
-    return "[" + ", ".join(str(d) if isinstance(d, int) else (d or "?") for d in t.shape) + "]"
+    def dim(d: int | str | None) -> str:
+        if isinstance(d, int):
+            return str(d)
+        return d if d and len(d) <= 24 else "dynamic"  # traced shape formulas are unreadable
+
+    return "[" + ", ".join(dim(d) for d in t.shape) + "]"
 
 
 def format_report(report: CheckReport) -> str:

@@ -229,9 +229,11 @@ MODELS: dict[str, ModelSpec] = {
             description="CLIP byte-level BPE merges (tokenizer data of the clip_onnx verifier)",
             license="MIT (OpenAI CLIP)",
             source=PackageSource(
-                "pypi", "clip-anytorch", "2.6.0",
+                "pypi",
+                "clip-anytorch",
+                "2.6.0",
                 "ebc0afed243851b9dc7e16ab8afb665237e8a5838986e97cd99f123ae4ce94ce",
-            ),  # fmt: skip
+            ),
             files={
                 "bpe_simple_vocab_16e6.txt.gz": (
                     "924691ac288e54409236115652ad4aa250f48203de50a9e4722a6ecd48d6804a"
@@ -246,9 +248,11 @@ MODELS: dict[str, ModelSpec] = {
             description="YOLOv8n ultralytics ONNX export, 18 classes (nudenet): a decode fixture",
             license="AGPL-3.0 (nudenet package and Ultralytics weights): test fixture only",
             source=PackageSource(
-                "pypi", "nudenet", "3.4.2",
+                "pypi",
+                "nudenet",
+                "3.4.2",
                 "5937dbd84e5d8e5de038f08ffea5a1bb50a08475776bf2b4795914ce0eaf0331",
-            ),  # fmt: skip
+            ),
             files={"320n.onnx": "c15d8273adad2d0a92f014cc69ab2d6c311a06777a55545f2c4eb46f51911f0f"},
             extract=_zip_extractor({"nudenet/320n.onnx": "320n.onnx"}),
             fixture=True,

@@ -119,9 +119,9 @@ class ColorVerifier:
     ) -> np.ndarray:
         words = [colour_words(p) for p in prompts]
         if not prompts or any(not w for w in words):
-            plain = [p for p, w in zip(prompts, words, strict=True) if not w]
+            plain = next((p for p, w in zip(prompts, words, strict=True) if not w), "")
             error = BackendError(
-                f"the color verifier can only check colours; no colour word in {plain}",
+                f"the color verifier can only check colours; '{plain}' names none",
                 hints=["enable the clip_onnx verifier to check other attributes"],
             )
             error.code = FailureCode.BACKEND_UNAVAILABLE

@@ -144,6 +144,7 @@ def grounding_dino_graph(
     boxes: np.ndarray,
     *,
     image_name: str = "img",
+    image_size: tuple[Dim, Dim] = ("height", "width"),
 ) -> Path:
     """The export of GroundingDINO's export script, with hand-set token logits.
 
@@ -201,7 +202,7 @@ def grounding_dino_graph(
     return g.save(
         path,
         [
-            (image_name, "float32", ["batch_size", 3, "height", "width"]),
+            (image_name, "float32", ["batch_size", 3, *image_size]),
             ("input_ids", "int64", text),
             ("attention_mask", "bool", text),
             ("position_ids", "int64", text),

@@ -27,7 +27,6 @@ import ast
 import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -252,16 +251,16 @@ class YoloOnnx:
     def vocabulary(self) -> tuple[str, ...] | None:
         return self._names
 
-    def _path(self) -> Path:
+    def _path(self) -> str:
         if self.params.model_path:
-            return Path(self.params.model_path)
+            return self.params.model_path
         if self.params.model:
             folder = self.models.require(self.params.model)
             files = sorted(folder.glob("*.onnx"))
             if not files:
                 raise ModelMissingError(f"model '{self.params.model}' has no .onnx file")
-            return files[0]
-        return Path("")
+            return str(files[0])
+        return ""
 
     def load(self) -> None:
         if self._model is not None:

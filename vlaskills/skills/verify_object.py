@@ -101,6 +101,17 @@ def score_description(
     )
 
 
+def says_nothing_new(description: str, target: FoundObject) -> bool:
+    """True when ``description`` only repeats the target's label ("the table" of a Table).
+
+    Any other word is an attribute the verifier must check, even a synonym:
+    only a verifier like CLIP can confirm that a Coffee cup is a "mug".
+    """
+    words = set(re.findall(r"[a-z]+", description.lower())) - {"the", "a", "an", "any"}
+    known = set(re.findall(r"[a-z]+", target.label.lower())) | {"object", "thing", "item"}
+    return words <= known
+
+
 def verify_object(
     perception: Perception,
     frame: Frame,
@@ -111,6 +122,16 @@ def verify_object(
     """Passed Verification, or VERIFICATION_FAILED with every score as evidence."""
     if not description.strip():
         return SkillFailure(FailureCode.INVALID_INPUT, "the description to verify is empty")
+    if says_nothing_new(description, target):
+        # "the table" about a Table: the detector's label is all there is to check
+        return Verification(
+            description,
+            True,
+            target.score,
+            0.0,
+            ((description, round(target.score, 4)),),
+            "detector label",
+        )
     try:
         result = score_description(perception, frame, target, description.strip(), alternatives)
     except VlaskillsError as exc:  # e.g. the color verifier asked about a non-colour

@@ -1,0 +1,3 @@
+# Class hypotheses for a whole input (no position).
+std_msgs/Header header
+ObjectHypothesis[] results

@@ -1,0 +1,3 @@
+# Every 2D detection of one image.
+std_msgs/Header header
+Detection2D[] detections

@@ -1,0 +1,18 @@
+cmake_minimum_required(VERSION 3.16)
+project(vlaskills_interfaces)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
+
+file(GLOB interface_files RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}"
+  "${CMAKE_CURRENT_SOURCE_DIR}/msg/*.msg" "${CMAKE_CURRENT_SOURCE_DIR}/action/*.action")
+list(SORT interface_files)
+rosidl_generate_interfaces(${PROJECT_NAME}
+  ${interface_files}
+  DEPENDENCIES std_msgs geometry_msgs action_msgs
+)
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

@@ -1,0 +1,142 @@
+"""Behaviour trees from YAML specs (``config/trees/*.yaml``).
+
+A spec names a root node; a node is a one-key mapping ``{type: body}``::
+
+    name: grasp_object
+    description: find, verify, localize, then grasp
+    root:
+      sequence:
+        name: grasp
+        children:
+          - find_object: {query: "", overrides: ["detection.score_threshold=0.3"]}
+          - verify_object: {}
+          - localize_pose: {}
+          - propose_grasp: {max_opening: 0.085}
+
+Composites: ``sequence`` and ``selector`` (fallback), with ``name``,
+``children`` and ``memory`` (default true). Leaves: ``find_object``,
+``ground_query``, ``verify_object``, ``localize_pose``, ``propose_grasp``,
+each with an optional ``name`` and ``overrides`` (config ``key=value`` for
+that leaf only) plus its own fields. An empty ``query`` reads the blackboard's.
+Every error names the file and the key path.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import py_trees
+import yaml
+
+from ..config import Config, override_config
+from ..failures import ConfigError
+from .behaviours import FindObject, GroundQuery, LocalizePose, ProposeGrasp, VerifyObject
+
+__all__ = ["TreeSpec", "build_tree", "load_spec"]
+
+_LEAVES: dict[str, tuple[type, dict[str, type]]] = {
+    "find_object": (FindObject, {"query": str}),
+    "ground_query": (GroundQuery, {"query": str}),
+    "verify_object": (VerifyObject, {"description": str}),
+    "localize_pose": (LocalizePose, {}),
+    "propose_grasp": (ProposeGrasp, {"max_opening": float}),
+}
+_COMPOSITES = {"sequence": py_trees.composites.Sequence, "selector": py_trees.composites.Selector}
+
+
+@dataclass(frozen=True)
+class TreeSpec:
+    name: str
+    description: str
+    root: Mapping[str, Any]
+    source: str  # the file it came from, for error messages
+
+
+def load_spec(path: str | Path) -> TreeSpec:
+    source = str(path)
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise ConfigError(f"{source}: cannot read tree spec: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{source}: not valid YAML: {exc}") from exc
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected a mapping with 'name' and 'root'")
+    unknown = sorted(set(data) - {"name", "description", "root"})
+    if unknown:
+        raise ConfigError(f"{source}: unknown key '{unknown[0]}'; expected name, description, root")
+    if "root" not in data:
+        raise ConfigError(f"{source}: missing key 'root'")
+    spec = TreeSpec(
+        str(data.get("name", Path(path).stem)),
+        str(data.get("description", "")),
+        data["root"],
+        source,
+    )
+    build_tree(spec, "check")  # validate the whole tree now, not at the first tick
+    return spec
+
+
+def build_tree(spec: TreeSpec, namespace: str) -> py_trees.behaviour.Behaviour:
+    """A fresh behaviour tree for ``spec`` whose leaves share blackboard ``namespace``."""
+    return _node(spec.root, "root", spec.source, namespace)
+
+
+def _node(node: Any, where: str, source: str, namespace: str) -> py_trees.behaviour.Behaviour:
+    if not isinstance(node, Mapping) or len(node) != 1:
+        raise ConfigError(
+            f"{source}: {where}: expected one node type, e.g. "
+            f"{{sequence: ...}} or {{find_object: ...}}"
+        )
+    kind, body = next(iter(node.items()))
+    body = {} if body is None else body
+    if not isinstance(body, Mapping):
+        raise ConfigError(f"{source}: {where}.{kind}: expected a mapping")
+    if kind in _COMPOSITES:
+        _check_keys(body, {"name", "children", "memory"}, f"{where}.{kind}", source)
+        children = body.get("children")
+        if not isinstance(children, list) or not children:
+            raise ConfigError(f"{source}: {where}.{kind}.children: expected a list of nodes")
+        built = [
+            _node(c, f"{where}.{kind}.children[{i}]", source, namespace)
+            for i, c in enumerate(children)
+        ]
+        return _COMPOSITES[kind](
+            str(body.get("name", kind)), memory=bool(body.get("memory", True)), children=built
+        )
+    if kind not in _LEAVES:
+        known = ", ".join([*_COMPOSITES, *_LEAVES])
+        raise ConfigError(f"{source}: {where}: unknown node type '{kind}'; known: {known}")
+    cls, fields = _LEAVES[kind]
+    _check_keys(body, {"name", "overrides", *fields}, f"{where}.{kind}", source)
+    kwargs: dict[str, Any] = {}
+    for key, kind_of in fields.items():
+        if key in body:
+            value = body[key]
+            if kind_of is float and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            if not isinstance(value, kind_of):
+                raise ConfigError(
+                    f"{source}: {where}.{kind}.{key}: expected a {kind_of.__name__}, got {value!r}"
+                )
+            kwargs[key] = value
+    overrides = body.get("overrides", [])
+    if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
+        raise ConfigError(f"{source}: {where}.{kind}.overrides: expected a list of key=value")
+    try:
+        override_config(Config(), overrides)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {where}.{kind}.overrides: {exc.message}") from exc
+    return cls(str(body.get("name", kind)), namespace, overrides=overrides, **kwargs)
+
+
+def _check_keys(body: Mapping[str, Any], allowed: set[str], where: str, source: str) -> None:
+    unknown = sorted(set(body) - allowed)
+    if unknown:
+        raise ConfigError(
+            f"{source}: {where}.{unknown[0]}: unknown key; "
+            f"expected one of {', '.join(sorted(allowed))}"
+        )
