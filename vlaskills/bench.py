@@ -11,6 +11,7 @@ pose, and end-to-end ``find``. The headline ratios:
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -25,6 +26,7 @@ from .perception.geometry import estimate_pose
 from .runtime import Perception
 from .skills.find_object import find_object
 from .timing import Timings
+from .tree import FindObject, run_tree
 from .types import CameraIntrinsics, Frame
 
 __all__ = ["format_report", "run_bench", "sample_frame", "sample_photo"]
@@ -114,6 +116,9 @@ def run_bench(perception: Perception, repeat: int = 30, image: str | None = None
     mask[120:360, 160:480] = True
     stages["pose"] = _measure(lambda: estimate_pose(rgbd, mask, perception.config.pose), repeat)
 
+    stages["tree_find"] = _measure(partial(_tree_find, box_only, photo, query), repeat)
+    tree_overhead = stages["tree_find"]["median_ms"] - stages["find_box_masks"]["median_ms"]
+
     timings = Timings()
     find_object(perception, photo, query, timings=timings)
     model_ms = stages.get("model", stages["detect"])["median_ms"]
@@ -137,7 +142,23 @@ def run_bench(perception: Perception, repeat: int = 30, image: str | None = None
         },
         "pose_ms": stages["pose"]["median_ms"],
         "pose_target_ms": 5.0,
+        "behaviour_overhead_ms": round(tree_overhead, 3),
+        "behaviour_overhead_target_ms": 1.0,
     }
+
+
+def _tree_find(perception: Perception, frame: Frame, query: str) -> None:
+    """One FindObject behaviour run through the tree runner (setup, ticks, blackboard)."""
+    namespace = f"bench_{next(_RUNS)}"
+    run_tree(
+        FindObject("find", namespace, query),
+        perception,
+        frame,
+        namespace=namespace,
+    )
+
+
+_RUNS = itertools.count()
 
 
 def _bench_query(detector: Any, frame: Frame) -> str:
@@ -165,4 +186,8 @@ def format_report(report: dict[str, Any]) -> str:
         f"{r['pipeline_overhead']:.1%}, target ≤ {r['pipeline_overhead_target']:.0%})"
     )
     lines.append(f"pose: {report['pose_ms']:.2f} ms (target ≤ {report['pose_target_ms']:.0f} ms)")
+    lines.append(
+        f"behaviour layer: +{report['behaviour_overhead_ms']:.3f} ms per skill run "
+        f"(target ≤ {report['behaviour_overhead_target_ms']:.0f} ms)"
+    )
     return "\n".join(lines)

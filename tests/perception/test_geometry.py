@@ -320,7 +320,7 @@ FULL = np.ones((scenes.HEIGHT, scenes.WIDTH), np.float32)
         (_frame(np.zeros_like(FULL)), _box_mask(), FailureCode.DEPTH_INVALID, "only 0%"),
         (_frame(np.full_like(FULL, np.nan)), _box_mask(), FailureCode.DEPTH_INVALID, "only 0%"),
         (_frame(np.full_like(FULL, np.inf)), _box_mask(), FailureCode.DEPTH_INVALID, "only 0%"),
-        (_frame(FULL * 25.0), _box_mask(), FailureCode.DEPTH_INVALID, "only 0%"),  # too far
+        (_frame(FULL * 25.0), _box_mask(), FailureCode.OUT_OF_RANGE, "beyond the 10.0 m"),
         (_frame(_tiny_fraction_depth()), _box_mask(), FailureCode.DEPTH_INVALID, "only 2%"),
         (_frame(FULL), _box_mask(size=5), FailureCode.DEPTH_INVALID, "only 25 points"),
         (_frame(FULL), _box_mask(size=0), FailureCode.INVALID_INPUT, "empty"),

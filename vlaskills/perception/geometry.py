@@ -239,7 +239,8 @@ def estimate_pose(frame: Frame, mask: np.ndarray, config: PoseConfig) -> Pose6D 
     extents: :func:`pca_frame` of those points (a deterministic stride subsample of
     at most ``config.max_points`` for the PCA; the centroid and median use them all).
     points_used counts the kept points. Returns a SkillFailure with NO_DEPTH,
-    NO_CAMERA_INFO or DEPTH_INVALID (INVALID_INPUT for an empty mask) instead.
+    NO_CAMERA_INFO or DEPTH_INVALID (INVALID_INPUT for an empty mask; OUT_OF_RANGE when
+    the depth readings exist but lie beyond ``config.max_depth``) instead.
     """
     if frame.depth is None:
         return SkillFailure(
@@ -281,6 +282,18 @@ def estimate_pose(frame: Frame, mask: np.ndarray, config: PoseConfig) -> Pose6D 
         "depth_range_m": [config.min_depth, config.max_depth],
     }
     if fraction < config.min_valid_fraction or valid_points < config.min_points:
+        readings = z[np.isfinite(z) & (z > 0)]
+        beyond = readings[readings > config.max_depth]
+        if beyond.size >= max(config.min_points, readings.size // 2):
+            # the sensor sees the object fine; it is just farther than we work
+            distance = float(np.median(beyond))
+            return SkillFailure(
+                FailureCode.OUT_OF_RANGE,
+                f"the object is about {distance:.2f} m away, beyond the {config.max_depth:.1f} m "
+                f"working range",
+                {**evidence, "depth_median_m": round(distance, 3)},
+                ("move closer to the object",),
+            )
         return _too_little_depth(fraction, valid_points, mask_pixels, config, evidence)
     flat_index, z = flat_index[valid], z[valid]
     v, u = np.divmod(flat_index, depth.shape[1])

@@ -88,6 +88,7 @@ class SkillBehaviour(py_trees.behaviour.Behaviour):
         self.perception: Perception | None = None
         self._future: Future[Any] | None = None
         self._cancel = threading.Event()
+        self._wake: threading.Event | None = None
         self.feedback_message = "not started"
 
     def setup(self, **kwargs: Any) -> None:
@@ -97,6 +98,7 @@ class SkillBehaviour(py_trees.behaviour.Behaviour):
         if self.overrides:
             perception = perception.derive(override_config(perception.config, self.overrides))
         self.perception = perception
+        self._wake = kwargs.get("wake")  # the runner's "work finished" event
         self.load(perception)
         self.feedback_message = "ready"
 
@@ -112,6 +114,9 @@ class SkillBehaviour(py_trees.behaviour.Behaviour):
         for key in self.optional_reads:
             inputs[key] = self.board.get(key) if self.board.exists(key) else None
         self._future = _POOL.submit(self._run, self.perception, inputs, Timings(self._cancel))
+        if self._wake is not None:
+            wake = self._wake
+            self._future.add_done_callback(lambda _: wake.set())
         self.feedback_message = "running"
 
     def _run(self, perception: Perception, inputs: dict[str, Any], timings: Timings) -> Any:

@@ -7,6 +7,7 @@ from a tree exactly as from a single skill.
 
 from __future__ import annotations
 
+import threading
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -43,10 +44,15 @@ def run_tree(
     query: str = "",
     *,
     timeout_s: float = 60.0,
-    tick_period_s: float = 0.002,
+    tick_period_s: float = 0.05,
     namespace: str | None = None,
 ) -> TreeOutcome:
-    """Tick ``spec`` (a spec, or a root built on ``namespace``) until SUCCESS/FAILURE or timeout."""
+    """Tick ``spec`` (a spec, or a root built on ``namespace``) until SUCCESS/FAILURE or timeout.
+
+    Between ticks the runner sleeps until a leaf's work finishes (its done
+    callback wakes the runner) or ``tick_period_s`` passes, so results are
+    picked up at once without spinning.
+    """
     if isinstance(spec, TreeSpec):
         namespace = namespace or f"tree_{uuid.uuid4().hex[:8]}"
         root, name = build_tree(spec, namespace), spec.name
@@ -65,7 +71,8 @@ def run_tree(
     start = time.perf_counter()
     ticks = 0
     try:
-        tree.setup(timeout=timeout_s, perception=perception)
+        wake = threading.Event()
+        tree.setup(timeout=timeout_s, perception=perception, wake=wake)
         while True:
             tree.tick()
             ticks += 1
@@ -81,7 +88,8 @@ def run_tree(
                     ("allow a longer timeout", "use faster backends"),
                 )
                 return _outcome(name, "FAILURE", board, root, ticks, start, timed_out)
-            time.sleep(tick_period_s)
+            wake.wait(tick_period_s)
+            wake.clear()
         status = "SUCCESS" if root.status == Status.SUCCESS else "FAILURE"
         failure: SkillFailure | None = None
         if status == "FAILURE":

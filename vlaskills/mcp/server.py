@@ -1,0 +1,164 @@
+"""The MCP face of vlaskills: tools generated from the skill table, served with the official SDK.
+
+:func:`build_server` binds a :class:`SkillService` to a low-level
+``mcp.server.lowlevel.Server``:
+
+- ``tools/list`` — the generated tools (schemas from the args dataclasses);
+- ``tools/call`` — arguments checked against that schema on the event loop,
+  then the skill runs in a worker thread. The result is a normal tool result
+  whose structured content (and text) is the DESIGN.md payload ``{ok, skill,
+  result | failure, timing_ms, frame}``; ``ok: false`` is a skill failure the
+  planner replans from. A malformed call (unknown tool, wrong types, missing
+  file, huge strings) is an MCP error (JSON-RPC -32602 with ``data.code`` and
+  ``data.hints``), and the server keeps serving;
+- MCP cancellation (``notifications/cancelled``) and the per-call timeout set
+  the run's cancel event, which stops the skill at its next stage boundary;
+- ``resources/read vlaskills://capabilities`` — the same object as the
+  ``capabilities`` tool.
+
+Transports: :func:`serve_stdio` here, :func:`vlaskills.mcp.http.serve_http`
+for streamable HTTP.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+from typing import Any
+
+import anyio
+import mcp_types as types
+from mcp.server.lowlevel.server import Server
+from mcp.server.stdio import stdio_server
+from mcp.shared.exceptions import MCPError
+
+from .. import __version__
+from ..failures import BackendError, FailureCode, SkillFailure
+from ..timing import Cancelled
+from .service import SkillService, ToolCallError
+
+__all__ = ["CAPABILITIES_URI", "INSTRUCTIONS", "build_server", "serve_stdio"]
+
+log = logging.getLogger(__name__)
+
+CAPABILITIES_URI = "vlaskills://capabilities"
+INSTRUCTIONS = (
+    "Robot perception skills. Each tool returns {ok, skill, result|failure, timing_ms, frame}. "
+    "ok:false is a normal answer: read failure.code, failure.evidence (what was seen: labels, "
+    "scores, boxes in pixels xyxy, positions in metres) and failure.hints (next actions, e.g. "
+    "\"try query 'mug'\" or \"--set detection.score_threshold=0.3\", which you pass as "
+    'set: ["detection.score_threshold=0.3"]), then replan. Call capabilities to learn the '
+    "vocabulary and latency. Poses: metres, quaternions xyzw, frame in pose.frame_id."
+)
+
+
+def _payload_result(payload: dict[str, Any], is_error: bool = False) -> types.CallToolResult:
+    text = json.dumps(payload, separators=(",", ":"))
+    return types.CallToolResult(
+        content=[types.TextContent(type="text", text=text)],
+        structured_content=payload,
+        is_error=is_error,
+    )
+
+
+def _timeout_failure(tool: str, seconds: float) -> dict[str, Any]:
+    failure = SkillFailure(
+        FailureCode.TIMEOUT,
+        f"{tool} did not finish within {seconds:g} s",
+        hints=("retry later", "use faster backends, e.g. set: ['segmenter.backend=box']"),
+    )
+    return {"ok": False, "skill": tool, "failure": failure.to_json()}
+
+
+def build_server(service: SkillService, *, call_timeout_s: float = 120.0) -> Server[Any]:
+    """The MCP server for ``service`` (transport-independent)."""
+
+    async def list_tools(
+        ctx: Any, params: types.PaginatedRequestParams | None
+    ) -> types.ListToolsResult:
+        tools = [
+            types.Tool(
+                name=t.name,
+                description=t.description,
+                input_schema=t.input_schema,
+                annotations=types.ToolAnnotations(read_only_hint=True, open_world_hint=False),
+            )
+            for t in service.tools.values()
+        ]
+        return types.ListToolsResult(tools=tools)
+
+    async def call_tool(ctx: Any, params: types.CallToolRequestParams) -> types.CallToolResult:
+        name = params.name
+        try:
+            arguments = service.check(name, params.arguments)
+        except ToolCallError as exc:
+            log.info("rejected call to %s: %s", name[:80], exc.message)
+            raise MCPError(types.INVALID_PARAMS, exc.message, exc.data()) from None
+        cancel = threading.Event()
+        try:
+            with anyio.move_on_after(call_timeout_s) as scope:
+                payload = await anyio.to_thread.run_sync(
+                    service.call, name, arguments, cancel, abandon_on_cancel=True
+                )
+        except anyio.get_cancelled_exc_class():
+            cancel.set()  # the planner cancelled: the worker stops at its next stage
+            log.info("call to %s cancelled by the client", name)
+            raise
+        except ToolCallError as exc:
+            raise MCPError(types.INVALID_PARAMS, exc.message, exc.data()) from None
+        except Cancelled:
+            return _payload_result(_timeout_failure(name, call_timeout_s))
+        except Exception as exc:  # a bug: reported to the planner and logged, never silent
+            log.exception("internal error in %s", name)
+            failure = BackendError(
+                f"internal error: {type(exc).__name__}: {exc}",
+                hints=["report it with the server log"],
+            ).to_failure()
+            return _payload_result({"ok": False, "skill": name, "failure": failure.to_json()}, True)
+        if scope.cancelled_caught:
+            cancel.set()
+            return _payload_result(_timeout_failure(name, call_timeout_s))
+        return _payload_result(payload)
+
+    async def list_resources(
+        ctx: Any, params: types.PaginatedRequestParams | None
+    ) -> types.ListResourcesResult:
+        resource = types.Resource(
+            uri=CAPABILITIES_URI,
+            name="capabilities",
+            description="backends, vocabulary, latency, licences",
+            mime_type="application/json",
+        )
+        return types.ListResourcesResult(resources=[resource])
+
+    async def read_resource(
+        ctx: Any, params: types.ReadResourceRequestParams
+    ) -> types.ReadResourceResult:
+        if str(params.uri) != CAPABILITIES_URI:
+            raise MCPError(types.INVALID_PARAMS, f"unknown resource; known: {CAPABILITIES_URI}")
+        data = await anyio.to_thread.run_sync(service.capabilities)
+        contents = types.TextResourceContents(
+            uri=CAPABILITIES_URI, mime_type="application/json", text=json.dumps(data)
+        )
+        return types.ReadResourceResult(contents=[contents])
+
+    return Server(
+        "vlaskills",
+        version=__version__,
+        instructions=INSTRUCTIONS,
+        on_list_tools=list_tools,
+        on_call_tool=call_tool,
+        on_list_resources=list_resources,
+        on_read_resource=read_resource,
+    )
+
+
+def serve_stdio(server: Server[Any]) -> None:
+    """Serve one client on stdin/stdout until it disconnects (logs go to stderr)."""
+
+    async def main() -> None:
+        async with stdio_server() as (read_stream, write_stream):
+            await server.run(read_stream, write_stream, server.create_initialization_options())
+
+    anyio.run(main)

@@ -1,0 +1,184 @@
+"""Running one tool call: arguments → frame → skill → the DESIGN.md JSON payload.
+
+Transport-free (no MCP types here), so the same path is tested in-process and
+served over stdio or HTTP. :meth:`SkillService.call` runs in a worker thread,
+one inference at a time; a set ``cancel`` event stops it at the next stage
+boundary (:class:`vlaskills.timing.Cancelled`). Misuse — arguments that do not
+fit, missing files, unusable settings — raises :class:`ToolCallError`, which
+the server turns into an MCP error; skill misses and backend faults are
+payloads with ``ok: false``.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+from ..config import override_config
+from ..failures import ConfigError, FailureCode, InputError, SkillFailure, VlaskillsError
+from ..jsonio import envelope
+from ..runtime import Perception
+from ..skills.registry import SKILLS, run_skill
+from ..timing import Cancelled, Timings
+from .capabilities import LatencyBook, capabilities, describe_perception, warm_up
+from .sources import FrameSource, frame_from_arguments
+from .tools import ArgumentError, ToolDef, build_tools, check_arguments
+from .trees import TreeBook
+
+__all__ = ["SkillService", "ToolCallError"]
+
+_DERIVED_CACHE = 16  # distinct `set` combinations whose runtimes are kept
+
+
+class ToolCallError(Exception):
+    """A malformed call: the planner must fix the call, not replan the task."""
+
+    def __init__(self, message: str, code: FailureCode = FailureCode.INVALID_INPUT, hints=()):
+        super().__init__(message)
+        self.message = message
+        self.code = code
+        self.hints = tuple(hints)
+
+    @classmethod
+    def of(cls, exc: VlaskillsError | ArgumentError) -> ToolCallError:
+        code = getattr(exc, "code", FailureCode.INVALID_INPUT)
+        return cls(exc.message, code, exc.hints)
+
+    def data(self) -> dict[str, Any]:
+        return {"code": self.code.value, "hints": list(self.hints)}
+
+
+class SkillService:
+    """The skills behind the MCP tools, with their frame sources and latency book."""
+
+    def __init__(
+        self,
+        perception: Perception,
+        cameras: Mapping[str, FrameSource] | None = None,
+        *,
+        trees: TreeBook | None = None,
+        image_root: Path | None = None,
+        tree_timeout_s: float = 60.0,
+    ) -> None:
+        self.perception = perception
+        self.cameras = dict(cameras or {})
+        self.trees = trees or TreeBook()
+        self.image_root = image_root
+        self.tree_timeout_s = tree_timeout_s
+        self.tools: dict[str, ToolDef] = build_tools(list(self.cameras), self.trees.names)
+        self.latency = LatencyBook()
+        self._inference = threading.Lock()
+        self._static: dict[str, Any] | None = None
+        self._static_lock = threading.Lock()
+        self._derived: dict[tuple[str, ...], Perception] = {}
+
+    def check(self, name: str, arguments: Mapping[str, Any] | None) -> dict[str, Any]:
+        """Validated arguments of a call to ``name`` (cheap: run it before any work)."""
+        if name not in self.tools:
+            raise ToolCallError(
+                f"unknown tool '{name[:80]}'; known: {', '.join(self.tools)}",
+                hints=("call tools/list",),
+            )
+        try:
+            return check_arguments(self.tools[name], arguments)
+        except ArgumentError as exc:
+            raise ToolCallError.of(exc) from None
+
+    def call(
+        self, name: str, arguments: Mapping[str, Any], cancel: threading.Event | None = None
+    ) -> dict[str, Any]:
+        """Run a checked call; returns the JSON payload (``ok`` true or false)."""
+        cancel = cancel or threading.Event()
+        if name == "capabilities":
+            return self.capabilities()
+        with self._inference:
+            if cancel.is_set():
+                raise Cancelled("cancelled before it started")
+            start = time.perf_counter()
+            payload = self._run(name, arguments, cancel)
+            self.latency.record(name, (time.perf_counter() - start) * 1000)
+        return _finite(payload)
+
+    def _run(self, name: str, arguments: Mapping[str, Any], cancel: threading.Event) -> dict:
+        try:
+            captured = frame_from_arguments(arguments, self.cameras, self.image_root)
+            perception = self._perception_for(arguments.get("set", ()))
+        except (InputError, ConfigError) as exc:
+            raise ToolCallError.of(exc) from None
+        timings = Timings(cancel=cancel)
+        try:
+            if name == "run_tree":
+                failure, result = self.trees.execute(
+                    arguments["tree"],
+                    perception,
+                    captured.frame,
+                    arguments.get("query", ""),
+                    self.tree_timeout_s,
+                )
+                payload: dict[str, Any] = {"ok": failure is None, "skill": name, "result": result}
+                if failure is not None:
+                    payload["failure"] = failure.to_json()
+            else:
+                skill_fields = {f.name for f in fields(SKILLS[name].args)}
+                skill_args = {k: v for k, v in arguments.items() if k in skill_fields}
+                outcome = run_skill(name, perception, captured.frame, skill_args, timings)
+                if isinstance(outcome, SkillFailure) and outcome.code is FailureCode.INVALID_INPUT:
+                    raise ToolCallError(outcome.message, outcome.code, outcome.hints)
+                payload = envelope(name, outcome, timings.rounded())
+        except (InputError, ConfigError) as exc:
+            raise ToolCallError.of(exc) from None
+        except Cancelled:
+            raise
+        except VlaskillsError as exc:  # a backend that cannot run: a failure the planner can read
+            payload = envelope(name, exc.to_failure(), timings.rounded())
+        payload["frame"] = captured.ref()
+        return payload
+
+    def _perception_for(self, overrides: Sequence[str]) -> Perception:
+        """The runtime for a call's ``set`` overrides (sharing loaded backends; cached)."""
+        key = tuple(overrides)
+        if not key:
+            return self.perception
+        if key not in self._derived:
+            if len(self._derived) >= _DERIVED_CACHE:
+                self._derived.pop(next(iter(self._derived)))
+            config = override_config(self.perception.config, key)
+            self._derived[key] = self.perception.derive(config)
+        return self._derived[key]
+
+    def warm_up(self) -> None:
+        """Load the models and measure find_object once (what capabilities reports)."""
+        with self._inference:
+            if not self.latency.has("find_object"):
+                warm_up(self.perception, self.latency)
+
+    def capabilities(self) -> dict[str, Any]:
+        """The capabilities object (the static part once, latency as of now)."""
+        with self._static_lock:
+            if self._static is None:
+                self._static = describe_perception(self.perception)
+        if not self.latency.has("find_object"):
+            self.warm_up()
+        return _finite(
+            {
+                "server": "vlaskills",
+                "tools": list(self.tools),
+                **capabilities(self._static, self.cameras, self.trees.names, self.latency),
+            }
+        )
+
+
+def _finite(value: Any) -> Any:
+    """JSON-safe: NaN and inf (no depth reading, an empty mask's residual) become null."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value

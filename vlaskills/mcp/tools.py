@@ -1,0 +1,238 @@
+"""The MCP tool table, generated from the skill table (one source of truth).
+
+Each skill in :data:`vlaskills.skills.registry.SKILLS` becomes a tool whose
+input schema is ``args_schema(spec.args)`` plus the frame-source arguments
+(where the image comes from) and ``set`` (config overrides, as the failure
+hints suggest them). ``capabilities`` and, when the behaviour-tree runner is
+installed, ``run_tree`` join them. A call's arguments are checked against the
+very schema the planner was given; what does not fit is an :class:`ArgumentError`
+(an MCP error at the boundary), never a half-run skill.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from ..skills.find_object import MAX_QUERY_CHARS
+from ..skills.registry import SKILLS, args_schema
+
+__all__ = [
+    "FRAME_ARGUMENTS",
+    "MAX_PATH_CHARS",
+    "SETTABLE_PREFIXES",
+    "ArgumentError",
+    "ToolDef",
+    "build_tools",
+    "token_estimate",
+]
+
+MAX_PATH_CHARS = 4096
+MAX_OVERRIDES = 8
+# what a planner may change per call: thresholds and which registered backend plays a role;
+# never model paths, backend parameters, the model cache or the robot's frames
+SETTABLE_PREFIXES = ("detection.", "segmentation.", "pose.", "verification.", "grounding.", "grasp.")
+SETTABLE_ROLES = ("detector", "segmenter", "verifier", "text_matcher")
+
+FRAME_ARGUMENTS = ("image", "depth", "depth_scale", "intrinsics", "camera")
+_TEXT_ARGUMENTS = ("query", "description")  # checked like a query (length, not blank)
+
+
+@dataclass(frozen=True)
+class ToolDef:
+    """One MCP tool: its name, one-line description and JSON input schema.
+
+    ``skill`` names the SKILLS entry it runs (None for capabilities/run_tree);
+    ``frame`` says whether it takes the frame-source arguments.
+    """
+
+    name: str
+    description: str
+    input_schema: dict[str, Any]
+    skill: str | None = None
+    frame: bool = False
+
+    def listing(self) -> dict[str, Any]:
+        """What ``tools/list`` shows a planner (and what its token estimate counts)."""
+        return {"name": self.name, "description": self.description, "inputSchema": self.input_schema}
+
+
+class ArgumentError(ValueError):
+    """A tool call that does not fit its schema; the message names the argument."""
+
+    def __init__(self, message: str, hints: Sequence[str] = ()) -> None:
+        super().__init__(message)
+        self.message = message
+        self.hints = tuple(hints)
+
+
+def _frame_properties(cameras: Sequence[str], depth: bool) -> dict[str, Any]:
+    props: dict[str, Any] = {"image": {"type": "string", "description": "colour image file path"}}
+    if depth:
+        props["depth"] = {"type": "string", "description": "depth: 16-bit PNG or .npy metres"}
+        props["depth_scale"] = {"type": "number", "description": "m per PNG unit", "default": 0.001}
+        props["intrinsics"] = {
+            "type": "array",
+            "items": {"type": "number"},
+            "minItems": 4,
+            "maxItems": 4,
+            "description": "[fx, fy, cx, cy] px",
+        }
+    if cameras:
+        props["camera"] = {
+            "type": "string",
+            "enum": list(cameras),
+            "description": "live camera (default when no image)",
+        }
+    return props
+
+
+_SET_PROPERTY = {
+    "type": "array",
+    "items": {"type": "string"},
+    "maxItems": MAX_OVERRIDES,
+    "description": "config key=value overrides, as hints suggest",
+}
+
+
+def _with_frame(schema: dict[str, Any], cameras: Sequence[str], depth: bool) -> dict[str, Any]:
+    out = copy.deepcopy(schema)
+    out["properties"] = {
+        **out["properties"],
+        **_frame_properties(cameras, depth),
+        "set": _SET_PROPERTY,
+    }
+    return out
+
+
+def build_tools(
+    cameras: Sequence[str] = (), trees: Sequence[str] | None = None
+) -> dict[str, ToolDef]:
+    """Every tool this server offers, by name, in listing order.
+
+    ``cameras`` are the named frame sources (their names become the ``camera``
+    enum); ``trees`` the runnable tree names (None: no tree runner, no run_tree).
+    """
+    tools: dict[str, ToolDef] = {}
+    for name, spec in SKILLS.items():
+        depth = name != "verify_object"  # verifying works on colour alone
+        schema = _with_frame(args_schema(spec.args), cameras, depth)
+        tools[name] = ToolDef(name, spec.summary, schema, skill=name, frame=True)
+    if trees is not None:
+        tree_schema = {
+            "type": "object",
+            "properties": {
+                "tree": {"type": "string", "enum": list(trees), "description": "tree name"},
+                "query": {"type": "string", "description": "the object the tree works on"},
+            },
+            "required": ["tree"],
+            "additionalProperties": False,
+        }
+        tools["run_tree"] = ToolDef(
+            "run_tree",
+            "Run a behaviour tree of skills (e.g. find, verify, localize, grasp).",
+            _with_frame(tree_schema, cameras, depth=True),
+            frame=True,
+        )
+    tools["capabilities"] = ToolDef(
+        "capabilities",
+        "Backends, vocabulary, latency and licences of this perception server.",
+        {"type": "object", "properties": {}, "additionalProperties": False},
+    )
+    return tools
+
+
+def check_arguments(tool: ToolDef, arguments: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``arguments`` validated against ``tool``'s schema, or ArgumentError naming the problem.
+
+    Messages never echo a long value back (a megabyte string stays out of logs
+    and planner context).
+    """
+    from jsonschema import Draft202012Validator
+
+    args = dict(arguments or {})
+    for key, value in args.items():
+        if isinstance(value, str):
+            limit = MAX_QUERY_CHARS if key in _TEXT_ARGUMENTS else MAX_PATH_CHARS
+            if len(value) > limit:
+                raise ArgumentError(
+                    f"argument '{key}' has {len(value)} characters; at most {limit} are accepted",
+                    hints=("describe the object in a few words",)
+                    if key in _TEXT_ARGUMENTS
+                    else (),
+                )
+    validator = Draft202012Validator(tool.input_schema)
+    errors = sorted(validator.iter_errors(args), key=lambda e: list(e.path))
+    if errors:
+        raise ArgumentError(f"{tool.name}: {_describe(errors[0], tool)}")
+    for key in _TEXT_ARGUMENTS:
+        if key in tool.input_schema["required"] and not str(args[key]).strip():
+            raise ArgumentError(f"argument '{key}' is empty; say what to look for")
+    for item in args.get("set", []):
+        check_override(item)
+    return args
+
+
+def check_override(item: str) -> None:
+    """Only thresholds and role backends may be set per call (see SETTABLE_PREFIXES)."""
+    key = item.partition("=")[0].strip()
+    role, _, rest = key.partition(".")
+    if "=" not in item:
+        raise ArgumentError(f"set: expected key=value, got {_short(item)!r}")
+    if key.startswith(SETTABLE_PREFIXES) or (role in SETTABLE_ROLES and rest == "backend"):
+        return
+    raise ArgumentError(
+        f"set: '{_short(key)}' cannot be changed per call; allowed: "
+        f"{', '.join(p + '*' for p in SETTABLE_PREFIXES)}, <role>.backend",
+    )
+
+
+def _describe(error: Any, tool: ToolDef) -> str:
+    where = ".".join(str(p) for p in error.path)
+    if error.validator == "additionalProperties":
+        known = ", ".join(tool.input_schema["properties"])
+        extra = sorted(set(error.instance) - set(tool.input_schema["properties"]))
+        return f"unknown argument '{_short(str(extra[0]))}'; expected: {known}"
+    if error.validator == "required":
+        return _short(error.message)
+    expected = error.schema.get("type") or error.validator
+    got = type(error.instance).__name__
+    detail = {
+        "type": f"expected {expected}, got {got}",
+        "enum": f"expected one of {error.schema.get('enum')}",
+        "minItems": f"expected {error.schema.get('minItems')} items, got {_len(error.instance)}",
+        "maxItems": f"expected at most {error.schema.get('maxItems')} items",
+    }.get(error.validator, _short(error.message))
+    return f"argument '{where}': {detail}"
+
+
+def _len(value: Any) -> int:
+    return len(value) if isinstance(value, (list, str)) else 0
+
+
+def _short(text: str, limit: int = 80) -> str:
+    return text if len(text) <= limit else text[:limit] + "…"
+
+
+def token_estimate(tools: Mapping[str, ToolDef]) -> dict[str, Any]:
+    """What the planner pays for the tool list: compact JSON chars/4 and whitespace words.
+
+    ``tokens`` is the larger of the two estimates (JSON punctuation makes
+    chars/4 the more conservative one for schemas).
+    """
+    per_tool = {}
+    for name, tool in tools.items():
+        text = json.dumps(tool.listing(), separators=(",", ":"))
+        per_tool[name] = {
+            "chars": len(text),
+            "words": len(text.replace('"', " ").replace(",", " ").split()),
+            "tokens": max(round(len(text) / 4), len(text.split())),
+        }
+    return {
+        "tools": per_tool,
+        "chars": sum(t["chars"] for t in per_tool.values()),
+        "tokens": sum(t["tokens"] for t in per_tool.values()),
+    }
