@@ -119,6 +119,10 @@ def run_bench(perception: Perception, repeat: int = 30, image: str | None = None
     stages["tree_find"] = _measure(partial(_tree_find, box_only, photo, query), repeat)
     tree_overhead = stages["tree_find"]["median_ms"] - stages["find_box_masks"]["median_ms"]
 
+    from .perception_plugins.signature_bench import signature_graph_latency
+
+    signature = signature_graph_latency(max(3, repeat // 3), models=perception.models)
+
     timings = Timings()
     find_object(perception, photo, query, timings=timings)
     model_ms = stages.get("model", stages["detect"])["median_ms"]
@@ -144,6 +148,7 @@ def run_bench(perception: Perception, repeat: int = 30, image: str | None = None
         "pose_target_ms": 5.0,
         "behaviour_overhead_ms": round(tree_overhead, 3),
         "behaviour_overhead_target_ms": 1.0,
+        "signature_graph": signature,
     }
 
 
@@ -190,4 +195,12 @@ def format_report(report: dict[str, Any]) -> str:
         f"behaviour layer: +{report['behaviour_overhead_ms']:.3f} ms per skill run "
         f"(target ≤ {report['behaviour_overhead_target_ms']:.0f} ms)"
     )
+    signature = report.get("signature_graph")
+    if signature:
+        lines.append(f"{signature['label']} ({signature['note']}):")
+        for backend, stages in signature["backends"].items():
+            cells = ", ".join(
+                f"{k} {v['median_ms']:.2f}" for k, v in stages.items() if isinstance(v, dict)
+            )
+            lines.append(f"  {backend}: {cells} ms")
     return "\n".join(lines)

@@ -134,7 +134,11 @@ def build_parser() -> argparse.ArgumentParser:
     _common(plugins)
 
     models = sub.add_parser("models", help="list or pull models into the cache")
-    models.add_argument("action", choices=["list", "pull"])
+    models.add_argument("action", choices=["list", "pull", "check"])
+    models.add_argument(
+        "--role",
+        help="check: a backend (sam_onnx), signature (sam_onnx.decoder) or role (detector)",
+    )
     models.add_argument("names", nargs="*", help="models to pull (default: all)")
     models.add_argument("--force", action="store_true", help="pull again even if ready")
     _common(models)
@@ -451,6 +455,14 @@ def _cmd_models(args: argparse.Namespace) -> int:
     from .config import load_config
     from .models import MODELS, ModelStore, default_cache_dir
 
+    if args.action == "check":
+        from .model_check import check_model, format_report
+
+        if len(args.names) != 1 or not args.role:
+            raise InputError("usage: vlaskills models check FILE --role ROLE [--json]")
+        report = check_model(args.names[0], args.role)
+        print(json.dumps(report.to_json()) if args.json else format_report(report))
+        return EXIT_OK if report.ok else EXIT_FAILURE
     config = load_config(args.config, args.overrides)
     store = ModelStore(default_cache_dir(config.model_cache))
     names = args.names or list(MODELS)
@@ -468,6 +480,7 @@ def _cmd_models(args: argparse.Namespace) -> int:
             "source": f"{MODELS[name].source.registry}:{MODELS[name].source.package}"
             f"=={MODELS[name].source.version}",
             "description": MODELS[name].description,
+            "fixture": MODELS[name].fixture,
         }
         for name in names
     ]

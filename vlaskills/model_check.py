@@ -56,14 +56,19 @@ class CheckReport:
             return {"name": t.name, "dtype": _dtype(t), "shape": list(t.shape)}
 
         return {
-            "path": self.path, "target": self.target, "signature": self.signature,
+            "path": self.path,
+            "target": self.target,
+            "signature": self.signature,
             "ok": self.ok,
-            "differences": [{"where": d.where, "expected": d.expected, "found": d.found}
-                            for d in self.differences],
+            "differences": [
+                {"where": d.where, "expected": d.expected, "found": d.found}
+                for d in self.differences
+            ],
             "inputs": [tensor(t) for t in self.inputs],
             "outputs": [tensor(t) for t in self.outputs],
-            "tried": dict(self.tried), "export_hint": self.export_hint,
-        }  # fmt: skip
+            "tried": dict(self.tried),
+            "export_hint": self.export_hint,
+        }
 
 
 def _dtype(t: TensorInfo) -> str:
@@ -93,8 +98,9 @@ def read_signature(path: str | Path) -> tuple[list[TensorInfo], list[TensorInfo]
                 dims.append(int(dim.dim_value))
             else:
                 dims.append(dim.dim_param or None)
-        return TensorInfo(value.name, _ELEM_TYPES.get(kind.elem_type, str(kind.elem_type)),
-                          tuple(dims))  # fmt: skip
+        return TensorInfo(
+            value.name, _ELEM_TYPES.get(kind.elem_type, str(kind.elem_type)), tuple(dims)
+        )
 
     inputs = [info(v) for v in model.graph.input if v.name not in weights]
     return inputs, [info(v) for v in model.graph.output]
@@ -106,8 +112,13 @@ def targets(role_or_backend: str) -> list[Signature]:
         return [SIGNATURES[role_or_backend]]
     chosen = [s for s in SIGNATURES.values() if role_or_backend in (s.backend, s.role)]
     if not chosen:
-        keys = sorted({*SIGNATURES, *(s.backend for s in SIGNATURES.values()),
-                       *(s.role for s in SIGNATURES.values())})  # fmt: skip
+        keys = sorted(
+            {
+                *SIGNATURES,
+                *(s.backend for s in SIGNATURES.values()),
+                *(s.role for s in SIGNATURES.values()),
+            }
+        )
         raise ConfigError(f"--role {role_or_backend!r}: expected one of {', '.join(keys)}")
     return chosen
 
@@ -119,10 +130,16 @@ def check_model(path: str | Path, role_or_backend: str) -> CheckReport:
     results = [(s, compare(s, inputs, outputs)) for s in candidates]
     best, diffs = min(results, key=lambda r: len(r[1]))
     return CheckReport(
-        path=str(path), target=role_or_backend, signature=best.key, ok=not diffs,
-        differences=tuple(diffs), inputs=tuple(inputs), outputs=tuple(outputs),
-        tried={s.key: len(d) for s, d in results}, export_hint=best.export_hint,
-    )  # fmt: skip
+        path=str(path),
+        target=role_or_backend,
+        signature=best.key,
+        ok=not diffs,
+        differences=tuple(diffs),
+        inputs=tuple(inputs),
+        outputs=tuple(outputs),
+        tried={s.key: len(d) for s, d in results},
+        export_hint=best.export_hint,
+    )
 
 
 def _shape(t: TensorInfo) -> str:
@@ -137,8 +154,9 @@ def _shape(t: TensorInfo) -> str:
 def format_report(report: CheckReport) -> str:
     """The human-readable report: verdict, the file's tensors, every difference, the fix."""
     verdict = "matches" if report.ok else "does NOT match"
-    lines = [f"{report.path} {verdict} {report.signature} "
-             f"({SIGNATURES[report.signature].description})"]  # fmt: skip
+    lines = [
+        f"{report.path} {verdict} {report.signature} ({SIGNATURES[report.signature].description})"
+    ]
     for kind, tensors in (("input", report.inputs), ("output", report.outputs)):
         for t in tensors:
             lines.append(f"  {kind:<6} {t.name:<20} {_dtype(t):<8} {_shape(t)}")

@@ -36,10 +36,14 @@ ENTRY_POINT_GROUP = "vlaskills"
 DEFAULT_PLUGINS = (
     "vlaskills.perception_plugins.mobilenet_ssd",
     "vlaskills.perception_plugins.annotations",
+    "vlaskills.perception_plugins.yolo_onnx",
+    "vlaskills.perception_plugins.grounding_dino_onnx",
     "vlaskills.perception_plugins.u2netp",
+    "vlaskills.perception_plugins.sam_onnx",
     "vlaskills.perception_plugins.classic_segmenters",
     "vlaskills.perception_plugins.text_matcher",
     "vlaskills.perception_plugins.color",
+    "vlaskills.perception_plugins.clip_onnx",
 )
 
 _HOOKS = {

@@ -47,7 +47,7 @@ INSTRUCTIONS = (
     "Robot perception skills. Each tool returns {ok, skill, result|failure, timing_ms, frame}. "
     "ok:false is a normal answer: read failure.code, failure.evidence (what was seen: labels, "
     "scores, boxes in pixels xyxy, positions in metres) and failure.hints (next actions, e.g. "
-    "\"try query 'mug'\" or \"--set detection.score_threshold=0.3\", which you pass as "
+    '"try query \'mug\'" or "--set detection.score_threshold=0.3", which you pass as '
     'set: ["detection.score_threshold=0.3"]), then replan. Call capabilities to learn the '
     "vocabulary and latency. Poses: metres, quaternions xyzw, frame in pose.frame_id."
 )
@@ -82,7 +82,7 @@ def build_server(service: SkillService, *, call_timeout_s: float = 120.0) -> Ser
                 name=t.name,
                 description=t.description,
                 input_schema=t.input_schema,
-                annotations=types.ToolAnnotations(read_only_hint=True, open_world_hint=False),
+                annotations=types.ToolAnnotations(read_only_hint=True),
             )
             for t in service.tools.values()
         ]

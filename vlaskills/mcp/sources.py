@@ -219,7 +219,9 @@ class DirectoryCamera:
             frame = self._load(index)
         entry = self.entries[index]
         return CapturedFrame(
-            dataclasses.replace(frame, stamp=stamp), f"{self.name}:{index} ({entry.image.name})", self.name
+            dataclasses.replace(frame, stamp=stamp),
+            f"{self.name}:{index} ({entry.image.name})",
+            self.name,
         )
 
     def _load(self, index: int) -> Frame:

@@ -34,7 +34,14 @@ MAX_PATH_CHARS = 4096
 MAX_OVERRIDES = 8
 # what a planner may change per call: thresholds and which registered backend plays a role;
 # never model paths, backend parameters, the model cache or the robot's frames
-SETTABLE_PREFIXES = ("detection.", "segmentation.", "pose.", "verification.", "grounding.", "grasp.")
+SETTABLE_PREFIXES = (
+    "detection.",
+    "segmentation.",
+    "pose.",
+    "verification.",
+    "grounding.",
+    "grasp.",
+)
 SETTABLE_ROLES = ("detector", "segmenter", "verifier", "text_matcher")
 
 FRAME_ARGUMENTS = ("image", "depth", "depth_scale", "intrinsics", "camera")
@@ -57,7 +64,12 @@ class ToolDef:
 
     def listing(self) -> dict[str, Any]:
         """What ``tools/list`` shows a planner (and what its token estimate counts)."""
-        return {"name": self.name, "description": self.description, "inputSchema": self.input_schema}
+        return {
+            "name": self.name,
+            "description": self.description,
+            "inputSchema": self.input_schema,
+            "annotations": {"readOnlyHint": True},  # perception never moves the robot
+        }
 
 
 class ArgumentError(ValueError):
@@ -160,16 +172,14 @@ def check_arguments(tool: ToolDef, arguments: Mapping[str, Any] | None) -> dict[
             if len(value) > limit:
                 raise ArgumentError(
                     f"argument '{key}' has {len(value)} characters; at most {limit} are accepted",
-                    hints=("describe the object in a few words",)
-                    if key in _TEXT_ARGUMENTS
-                    else (),
+                    hints=("describe the object in a few words",) if key in _TEXT_ARGUMENTS else (),
                 )
     validator = Draft202012Validator(tool.input_schema)
     errors = sorted(validator.iter_errors(args), key=lambda e: list(e.path))
     if errors:
         raise ArgumentError(f"{tool.name}: {_describe(errors[0], tool)}")
     for key in _TEXT_ARGUMENTS:
-        if key in tool.input_schema["required"] and not str(args[key]).strip():
+        if key in tool.input_schema.get("required", ()) and not str(args[key]).strip():
             raise ArgumentError(f"argument '{key}' is empty; say what to look for")
     for item in args.get("set", []):
         check_override(item)

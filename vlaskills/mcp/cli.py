@@ -1,0 +1,128 @@
+"""``vlaskills serve``: its argument parser and handler (light: the SDK loads on run).
+
+Wired into :mod:`vlaskills.cli` with ``add_parser(sub, _common)`` and the
+``serve`` handler :func:`run_serve`; ``python -m vlaskills.mcp`` runs the same.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ..failures import InputError
+
+__all__ = ["TOKEN_ENV", "add_parser", "run_serve"]
+
+TOKEN_ENV = "VLASKILLS_MCP_TOKEN"
+
+log = logging.getLogger("vlaskills.mcp")
+
+
+def add_parser(
+    subparsers: Any, common: Callable[[argparse.ArgumentParser], None]
+) -> argparse.ArgumentParser:
+    """Add the ``serve`` sub-command; ``common`` adds --config/--set/--json/-v."""
+    serve: argparse.ArgumentParser = subparsers.add_parser(
+        "serve", help="MCP server for LLM planners (stdio; --http for streamable HTTP)"
+    )
+    add_arguments(serve)
+    common(serve)
+    return serve
+
+
+def add_arguments(serve: argparse.ArgumentParser) -> None:
+    serve.add_argument("--http", action="store_true", help="streamable HTTP instead of stdio")
+    serve.add_argument("--host", default="127.0.0.1", help="HTTP bind address (default loopback)")
+    serve.add_argument("--port", type=int, default=8765, help="HTTP port (0: any free port)")
+    serve.add_argument(
+        "--token",
+        help=f"bearer token for HTTP (default ${TOKEN_ENV}); required beyond loopback",
+    )
+    serve.add_argument(
+        "--camera",
+        action="append",
+        default=[],
+        metavar="[NAME=]PATH",
+        help="a directory of images (+ NAME_depth.png/.npy, intrinsics.txt) or a ROS 2 bag "
+        "replayed as a camera; repeatable",
+    )
+    serve.add_argument(
+        "--camera-fps",
+        type=float,
+        default=0.0,
+        metavar="F",
+        help="replay on the clock at F fps (default 0: the next frame on every call)",
+    )
+    serve.add_argument(
+        "--intrinsics", metavar="FX,FY,CX,CY", help="camera intrinsics (else intrinsics.txt)"
+    )
+    serve.add_argument(
+        "--depth-scale", type=float, default=0.001, help="metres per camera depth-PNG unit"
+    )
+    serve.add_argument("--image-root", metavar="DIR", help="read image files only under DIR")
+    serve.add_argument("--trees", metavar="DIR", help="tree specs for run_tree (config/trees)")
+    serve.add_argument(
+        "--call-timeout", type=float, default=120.0, metavar="S", help="TIMEOUT after S seconds"
+    )
+    serve.add_argument(
+        "--warmup", action="store_true", help="load models and measure latency at startup"
+    )
+
+
+def _cameras(args: argparse.Namespace) -> dict[str, Any]:
+    from .sources import open_camera
+
+    cameras: dict[str, Any] = {}
+    for item in args.camera:
+        name, sep, path = item.partition("=")
+        if not sep:
+            name, path = "camera" if not cameras else f"camera{len(cameras)}", item
+        if not name.isidentifier():
+            raise InputError(f"--camera {item!r}: NAME must be an identifier")
+        cameras[name] = open_camera(
+            path,
+            name,
+            fps=args.camera_fps,
+            depth_scale=args.depth_scale,
+            intrinsics=args.intrinsics,
+        )
+    return cameras
+
+
+def run_serve(args: argparse.Namespace) -> int:
+    """Serve until the client disconnects (stdio) or the process is interrupted (HTTP)."""
+    from ..runtime import Perception
+    from .http import is_loopback
+
+    token = args.token or os.environ.get(TOKEN_ENV) or None
+    if args.http and not is_loopback(args.host) and not token:
+        raise InputError(
+            f"--host {args.host} listens beyond loopback: a bearer token is required",
+            hints=[f"pass --token or set {TOKEN_ENV}", "or bind to 127.0.0.1"],
+        )
+    from .server import build_server, serve_stdio
+    from .service import SkillService
+    from .trees import TreeBook
+
+    perception = Perception.from_config(args.config, args.overrides)
+    service = SkillService(
+        perception,
+        _cameras(args),
+        trees=TreeBook(Path(args.trees) if args.trees else None),
+        image_root=Path(args.image_root) if args.image_root else None,
+    )
+    if args.warmup:
+        service.warm_up()
+    server = build_server(service, call_timeout_s=args.call_timeout)
+    log.info("tools: %s", ", ".join(service.tools))
+    if args.http:
+        from .http import serve_http
+
+        serve_http(server, args.host, args.port, token)
+    else:
+        serve_stdio(server)
+    return 0
