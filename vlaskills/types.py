@@ -204,6 +204,13 @@ class Detections:
             masks=None if self.masks is None else self.masks[idx],
         )
 
+    def only(self, labels: Sequence[str] | None) -> Detections:
+        """The detections whose label is in ``labels`` (all of them for None)."""
+        if labels is None:
+            return self
+        wanted = set(labels)
+        return self[np.array([label in wanted for label in self.labels], dtype=bool)]
+
     def with_masks(self, masks: np.ndarray) -> Detections:
         return Detections(self.xyxy, self.scores, self.labels, masks)
 

@@ -12,6 +12,7 @@ import pytest
 
 from vlaskills.backends import TextMatcher
 from vlaskills.failures import ModelMissingError
+from vlaskills.perception_plugins.mobilenet_ssd import OIDV4_LABELS
 from vlaskills.perception_plugins.text_matcher import (
     SYNONYMS,
     MiniLMTextMatcher,
@@ -19,31 +20,7 @@ from vlaskills.perception_plugins.text_matcher import (
     normalise,
 )
 
-VOCABULARY = (
-    "Bicycle",
-    "Boot",
-    "Laptop",
-    "Person",
-    "Chair",
-    "Cattle",
-    "Desk",
-    "Cat",
-    "Computer mouse",
-    "Computer monitor",
-    "Box",
-    "Mug",
-    "Coffee cup",
-    "Stationary bicycle",
-    "Table",
-    "Bottle",
-    "High heels",
-    "Vehicle",
-    "Footwear",
-    "Dog",
-    "Book",
-    "Camera",
-    "Car",
-)
+VOCABULARY = OIDV4_LABELS[1:]  # the default detector's vocabulary
 EMBEDDING_ONLY = "something to drink coffee from"
 
 

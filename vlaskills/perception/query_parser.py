@@ -17,6 +17,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from .colour_terms import ALIASES, COLOUR_WORDS
+
 __all__ = ["ParsedQuery", "Relation", "parse_query"]
 
 _VERBS = {
@@ -80,23 +82,7 @@ _SIZES = {
     "little": "small",
     "tiny": "small",
 }
-COLOURS = {
-    "red",
-    "orange",
-    "yellow",
-    "green",
-    "blue",
-    "purple",
-    "pink",
-    "brown",
-    "white",
-    "gray",
-    "grey",
-    "black",
-    "violet",
-    "cyan",
-    "beige",
-}
+COLOURS = COLOUR_WORDS
 _POSITIONS = {
     "left": "left",
     "right": "right",
@@ -289,7 +275,7 @@ def parse_query(text: str) -> ParsedQuery:
         elif word in _SIZES and not noun_words:
             size = _SIZES[word]
         elif word in COLOURS and not noun_words:
-            colours.append({"grey": "gray", "violet": "purple"}.get(word, word))
+            colours.append(ALIASES.get(word, word))
         elif word in _POSITIONS and word in ("left", "right") and not noun_words:
             position = _POSITIONS[word]  # "the left cup"
         elif word in _DETERMINERS or (word in _VERB_FILLERS and not noun_words):

@@ -67,6 +67,17 @@ def rank_superlative(objects: Sequence[Placed], kind: str) -> list[int]:
     return [int(i) for i in np.argsort(_key(objects, kind), kind="stable")]
 
 
+# a side of the scene → the superlative that puts the object on that side first
+_SIDE_ORDER = {
+    "left": "leftmost",
+    "right": "rightmost",
+    "top": "topmost",
+    "bottom": "lowest",
+    "front": "nearest",
+    "back": "farthest",
+}
+
+
 def pick_position(
     objects: Sequence[Placed], position: str, image_size: tuple[int, int]
 ) -> list[int]:
@@ -75,29 +86,12 @@ def pick_position(
         width, height = image_size
         d = [np.hypot(o.center[0] - width / 2, o.center[1] - height / 2) for o in objects]
         return [int(i) for i in np.argsort(d, kind="stable")]
-    kind = {
-        "left": "leftmost",
-        "right": "rightmost",
-        "top": "topmost",
-        "bottom": "lowest",
-        "front": "nearest",
-        "back": "farthest",
-    }[position]
-    return rank_superlative(objects, kind)
+    return rank_superlative(objects, _SIDE_ORDER[position])
 
 
 def pick_ordinal(objects: Sequence[Placed], ordinal: int, side: str | None) -> int | None:
     """The ``ordinal``-th object (1-based, -1 = last) counted from ``side`` (default left)."""
-    kind = {
-        "left": "leftmost",
-        "right": "rightmost",
-        "top": "topmost",
-        "bottom": "lowest",
-        "front": "nearest",
-        "back": "farthest",
-        None: "leftmost",
-    }[side]
-    order = rank_superlative(objects, kind)
+    order = rank_superlative(objects, _SIDE_ORDER[side or "left"])
     index = ordinal - 1 if ordinal > 0 else len(order) + ordinal
     return order[index] if 0 <= index < len(order) else None
 

@@ -66,10 +66,7 @@ class AnnotationsDetector:
     ) -> Detections:
         self.load()
         assert self._boxes is not None
-        boxes = self._boxes
-        if prompts is not None:
-            boxes = boxes[np.array([label in set(prompts) for label in boxes.labels], bool)]
-        return boxes
+        return self._boxes.only(prompts)
 
 
 @hookimpl

@@ -16,7 +16,6 @@ normalised over all prompts: verification is contrastive by construction.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -26,15 +25,22 @@ import numpy as np
 from ..failures import BackendError, FailureCode
 from ..hookspecs import hookimpl
 from ..models import ModelStore
+from ..perception.colour_terms import BASIC_COLOURS, colour_words
 from ..types import Frame
 
-COLOUR_NAMES = ("red", "orange", "yellow", "green", "blue", "purple", "pink", "brown",
-                "white", "gray", "black")  # fmt: skip
-_ALIASES = {"grey": "gray", "violet": "purple", "cyan": "blue", "beige": "brown"}
+COLOUR_NAMES = BASIC_COLOURS
 
 # hue boundaries in degrees of the Lab hue angle atan2(b*, a*)
-_HUES = ((47.0, "red"), (75.0, "orange"), (105.0, "yellow"), (200.0, "green"),
-         (290.0, "blue"), (330.0, "purple"), (345.0, "pink"), (360.0, "red"))  # fmt: skip
+_HUES = (
+    (47.0, "red"),
+    (75.0, "orange"),
+    (105.0, "yellow"),
+    (200.0, "green"),
+    (290.0, "blue"),
+    (330.0, "purple"),
+    (345.0, "pink"),
+    (360.0, "red"),
+)
 
 
 @dataclass(frozen=True)
@@ -47,12 +53,6 @@ class ColorVerifierParams:
     shadow_lightness: float = 8.0  # L* below this is deep shadow
     surface_band: float = 0.1  # silhouette band width, as a fraction of sqrt(mask area); 0: all
     smoothing: float = 0.02  # added to every prompt's pixel share before normalising
-
-
-def colour_words(prompt: str) -> list[str]:
-    """The basic colour terms in ``prompt`` (aliases resolved)."""
-    words = re.findall(r"[a-z]+", prompt.lower())
-    return [w2 for w in words if (w2 := _ALIASES.get(w, w)) in COLOUR_NAMES]
 
 
 def name_colours(rgb_pixels: np.ndarray, params: ColorVerifierParams) -> np.ndarray:

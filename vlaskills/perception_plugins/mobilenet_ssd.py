@@ -24,6 +24,7 @@ import numpy as np
 from ..failures import BackendError, ModelMissingError
 from ..hookspecs import hookimpl
 from ..models import ModelStore
+from ..perception.boxes import clip_boxes
 from ..perception.ssd_anchors import BoxCoder, SsdAnchorOptions, decode_boxes, ssd_anchors
 from ..timing import Timings
 from ..types import Detections
@@ -160,7 +161,7 @@ class MobileNetSSD:
         boxes = decode_boxes(raw[anchor_idx], self._anchors[anchor_idx], self._coder)
         boxes *= np.array([width, height, width, height], dtype=np.float32)
         return Detections(
-            xyxy=_clip(boxes, width, height),
+            xyxy=clip_boxes(boxes, width, height),
             scores=scores[anchor_idx, class_idx],
             labels=tuple(self._labels[c + 1] for c in class_idx),
         )
@@ -179,10 +180,7 @@ class MobileNetSSD:
             outputs = self.forward(tensor)
         with timings.stage("decode"):
             detections = self.decode(outputs, rgb.shape[1], rgb.shape[0])
-        if prompts is not None:
-            wanted = set(prompts)
-            detections = detections[np.array([lb in wanted for lb in detections.labels], bool)]
-        return detections
+        return detections.only(prompts)
 
 
 def decode_caffe_ssd(output: np.ndarray, width: int, height: int, floor: float) -> Detections:
@@ -191,14 +189,8 @@ def decode_caffe_ssd(output: np.ndarray, width: int, height: int, floor: float) 
     rows = rows[(rows[:, 2] >= floor) & (rows[:, 1] >= 1) & (rows[:, 1] < len(VOC_LABELS))]
     boxes = rows[:, 3:7] * np.array([width, height, width, height], dtype=np.float32)
     return Detections(
-        _clip(boxes, width, height), rows[:, 2], tuple(VOC_LABELS[int(c)] for c in rows[:, 1])
+        clip_boxes(boxes, width, height), rows[:, 2], tuple(VOC_LABELS[int(c)] for c in rows[:, 1])
     )
-
-
-def _clip(boxes: np.ndarray, width: int, height: int) -> np.ndarray:
-    boxes[:, [0, 2]] = boxes[:, [0, 2]].clip(0, width)
-    boxes[:, [1, 3]] = boxes[:, [1, 3]].clip(0, height)
-    return boxes
 
 
 def _load_caffe(prototxt: Path, caffemodel: Path) -> Any:

@@ -356,10 +356,7 @@ class YoloOnnx:
             output = self.forward(tensor)
         with timings.stage("decode"):
             detections = self.decode(output, rgb.shape[1], rgb.shape[0])
-        if prompts is not None:
-            wanted = set(prompts)
-            detections = detections[np.array([lb in wanted for lb in detections.labels], bool)]
-        return detections
+        return detections.only(prompts)
 
 
 @hookimpl

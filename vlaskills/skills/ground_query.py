@@ -13,6 +13,7 @@ than silently dropped.
 from __future__ import annotations
 
 from ..failures import FailureCode, SkillFailure, VlaskillsError
+from ..perception.colour_terms import colour_words
 from ..perception.query_parser import ParsedQuery, parse_query
 from ..perception.relations import apply_relation, pick_ordinal, pick_position, rank_superlative
 from ..runtime import Perception
@@ -20,7 +21,7 @@ from ..timing import Timings
 from ..types import Frame
 from .find_object import detect_noun, locate, miss_failure, validate_query
 from .results import FindResult, FoundObject, Grounding
-from .verify_object import PALETTE, score_description
+from .verify_object import score_description
 
 __all__ = ["ground_query"]
 
@@ -177,7 +178,7 @@ def _filter_colour(
             verdict = score_description(perception, frame, candidate, description)
         except VlaskillsError as exc:
             return exc.to_failure({"candidates": [c.evidence() for c in candidates]})
-        colour = next((w for w in verdict.scores[0][0].split() if w in PALETTE), "?")
+        colour = next(iter(colour_words(verdict.scores[0][0])), "?")
         seen.append({**candidate.evidence(), "colour": colour, "scores": dict(verdict.scores[:3])})
         if verdict.passed:
             kept.append(candidate)

@@ -16,28 +16,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..failures import FailureCode, SkillFailure, VlaskillsError
-from ..perception.query_parser import COLOURS
+from ..perception.colour_terms import BASIC_COLOURS, COLOUR_WORDS, colour_words
 from ..runtime import Perception
 from ..types import Frame
 from .find_object import FoundObject
 
-__all__ = ["PALETTE", "Verification", "contrast_prompts", "score_description", "verify_object"]
-
-# the basic colour terms the alternatives are drawn from (aliases map onto these)
-PALETTE = (
-    "red",
-    "orange",
-    "yellow",
-    "green",
-    "blue",
-    "purple",
-    "pink",
-    "brown",
-    "white",
-    "gray",
-    "black",
-)
-_ALIAS = {"grey": "gray", "violet": "purple", "cyan": "blue", "beige": "brown"}
+__all__ = ["Verification", "contrast_prompts", "score_description", "verify_object"]
 
 
 @dataclass(frozen=True)
@@ -64,11 +48,10 @@ def contrast_prompts(description: str, vocabulary: Sequence[str] | None = None) 
     labels ("a mug" → "a bottle", ...), which only a CLIP-like verifier scores.
     """
     words = re.findall(r"[a-z]+", description.lower())
-    colours = [w for w in words if w in COLOURS]
-    if colours:
-        asked = {_ALIAS.get(c, c) for c in colours}
-        base = " ".join(w for w in words if w not in COLOURS)
-        return [description] + [f"{c} {base}".strip() for c in PALETTE if c not in asked]
+    asked = set(colour_words(description))
+    if asked:
+        base = " ".join(w for w in words if w not in COLOUR_WORDS)
+        return [description] + [f"{c} {base}".strip() for c in BASIC_COLOURS if c not in asked]
     others = [v.lower() for v in vocabulary or () if v.lower() not in description.lower()]
     return [description, *others]
 
