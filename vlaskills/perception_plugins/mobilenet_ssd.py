@@ -154,15 +154,17 @@ class MobileNetSSD:
             return decode_caffe_ssd(outputs[0], width, height, self.params.candidate_threshold)
         raw = next(o for o in outputs if o.shape[-1] == 4)[0]
         logits = next(o for o in outputs if o.shape[-1] != 4)[0]
-        scores = 1.0 / (1.0 + np.exp(-logits[:, 1:]))  # sigmoid; column 0 is background
+        # sigmoid(x) >= t  <=>  x >= logit(t): threshold the logits, exponentiate survivors
+        floor = float(np.clip(self.params.candidate_threshold, 1e-6, 1 - 1e-6))
         # every (anchor, class) above the floor is a candidate: the core's class-aware NMS
         # then keeps "Mug" and "Coffee cup" apart, so a query for either can find it
-        anchor_idx, class_idx = np.nonzero(scores >= self.params.candidate_threshold)
+        anchor_idx, class_idx = np.nonzero(logits[:, 1:] >= np.log(floor / (1 - floor)))
+        scores = 1.0 / (1.0 + np.exp(-logits[anchor_idx, class_idx + 1]))  # column 0: background
         boxes = decode_boxes(raw[anchor_idx], self._anchors[anchor_idx], self._coder)
         boxes *= np.array([width, height, width, height], dtype=np.float32)
         return Detections(
             xyxy=clip_boxes(boxes, width, height),
-            scores=scores[anchor_idx, class_idx],
+            scores=scores,
             labels=tuple(self._labels[c + 1] for c in class_idx),
         )
 
