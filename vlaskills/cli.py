@@ -146,7 +146,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="per-stage latency benchmark")
     bench.add_argument("--repeat", type=int, default=30, help="timed runs per measurement")
     bench.add_argument("--image", help="image to use (default: a 640x480 real photo)")
+    bench.add_argument("--no-mcp", action="store_true", help="skip the MCP round-trip bench")
     _common(bench)
+
+    from .mcp.cli import add_parser as add_serve_parser
+
+    add_serve_parser(sub, _common)
     return parser
 
 
@@ -176,6 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "verify": _cmd_verify,
         "grasp": _cmd_grasp,
         "tree": _cmd_tree,
+        "serve": _cmd_serve,
         "plugins": _cmd_plugins,
         "models": _cmd_models,
         "bench": _cmd_bench,
@@ -498,13 +504,27 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_bench
 
     report = run_bench(_perception(args), repeat=args.repeat, image=args.image)
+    if not args.no_mcp:
+        from .mcp.bench import mcp_overhead_bench
+
+        report["mcp"] = mcp_overhead_bench(max(10, args.repeat // 2), args.config, args.overrides)
     if args.json:
         print(json.dumps(report))
     else:
         from .bench import format_report
 
         print(format_report(report))
+        if "mcp" in report:
+            from .mcp.bench import format_overhead
+
+            print(format_overhead(report["mcp"]))
     return EXIT_OK
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from .mcp.cli import run_serve
+
+    return run_serve(args)
 
 
 if __name__ == "__main__":  # pragma: no cover

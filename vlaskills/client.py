@@ -16,6 +16,7 @@ raises :class:`mcp.MCPError` (code -32602, ``data`` with ``code`` and ``hints``)
 
 from __future__ import annotations
 
+import os
 import re
 import sys
 from collections.abc import Mapping, Sequence
@@ -27,6 +28,8 @@ from .failures import FailureCode
 
 __all__ = ["Failure", "Reply", "SkillClient", "Source"]
 
+_INHERIT = ("VLASKILLS_", "XDG_", "ROS_", "OMP_", "ORT_")
+_INHERIT_EXACT = ("PYTHONPATH", "VIRTUAL_ENV", "LD_LIBRARY_PATH", "AMENT_PREFIX_PATH")
 _TRY_QUERY = re.compile(r"try query '([^']+)'")
 _SET = re.compile(r"(?:--set |set: \[?['\"]?)([\w.]+=[^\s'\"\],]+)")
 
@@ -128,6 +131,18 @@ class Reply:
         return None if self.result is None else self.result.get("target")
 
 
+def _only_leaf(group: BaseExceptionGroup) -> BaseException | None:
+    leaves: list[BaseException] = []
+    stack: list[BaseException] = [group]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, BaseExceptionGroup):
+            stack.extend(item.exceptions)
+        else:
+            leaves.append(item)
+    return leaves[0] if len(leaves) == 1 else None
+
+
 class SkillClient:
     """A connection to a vlaskills MCP server with one typed method per skill."""
 
@@ -146,12 +161,20 @@ class SkillClient:
         env: Mapping[str, str] | None = None,
         cwd: str | None = None,
     ) -> SkillClient:
-        """Start the server as a subprocess on stdio (default ``python -m vlaskills.mcp``)."""
+        """Start the server as a subprocess on stdio (default ``python -m vlaskills.mcp``).
+
+        The subprocess inherits this process's VLASKILLS_*, XDG_*, ROS_* and
+        PYTHONPATH variables (the SDK itself passes only PATH, HOME and the like).
+        """
         from mcp import StdioServerParameters
 
         argv = list(command or [sys.executable, "-m", "vlaskills.mcp"]) + list(serve_args)
+        # the SDK passes only a minimal environment; keep what vlaskills reads
+        inherited = {
+            k: v for k, v in os.environ.items() if k.startswith(_INHERIT) or k in _INHERIT_EXACT
+        }
         params = StdioServerParameters(
-            command=argv[0], args=argv[1:], env=None if env is None else dict(env), cwd=cwd
+            command=argv[0], args=argv[1:], env={**inherited, **(env or {})}, cwd=cwd
         )
         return cls(params)
 
@@ -177,16 +200,33 @@ class SkillClient:
                 )
                 target = streamable_http_client(target, http_client=http)
             self._client = await stack.enter_async_context(Client(target))
+        except BaseExceptionGroup as group:  # the SDK's task groups wrap one real error
+            await stack.aclose()
+            leaf = _only_leaf(group)
+            if leaf is None:
+                raise
+            raise leaf from group
         except BaseException:
             await stack.aclose()
             raise
         self._stack = stack
         return self
 
-    async def __aexit__(self, *exc: Any) -> None:
-        if self._stack is not None:
-            await self._stack.__aexit__(*exc)
-        self._stack, self._client = None, None
+    async def __aexit__(self, exc_type: Any, exc: BaseException | None, tb: Any) -> None:
+        stack, self._stack, self._client = self._stack, None, None
+        if stack is None:
+            return
+        try:
+            await stack.__aexit__(exc_type, exc, tb)
+        except BaseExceptionGroup as group:
+            if exc is None or _only_leaf(group) is not exc:
+                raise
+            # the body's own exception, wrapped on its way out: let it propagate unwrapped
+
+    @property
+    def target(self) -> Any:
+        """What this client connects to: the URL, or the stdio server parameters."""
+        return self._server
 
     @property
     def mcp(self) -> Any:

@@ -88,6 +88,15 @@ class BagCamera:
         bag_path = self.path.parent if self.path.suffix in (".mcap", ".db3") else self.path
         self._reader = AnyReader([bag_path])
         self._reader.open()
+        try:
+            self._index()
+        except BaseException:
+            self._reader.close()
+            raise
+        self._lock = threading.Lock()
+        self._next, self._start = 0, time.time()
+
+    def _index(self) -> None:
         images = [c for c in self._reader.connections if c.msgtype == IMAGE]
         depth = [c for c in images if "depth" in c.topic]
         colour = [c for c in images if "depth" not in c.topic]
@@ -101,8 +110,6 @@ class BagCamera:
             if self._depth
             else []
         )
-        self._lock = threading.Lock()
-        self._next, self._start = 0, time.time()
 
     def _camera_info(self) -> tuple[float, float, float, float] | None:
         infos = [c for c in self._reader.connections if c.msgtype == CAMERA_INFO]
@@ -182,3 +189,9 @@ class BagCamera:
 
     def close(self) -> None:
         self._reader.close()
+
+    def __enter__(self) -> BagCamera:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

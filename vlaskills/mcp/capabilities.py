@@ -12,6 +12,8 @@ startup with ``--warmup``).
 
 from __future__ import annotations
 
+import os
+import platform
 import threading
 import time
 from collections import deque
@@ -26,7 +28,7 @@ from ..models import MODELS
 from ..runtime import Perception
 from .sources import FrameSource
 
-__all__ = ["LatencyBook", "describe_perception", "warm_up"]
+__all__ = ["LatencyBook", "capabilities", "describe_perception", "warm_up"]
 
 _WINDOW = 50  # calls per tool kept for the running median
 
@@ -154,7 +156,4 @@ def capabilities(
 
 
 def _machine() -> dict[str, Any]:
-    import os
-    import platform
-
     return {"cpus": os.cpu_count(), "platform": platform.platform(terse=True)}

@@ -114,6 +114,7 @@ def run_serve(args: argparse.Namespace) -> int:
         _cameras(args),
         trees=TreeBook(Path(args.trees) if args.trees else None),
         image_root=Path(args.image_root) if args.image_root else None,
+        tree_timeout_s=args.call_timeout,
     )
     if args.warmup:
         service.warm_up()

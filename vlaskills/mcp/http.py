@@ -25,6 +25,7 @@ __all__ = ["BearerToken", "is_loopback", "serve_http"]
 log = logging.getLogger(__name__)
 
 ASGIApp = Any  # (scope, receive, send) -> awaitable
+UNAUTHORIZED = -32001  # JSON-RPC server-defined error code for a refused token
 
 
 def is_loopback(host: str) -> bool:
@@ -56,7 +57,9 @@ class BearerToken:
 
     @staticmethod
     async def _refuse(send: Any, reason: str) -> None:
-        body = json.dumps({"error": "invalid_token", "error_description": reason}).encode()
+        # a JSON-RPC error body, so MCP clients show the reason rather than a bare 401
+        error = {"code": UNAUTHORIZED, "message": f"unauthorized: {reason}"}
+        body = json.dumps({"jsonrpc": "2.0", "id": None, "error": error}).encode()
         await send(
             {
                 "type": "http.response.start",

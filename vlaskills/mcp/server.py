@@ -35,7 +35,6 @@ from mcp.shared.exceptions import MCPError
 
 from .. import __version__
 from ..failures import BackendError, FailureCode, SkillFailure
-from ..timing import Cancelled
 from .service import SkillService, ToolCallError
 
 __all__ = ["CAPABILITIES_URI", "INSTRUCTIONS", "build_server", "serve_stdio"]
@@ -107,8 +106,6 @@ def build_server(service: SkillService, *, call_timeout_s: float = 120.0) -> Ser
             raise
         except ToolCallError as exc:
             raise MCPError(types.INVALID_PARAMS, exc.message, exc.data()) from None
-        except Cancelled:
-            return _payload_result(_timeout_failure(name, call_timeout_s))
         except Exception as exc:  # a bug: reported to the planner and logged, never silent
             log.exception("internal error in %s", name)
             failure = BackendError(

@@ -26,7 +26,7 @@ from ..runtime import Perception
 from ..skills.registry import SKILLS, run_skill
 from ..timing import Cancelled, Timings
 from .capabilities import LatencyBook, capabilities, describe_perception, warm_up
-from .sources import FrameSource, frame_from_arguments
+from .sources import FrameSource, camera_for, frame_from_files
 from .tools import ArgumentError, ToolDef, build_tools, check_arguments
 from .trees import TreeBook
 
@@ -38,7 +38,12 @@ _DERIVED_CACHE = 16  # distinct `set` combinations whose runtimes are kept
 class ToolCallError(Exception):
     """A malformed call: the planner must fix the call, not replan the task."""
 
-    def __init__(self, message: str, code: FailureCode = FailureCode.INVALID_INPUT, hints=()):
+    def __init__(
+        self,
+        message: str,
+        code: FailureCode = FailureCode.INVALID_INPUT,
+        hints: Sequence[str] = (),
+    ) -> None:
         super().__init__(message)
         self.message = message
         self.code = code
@@ -105,11 +110,18 @@ class SkillService:
         return _finite(payload)
 
     def _run(self, name: str, arguments: Mapping[str, Any], cancel: threading.Event) -> dict:
-        try:
-            captured = frame_from_arguments(arguments, self.cameras, self.image_root)
+        try:  # what the call names: its mistakes are the planner's to fix
+            camera = camera_for(arguments, self.cameras)
             perception = self._perception_for(arguments.get("set", ()))
+            captured = None if camera is not None else frame_from_files(arguments, self.image_root)
         except (InputError, ConfigError) as exc:
             raise ToolCallError.of(exc) from None
+        if captured is None:
+            assert camera is not None
+            try:  # a camera without a usable frame (stale, no camera info) is a failure
+                captured = camera.latest()
+            except VlaskillsError as exc:
+                return {**envelope(name, exc.to_failure()), "frame": {"source": camera.name}}
         timings = Timings(cancel=cancel)
         try:
             if name == "run_tree":

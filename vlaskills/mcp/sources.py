@@ -37,7 +37,9 @@ __all__ = [
     "CapturedFrame",
     "DirectoryCamera",
     "FrameSource",
+    "camera_for",
     "frame_from_arguments",
+    "frame_from_files",
     "open_camera",
 ]
 
@@ -96,30 +98,44 @@ def frame_from_arguments(
     cameras: Mapping[str, FrameSource],
     image_root: Path | None = None,
 ) -> CapturedFrame:
-    """The frame a tool call names: its ``image`` (+ depth) files, or a camera.
+    """The frame a tool call names: its ``image`` (+ depth) files, or a camera's latest.
 
-    Without ``image`` or ``camera`` the only camera is used; anything else is an
-    InputError naming what to pass.
+    Without ``image`` or ``camera`` the only camera is used; a call that names
+    no usable source is an InputError naming what to pass.
     """
+    source = camera_for(arguments, cameras)
+    if source is not None:
+        return source.latest()
+    return frame_from_files(arguments, image_root)
+
+
+def camera_for(
+    arguments: Mapping[str, Any], cameras: Mapping[str, FrameSource]
+) -> FrameSource | None:
+    """The camera a call names (or the only one when it names no image); None: files."""
     camera = arguments.get("camera")
-    image = arguments.get("image")
-    if camera is not None and image is not None:
-        raise InputError("pass either image or camera, not both")
-    if image is None:
-        if camera is None:
-            if len(cameras) != 1:
-                raise InputError(
-                    "no frame: pass image (a file path)"
-                    + (f" or camera (one of {', '.join(cameras)})" if cameras else ""),
-                    hints=("pass image=/path/to/photo.png",),
-                )
-            camera = next(iter(cameras))
-        if camera not in cameras:
-            raise InputError(f"unknown camera '{camera}'; known: {', '.join(cameras) or 'none'}")
-        if arguments.get("depth") is not None or arguments.get("intrinsics") is not None:
-            raise InputError("depth and intrinsics come with the camera; pass them with image")
-        return cameras[camera].latest()
-    path = _checked_path(str(image), image_root, "image")
+    if arguments.get("image") is not None:
+        if camera is not None:
+            raise InputError("pass either image or camera, not both")
+        return None
+    if camera is None:
+        if len(cameras) != 1:
+            raise InputError(
+                "no frame: pass image (a file path)"
+                + (f" or camera (one of {', '.join(cameras)})" if cameras else ""),
+                hints=("pass image=/path/to/photo.png",),
+            )
+        camera = next(iter(cameras))
+    if camera not in cameras:
+        raise InputError(f"unknown camera '{camera}'; known: {', '.join(cameras) or 'none'}")
+    if arguments.get("depth") is not None or arguments.get("intrinsics") is not None:
+        raise InputError("depth and intrinsics come with the camera; pass them with image")
+    return cameras[camera]
+
+
+def frame_from_files(arguments: Mapping[str, Any], image_root: Path | None = None) -> CapturedFrame:
+    """The frame from the call's ``image``, ``depth``, ``intrinsics`` and ``depth_scale``."""
+    path = _checked_path(str(arguments["image"]), image_root, "image")
     depth = arguments.get("depth")
     depth_path = None if depth is None else _checked_path(str(depth), image_root, "depth")
     frame = load_frame(

@@ -15,6 +15,7 @@ import copy
 import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 from ..skills.find_object import MAX_QUERY_CHARS
@@ -61,6 +62,13 @@ class ToolDef:
     input_schema: dict[str, Any]
     skill: str | None = None
     frame: bool = False
+
+    @cached_property
+    def validator(self) -> Any:
+        """The compiled JSON-schema validator (built once per tool)."""
+        from jsonschema import Draft202012Validator
+
+        return Draft202012Validator(self.input_schema)
 
     def listing(self) -> dict[str, Any]:
         """What ``tools/list`` shows a planner (and what its token estimate counts)."""
@@ -163,8 +171,6 @@ def check_arguments(tool: ToolDef, arguments: Mapping[str, Any] | None) -> dict[
     Messages never echo a long value back (a megabyte string stays out of logs
     and planner context).
     """
-    from jsonschema import Draft202012Validator
-
     args = dict(arguments or {})
     for key, value in args.items():
         if isinstance(value, str):
@@ -174,8 +180,7 @@ def check_arguments(tool: ToolDef, arguments: Mapping[str, Any] | None) -> dict[
                     f"argument '{key}' has {len(value)} characters; at most {limit} are accepted",
                     hints=("describe the object in a few words",) if key in _TEXT_ARGUMENTS else (),
                 )
-    validator = Draft202012Validator(tool.input_schema)
-    errors = sorted(validator.iter_errors(args), key=lambda e: list(e.path))
+    errors = sorted(tool.validator.iter_errors(args), key=lambda e: [str(p) for p in e.path])
     if errors:
         raise ArgumentError(f"{tool.name}: {_describe(errors[0], tool)}")
     for key in _TEXT_ARGUMENTS:

@@ -73,13 +73,19 @@ class TreeBook:
         """Run tree ``name``; returns (failure or None, the JSON result)."""
         assert self.run is not None
         outcome = self.run(self.specs[name], perception, frame, query, timeout_s=timeout_s)
-        result = {
+        outputs = dict(outcome.outputs)
+        found = outputs.pop("find_result", None)  # its target is `target`: say it once
+        if "localization" in outputs:
+            outputs.pop("target", None)  # the localization holds the target
+        result: dict[str, Any] = {
             "tree": outcome.tree,
             "status": outcome.status,
             "ticks": outcome.ticks,
-            "outputs": {key: _value_to_json(v) for key, v in outcome.outputs.items()},
+            "outputs": {key: _value_to_json(v) for key, v in outputs.items()},
             "feedback": [{"node": n, "message": m} for n, m in outcome.feedback if m],
         }
+        if found is not None:
+            result["candidates"] = [c.evidence() for c in found.candidates]
         return outcome.failure, result
 
 

@@ -178,20 +178,36 @@ def _filter_colour(
             verdict = score_description(perception, frame, candidate, description)
         except VlaskillsError as exc:
             return exc.to_failure({"candidates": [c.evidence() for c in candidates]})
-        colour = next(iter(colour_words(verdict.scores[0][0])), "?")
-        seen.append({**candidate.evidence(), "colour": colour, "scores": dict(verdict.scores[:3])})
+        (best, p1), (_, p2) = verdict.scores[0], verdict.scores[1]
+        # name a colour only when it wins clearly: a hint must lead to a query that passes
+        clear = p1 - p2 >= perception.config.verification.min_margin
+        colour = next(iter(colour_words(best)), "") if clear else ""
+        seen.append(
+            {
+                **candidate.evidence(),
+                "colour": colour or "unclear",
+                "scores": dict(verdict.scores[:3]),
+            }
+        )
         if verdict.passed:
             kept.append(candidate)
     steps.append(f"colour {' '.join(parsed.colours)}: kept {len(kept)} of {len(candidates)}")
     if kept:
         return kept
-    names = ", ".join(f"{s['colour']} {s['label']} {s['score']:.2f}".lower() for s in seen)
+    names = ", ".join(_seen_name(s) for s in seen)
+    hints = [f"try query '{s['colour']} {parsed.noun}'" for s in seen if s["colour"] != "unclear"]
+    hints.append(f"try query '{parsed.noun}' without the colour")
     return SkillFailure(
         FailureCode.NOT_FOUND,
         f"no {description} in view; saw: {names}",
         evidence={"candidates": seen},
-        hints=tuple(dict.fromkeys(f"try query '{s['colour']} {parsed.noun}'" for s in seen)),
+        hints=tuple(dict.fromkeys(hints)),
     )
+
+
+def _seen_name(seen: dict[str, object]) -> str:
+    colour = "" if seen["colour"] == "unclear" else f"{seen['colour']} "
+    return f"{colour}{seen['label']} {seen['score']:.2f}".lower()
 
 
 def _failure(

@@ -46,9 +46,11 @@ def run_tree(
     timeout_s: float = 60.0,
     tick_period_s: float = 0.05,
     namespace: str | None = None,
+    cancel: threading.Event | None = None,
 ) -> TreeOutcome:
     """Tick ``spec`` (a spec, or a root built on ``namespace``) until SUCCESS/FAILURE or timeout.
 
+    Setting ``cancel`` stops the tree (its running leaves cancel their work).
     Between ticks the runner sleeps until a leaf's work finishes (its done
     callback wakes the runner) or ``tick_period_s`` passes, so results are
     picked up at once without spinning.
@@ -72,12 +74,18 @@ def run_tree(
     ticks = 0
     try:
         wake = threading.Event()
-        tree.setup(timeout=timeout_s, perception=perception, wake=wake)
+        # no setup timeout: py_trees implements it with SIGALRM, which only the main thread
+        # may use, and trees run in servers' worker threads; the loop enforces timeout_s
+        tree.setup(timeout=py_trees.common.Duration.INFINITE, perception=perception, wake=wake)
         while True:
             tree.tick()
             ticks += 1
             if root.status in (Status.SUCCESS, Status.FAILURE):
                 break
+            if cancel is not None and cancel.is_set():
+                root.stop(Status.INVALID)
+                cancelled = SkillFailure(FailureCode.CANCELLED, f"tree '{name}' was cancelled")
+                return _outcome(name, "FAILURE", board, root, ticks, start, cancelled)
             if time.perf_counter() - start > timeout_s:
                 running = [b.name for b in root.iterate() if b.status == Status.RUNNING]
                 root.stop(Status.INVALID)  # running leaves cancel their work
