@@ -13,7 +13,7 @@ SAMPLES := build/samples
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$((RANDOM % 100 + 1)))
 
-.PHONY: setup demo test lint bench clean
+.PHONY: setup demo test lint bench eval clean
 
 $(INSTALLED): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -49,6 +49,9 @@ lint: $(INSTALLED)
 
 bench: setup
 	$(VLASKILLS) bench
+
+eval: setup
+	$(VLASKILLS) eval eval/ --report build/eval
 
 clean:
 	rm -rf build

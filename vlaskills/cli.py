@@ -152,6 +152,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .mcp.cli import add_parser as add_serve_parser
 
     add_serve_parser(sub, _common)
+    from .eval.cli import add_parser as add_eval_parser
+
+    add_eval_parser(sub, _common)
     return parser
 
 
@@ -182,6 +185,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "grasp": _cmd_grasp,
         "tree": _cmd_tree,
         "serve": _cmd_serve,
+        "eval": _cmd_eval,
         "plugins": _cmd_plugins,
         "models": _cmd_models,
         "bench": _cmd_bench,
@@ -519,6 +523,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
             print(format_overhead(report["mcp"]))
     return EXIT_OK
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from .eval.cli import run_command
+
+    return run_command(args)
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:

@@ -45,7 +45,7 @@ def test_malformed_specs_name_the_key_and_file(tmp_path, text, message):
 @pytest.mark.model
 def test_grasp_tree_end_to_end_on_the_middlebury_frame(model_store, motorcycle):
     perception = Perception(load_config(overrides=["grasp.max_opening=1.0"]), models=model_store)
-    outcome = run_tree(load_spec(TREES / "grasp_object.yaml"), perception, motorcycle, "the table")
+    outcome = run_tree(load_spec(TREES / "grasp_object.yaml"), perception, motorcycle, "table")
     assert outcome.status == "SUCCESS", outcome.failure
     grasp = outcome.outputs["grasp"]
     assert grasp.pose.frame_id == motorcycle.frame_id and 1.0 < grasp.pose.position[2] < 5.0
@@ -97,7 +97,7 @@ def test_tree_cli_run_and_show(samples):
             "--intrinsics",
             (samples / "intrinsics.txt").read_text(),
             "--query",
-            "the table",
+            "table",
             "--set",
             "grasp.max_opening=1.0",
             "--json",

@@ -30,6 +30,7 @@ from ..types import Detections
 @dataclass(frozen=True)
 class AnnotationsParams:
     path: str = ""  # the JSON file of labelled boxes
+    labels: tuple[str, ...] = ()  # vocabulary beyond the labels in the file (a dataset's classes)
 
 
 class AnnotationsDetector:
@@ -55,7 +56,7 @@ class AnnotationsDetector:
                 hints=['expected {"boxes": [{"label": ..., "bbox": [x1, y1, x2, y2]}]}'],
             ) from exc
         self._boxes = Detections(xyxy, scores, labels)
-        self.vocabulary = tuple(sorted(set(labels)))
+        self.vocabulary = tuple(sorted(set(labels) | set(self.params.labels)))
 
     def detect(
         self,

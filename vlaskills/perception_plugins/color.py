@@ -36,9 +36,9 @@ _HUES = (
     (75.0, "orange"),
     (105.0, "yellow"),
     (200.0, "green"),
-    (290.0, "blue"),
-    (330.0, "purple"),
-    (345.0, "pink"),
+    (315.0, "blue"),  # sRGB primary blue sits at h ≈ 306°
+    (333.0, "purple"),  # purple (128, 0, 128), magenta and orchid ≈ 328°
+    (358.0, "pink"),  # hot pink ≈ 350°, deep pink ≈ 356°; pale reds become pink, below
     (360.0, "red"),
 )
 
@@ -49,6 +49,7 @@ class ColorVerifierParams:
     white_lightness: float = 80.0  # achromatic L* above this is white
     black_lightness: float = 20.0  # achromatic L* below this is black
     brown_lightness: float = 55.0  # orange/yellow hues darker than this are brown
+    pink_lightness: float = 70.0  # red hues lighter than this (and not vivid) are pink
     highlight_lightness: float = 92.0  # L* above this with chroma < 10 is a specular highlight
     shadow_lightness: float = 8.0  # L* below this is deep shadow
     surface_band: float = 0.1  # silhouette band width, as a fraction of sqrt(mask area); 0: all
@@ -71,6 +72,8 @@ def name_colours(rgb_pixels: np.ndarray, params: ColorVerifierParams) -> np.ndar
     out = names[np.searchsorted(bounds, hue, side="right").clip(0, len(bounds) - 1)]
     dark_warm = (hue >= 47) & (hue < 90) & (lightness < params.brown_lightness)
     out = np.where(dark_warm, index["brown"], out)
+    pale_red = (out == index["red"]) & (lightness > params.pink_lightness) & (chroma < 45)
+    out = np.where(pale_red, index["pink"], out)
     achromatic = chroma < params.achromatic_chroma
     grey = np.where(
         lightness > params.white_lightness,

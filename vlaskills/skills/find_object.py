@@ -161,6 +161,9 @@ def find_object(
         return detected
     if len(detected.strong) == 0:
         return miss_failure(query, detected, perception.config)
+    strong = detected.strong
+    if parsed.quantifier == "the" and is_tie(strong.scores, perception.config):
+        return ambiguous_failure(query, parsed.noun, seen_evidence(strong))
     # only the target gets a pose: candidates are alternatives, not destinations
     candidates, _ = locate(perception, frame, detected.strong, query, timings, with_pose=False)
     target = candidates[0]
@@ -182,6 +185,25 @@ def find_object(
         frame.frame_id,
         frame.stamp,
         pose_failure,
+    )
+
+
+def is_tie(scores: np.ndarray | list[float], config: Config) -> bool:
+    """Two or more candidates whose best two scores are within the ambiguity margin."""
+    return len(scores) > 1 and scores[0] - scores[1] < config.grounding.ambiguity_margin
+
+
+def ambiguous_failure(query: str, noun: str, candidates: list[dict[str, object]]) -> SkillFailure:
+    """AMBIGUOUS: "the X" but several X match about equally well."""
+    return SkillFailure(
+        FailureCode.AMBIGUOUS,
+        f"{len(candidates)} objects match '{query}'; say which one",
+        {"candidates": candidates},
+        (
+            f"try query 'the {noun} on the left'",
+            f"try query 'the nearest {noun}'",
+            f"try query 'any {noun}'",
+        ),
     )
 
 

@@ -19,7 +19,14 @@ from ..perception.relations import apply_relation, pick_ordinal, pick_position, 
 from ..runtime import Perception
 from ..timing import Timings
 from ..types import Frame
-from .find_object import detect_noun, locate, miss_failure, validate_query
+from .find_object import (
+    ambiguous_failure,
+    detect_noun,
+    is_tie,
+    locate,
+    miss_failure,
+    validate_query,
+)
 from .results import FindResult, FoundObject, Grounding
 from .verify_object import score_description
 
@@ -116,21 +123,8 @@ def ground_query(
         space = "3D" if all(p.position is not None for p in placed) else "2D"
         steps.append(f"{kind} {value}: chose 1 of {len(candidates)} ({space})")
         candidates = [candidates[i] for i in order]
-    elif (
-        parsed.quantifier == "the"
-        and len(candidates) > 1
-        and candidates[0].score - candidates[1].score < perception.config.grounding.ambiguity_margin
-    ):
-        return _failure(
-            FailureCode.AMBIGUOUS,
-            f"{len(candidates)} objects match '{query}'; say which one",
-            candidates,
-            hints=(
-                f"try query 'the {parsed.noun} on the left'",
-                f"try query 'the nearest {parsed.noun}'",
-                f"try query 'any {parsed.noun}'",
-            ),
-        )
+    elif parsed.quantifier == "the" and is_tie([c.score for c in candidates], perception.config):
+        return ambiguous_failure(query, parsed.noun, [c.evidence() for c in candidates])
 
     target = candidates[0]
     pose_failure = None

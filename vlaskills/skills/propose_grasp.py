@@ -95,11 +95,17 @@ def propose_grasp(
     else:
         strategy = "top_down"
         approach = -up
+        # close across the narrower horizontal principal axis; the minor axis of a visible
+        # surface is its depth relief, not a width, so it only stands in when no other is
+        # horizontal (then the object is taken as round: its middle extent)
         candidates = []
-        for i in (0, 1, 2):  # horizontal axes and their extents; close across the narrowest
+        for i in (0, 1):
             axis = axes[:, i] - up * float(axes[:, i] @ up)
             if np.linalg.norm(axis) > 0.5:
                 candidates.append((float(extents[i]), _unit(axis)))
+        if not candidates:
+            axis = axes[:, 2] - up * float(axes[:, 2] @ up)
+            candidates.append((float(extents[1]), _unit(axis)))
         width, closing = min(candidates, key=lambda c: c[0])
         height = float(np.max(np.abs(axes.T @ up) * extents))
         grasp_point = centre + approach * min(config.finger_depth, height / 2)

@@ -1,0 +1,321 @@
+"""The evaluation dataset on disk: frame folders with COCO-style labels, plus generated scenes.
+
+A dataset is a folder (see docs/eval.md for the full format)::
+
+    DATASET/
+      dataset.json          optional: name, frame folders, generated scenes, thresholds
+      <frame>/              any folder holding annotations.json
+        rgb.png             colour image (or rgb.jpg)
+        depth.png           optional: 16-bit, times depth_scale (default 0.001: mm)
+        depth.npy           ... or float32 metres (0, NaN: no reading)
+        intrinsics.json     {"fx", "fy", "cx", "cy", "width", "height"} pixels
+        annotations.json    COCO: images, categories, annotations (bbox, segmentation,
+                            attributes {colour, occlusion}, optional pose)
+        queries.json        {"queries": [{"query", "target" | "failure", "skill", "kind"}]}
+        frame.json          optional: rgb/depth sources, depth_scale, frame_id, feed,
+                            measure_detection, set (config overrides), tags
+
+``rgb``/``depth`` sources may name a scikit-image sample (``skimage:coffee``,
+``skimage:stereo_motorcycle``) so that real-image cases need no image in git.
+Generated scenes are described by seeds in dataset.json and rendered on load;
+:func:`~.writer.write_frame` writes any frame (generated ones included) in this format.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..failures import InputError
+from ..io import read_depth, read_image
+from ..types import CameraIntrinsics, Frame
+from .cases import Category, EvalFrame, ObjectTruth, PoseTruth, QueryCase
+from .coco import decode_segmentation, xywh_to_xyxy
+from .scenes import SceneSpec, frame_name, generate_scene
+from .writer import FORMAT_VERSION, write_dataset, write_frame, write_manifest
+
+__all__ = [
+    "FORMAT_VERSION",
+    "Dataset",
+    "load_dataset",
+    "load_frame_dir",
+    "write_dataset",
+    "write_frame",
+    "write_manifest",
+]
+
+# Middlebury 2014 "motorcycle" at scikit-image's size (its docstring): f, cx, cy, doffs, baseline
+MIDDLEBURY = (994.978, 311.193, 254.877, 31.086, 193.001)
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """Frame folders and scene specs to evaluate, and the thresholds a run must meet.
+
+    thresholds: metric path (slash-separated keys of the summary) → {"max": x} or
+    {"min": y}.
+    """
+
+    name: str
+    root: Path
+    frame_dirs: tuple[Path, ...] = ()
+    scenes: tuple[SceneSpec, ...] = ()
+    thresholds: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+
+    def frames(self, only: str = "") -> Iterator[EvalFrame]:
+        """Every frame (whose name contains ``only``), loaded or rendered lazily.
+
+        Generated scenes come first; a scene none of whose frames match is not rendered.
+        """
+        for spec in self.scenes:
+            if only and not any(only in frame_name(spec, n) for n in spec.noise):
+                continue
+            yield from (f for f in generate_scene(spec) if only in f.name)
+        for path in self.frame_dirs:
+            case = load_frame_dir(path)
+            if only in case.name:
+                yield case
+
+    @property
+    def frame_count(self) -> int:
+        return sum(len(s.noise) for s in self.scenes) + len(self.frame_dirs)
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path} does not exist") from None
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path} is not readable JSON: {exc}") from exc
+
+
+def _scene_specs(entries: Sequence[Mapping[str, Any]], where: Path) -> list[SceneSpec]:
+    specs = []
+    for entry in entries:
+        seeds = entry.get("seeds", [0])
+        if isinstance(seeds, Mapping):
+            seeds = range(
+                int(seeds.get("start", 0)), int(seeds.get("start", 0)) + int(seeds["count"])
+            )
+        clutter = entry.get("clutter", "medium")
+        levels = [clutter] if isinstance(clutter, str) else list(clutter)
+        try:
+            for i, seed in enumerate(seeds):
+                specs.append(
+                    SceneSpec(
+                        layout=str(entry.get("layout", "tabletop")),
+                        seed=int(seed),
+                        clutter=str(levels[i % len(levels)]),
+                        noise=tuple(entry.get("noise", ("none", "low", "realistic", "heavy"))),
+                        queries=int(entry.get("queries", 12)),
+                    )
+                )
+        except (ValueError, TypeError, KeyError) as exc:
+            raise InputError(f"{where}: bad 'generate' entry {dict(entry)}: {exc}") from exc
+    return specs
+
+
+def load_dataset(path: str | Path) -> Dataset:
+    """A dataset from a folder (with or without dataset.json), a dataset.json, or one frame."""
+    path = Path(path)
+    if path.is_file():
+        manifest_path, root = path, path.parent
+    elif path.is_dir():
+        manifest_path, root = path / "dataset.json", path
+    else:
+        raise InputError(f"dataset {path} does not exist", hints=["pass a folder (docs/eval.md)"])
+    if not manifest_path.exists():
+        if (root / "annotations.json").exists():
+            return Dataset(root.name, root, (root,))
+        found = tuple(sorted(p.parent for p in root.rglob("annotations.json")))
+        if not found:
+            raise InputError(
+                f"{root} holds no dataset.json and no frame folder with annotations.json",
+                hints=["see docs/eval.md for the dataset format"],
+            )
+        return Dataset(root.name, root, found)
+    manifest = _read_json(manifest_path)
+    if not isinstance(manifest, Mapping):
+        raise InputError(f"{manifest_path}: expected a JSON object")
+    frames = manifest.get("frames")
+    if frames is None:
+        dirs = tuple(sorted(p.parent for p in root.rglob("annotations.json")))
+    else:
+        dirs = tuple(root / str(f) for f in frames)
+    return Dataset(
+        name=str(manifest.get("name", root.name)),
+        root=root,
+        frame_dirs=dirs,
+        scenes=tuple(_scene_specs(manifest.get("generate", []), manifest_path)),
+        thresholds=dict(manifest.get("thresholds", {})),
+    )
+
+
+def _middlebury() -> tuple[np.ndarray, np.ndarray]:
+    from skimage import data
+
+    left, _, disparity = data.stereo_motorcycle()
+    f, _, _, doffs, baseline_mm = MIDDLEBURY
+    with np.errstate(invalid="ignore", divide="ignore"):
+        depth = np.where(np.isfinite(disparity), f * baseline_mm / (disparity + doffs) / 1000, 0)
+    return left, depth.astype(np.float32)
+
+
+def _load_rgb(source: str, folder: Path) -> np.ndarray:
+    if source.startswith("skimage:"):
+        from skimage import data
+
+        name = source.removeprefix("skimage:")
+        if name == "stereo_motorcycle":
+            return _middlebury()[0]
+        loader = getattr(data, name, None)
+        if loader is None:
+            raise InputError(f"{folder}: scikit-image has no sample image '{name}'")
+        image = np.asarray(loader())
+        return image if image.ndim == 3 else np.repeat(image[:, :, None], 3, axis=2)
+    return read_image(folder / source)
+
+
+def _load_depth(source: str, folder: Path, scale: float) -> np.ndarray:
+    if source == "skimage:stereo_motorcycle":
+        return _middlebury()[1]
+    return read_depth(folder / source, scale)
+
+
+def _intrinsics(data: Mapping[str, Any], where: Path) -> CameraIntrinsics:
+    try:
+        if "k" in data:
+            return CameraIntrinsics.from_camera_info(data)
+        return CameraIntrinsics(
+            float(data["fx"]),
+            float(data["fy"]),
+            float(data["cx"]),
+            float(data["cy"]),
+            int(data["width"]),
+            int(data["height"]),
+        )
+    except (KeyError, ValueError, TypeError) as exc:
+        raise InputError(f"{where}: expected fx, fy, cx, cy, width, height: {exc}") from exc
+
+
+def _first(folder: Path, names: Sequence[str]) -> str | None:
+    return next((n for n in names if (folder / n).exists()), None)
+
+
+def _pose(data: Mapping[str, Any]) -> PoseTruth:
+    def triple(key: str) -> tuple[float, float, float]:
+        x, y, z = (float(v) for v in data[key])
+        return (x, y, z)
+
+    qx, qy, qz, qw = (float(v) for v in data["orientation"])
+    visible = data.get("visible_centroid")
+    return PoseTruth(
+        shape=str(data.get("shape", "other")),
+        position=triple("position"),
+        orientation=(qx, qy, qz, qw),
+        dimensions=triple("dimensions") if "dimensions" in data else (0.0, 0.0, 0.0),
+        visible_centroid=None if visible is None else triple("visible_centroid"),
+    )
+
+
+def _objects(coco: Mapping[str, Any], height: int, width: int, where: Path) -> list[ObjectTruth]:
+    names = {int(c["id"]): str(c["name"]) for c in coco.get("categories", [])}
+    objects = []
+    for row in coco.get("annotations", []):
+        try:
+            attributes = row.get("attributes", {})
+            segmentation = row.get("segmentation")
+            objects.append(
+                ObjectTruth(
+                    id=int(row["id"]),
+                    label=names[int(row["category_id"])],
+                    bbox=xywh_to_xyxy(row["bbox"]),
+                    mask=None
+                    if not segmentation
+                    else decode_segmentation(segmentation, height, width),
+                    colour=attributes.get("colour"),
+                    pose=_pose(row["pose"]) if row.get("pose") else None,
+                    occlusion=attributes.get("occlusion"),
+                )
+            )
+        except (KeyError, ValueError, TypeError) as exc:
+            raise InputError(f"{where}: bad annotation {row.get('id', '?')}: {exc!r}") from exc
+    return objects
+
+
+def _as_tuple(value: Any) -> tuple[Any, ...]:
+    if value is None:
+        return ()
+    return tuple(value) if isinstance(value, (list, tuple)) else (value,)
+
+
+def _queries(data: Any, where: Path) -> list[QueryCase]:
+    rows = data.get("queries", []) if isinstance(data, Mapping) else data
+    cases = []
+    for row in rows:
+        try:
+            cases.append(
+                QueryCase(
+                    query=str(row["query"]),
+                    targets=tuple(int(t) for t in _as_tuple(row.get("target"))),
+                    failures=tuple(str(f) for f in _as_tuple(row.get("failure"))),
+                    skill=str(row.get("skill", "find_object")),
+                    kind=str(row.get("kind", "query")),
+                )
+            )
+        except (KeyError, ValueError, TypeError) as exc:
+            raise InputError(f"{where}: bad query {row}: {exc}") from exc
+    return cases
+
+
+def load_frame_dir(folder: str | Path) -> EvalFrame:
+    """One frame folder (see the module docstring)."""
+    folder = Path(folder)
+    meta = _read_json(folder / "frame.json") if (folder / "frame.json").exists() else {}
+    rgb_source = meta.get("rgb") or _first(folder, ("rgb.png", "rgb.jpg", "rgb.jpeg"))
+    if rgb_source is None:
+        raise InputError(f"{folder}: no rgb.png (or an 'rgb' source in frame.json)")
+    rgb = _load_rgb(str(rgb_source), folder)
+    height, width = rgb.shape[:2]
+    depth_source = meta.get("depth") or _first(folder, ("depth.png", "depth.npy"))
+    depth = None
+    if depth_source is not None:
+        depth = _load_depth(str(depth_source), folder, float(meta.get("depth_scale", 0.001)))
+    intrinsics = None
+    if (folder / "intrinsics.json").exists():
+        intrinsics = _intrinsics(_read_json(folder / "intrinsics.json"), folder / "intrinsics.json")
+    elif depth is not None:
+        raise InputError(f"{folder}: depth without intrinsics.json")
+    try:
+        frame = Frame(
+            rgb, depth, intrinsics, str(meta.get("frame_id", "camera_color_optical_frame"))
+        )
+    except ValueError as exc:
+        raise InputError(f"{folder}: {exc}") from exc
+    coco = _read_json(folder / "annotations.json")
+    categories = tuple(
+        Category(str(c["name"]), tuple(c.get("detector_labels", ())))
+        for c in coco.get("categories", [])
+    )
+    queries = _read_json(folder / "queries.json") if (folder / "queries.json").exists() else []
+    feed = frozenset(meta.get("feed", ()))
+    try:
+        return EvalFrame(
+            name=str(meta.get("name", folder.name)),
+            frame=frame,
+            objects=tuple(_objects(coco, height, width, folder / "annotations.json")),
+            queries=tuple(_queries(queries, folder / "queries.json")),
+            categories=categories,
+            feed=feed,
+            measure_detection=bool(meta.get("measure_detection", "boxes" not in feed)),
+            overrides=tuple(str(s) for s in meta.get("set", ())),
+            tags={"source": "files", **meta.get("tags", {})},
+        )
+    except ValueError as exc:
+        raise InputError(f"{folder}: {exc}") from exc

@@ -1,0 +1,288 @@
+"""Run an evaluation: every frame's detection, pose and queries, as flat records.
+
+Per frame (an :class:`~.cases.EvalFrame`):
+
+- detection (``measure_detection``): the configured detector's boxes at the score
+  threshold, after class-aware NMS, matched to the labels at IoU 0.5;
+- pose: :func:`~vlaskills.perception.geometry.estimate_pose` on each posed object's
+  labelled mask (the pose stage alone), compared with the true visible-surface
+  centroid and the true centre, plus the shape-aware centre of :mod:`.centre`;
+- queries: each through :func:`~vlaskills.skills.registry.run_skill` exactly as the
+  CLI, MCP and ROS faces run it, with the frame's fed ground truth; the answer is
+  classified (:data:`.metrics.OUTCOMES`), grasps are checked against the true shape.
+
+Latency excludes the one-off model loading (the "load" stage).
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..config import override_config
+from ..failures import SkillFailure, VlaskillsError
+from ..perception.boxes import select
+from ..perception.geometry import estimate_pose, quaternion_to_rotation
+from ..runtime import Perception
+from ..skills.localize_pose import Localization
+from ..skills.registry import GraspPlan, Outcome, VerifiedObject, run_skill
+from ..skills.results import FindResult
+from ..timing import Timings
+from .cases import EvalFrame, ObjectTruth, QueryCase
+from .centre import fit_centre, surface_points
+from .feed import FrameRuntimes
+from .metrics import (
+    GraspCheck,
+    axis_error_deg,
+    check_grasp,
+    classify,
+    match_detections,
+    principal_axis,
+    rotation_error_deg,
+    truth_for_box,
+)
+
+__all__ = ["DetectionRecord", "EvalRun", "PoseRecord", "QueryRecord", "noise_of", "run_eval"]
+
+Tags = Mapping[str, str | float]
+
+
+def noise_of(record: QueryRecord | PoseRecord) -> str:
+    """The record's depth-noise preset ("untagged" for frames that do not name one)."""
+    return str(record.tags.get("noise", "untagged"))
+
+
+@dataclass(frozen=True)
+class QueryRecord:
+    frame: str
+    query: str
+    skill: str
+    kind: str
+    expected: str  # "target 3 | 4" or "NOT_FOUND"
+    answer: str  # "target 3 (cup)", "target ? (no labelled object)" or a failure code
+    outcome: str  # one of metrics.OUTCOMES
+    latency_ms: float
+    stages_ms: Mapping[str, float]
+    tags: Tags
+    grasp: GraspCheck | None = None
+
+
+@dataclass(frozen=True)
+class PoseRecord:
+    """One object's pose from its labelled mask. Errors in mm and degrees (None: n/a)."""
+
+    frame: str
+    object_id: int
+    label: str
+    shape: str
+    distance_m: float
+    occlusion: float
+    visible_px: int
+    tags: Tags
+    failure: str | None = None  # the estimate_pose failure code, if it failed
+    surface_error_mm: float | None = None  # vs the true visible-surface centroid
+    centre_error_mm: float | None = None  # the same estimate vs the true volumetric centre
+    shape_centre_error_mm: float | None = None  # the shape-aware centre vs the true centre
+    principal_axis_error_deg: float | None = None  # elongated objects: major axis vs truth
+    fitted_axis_error_deg: float | None = None  # cylinders: the fitted axis vs truth
+    rotation_error_deg: float | None = None  # symmetry-aware (metrics module docstring)
+    latency_ms: float = 0.0
+
+
+@dataclass(frozen=True)
+class DetectionRecord:
+    frame: str
+    true_positives: int
+    false_positives: int
+    missed: int
+    missed_in_vocabulary: int  # misses of objects the detector has a label for
+    detections: tuple[
+        tuple[str, float, tuple[float, ...], int | None], ...
+    ]  # label, score, box, id
+    tags: Tags
+
+
+@dataclass
+class EvalRun:
+    dataset: str
+    queries: list[QueryRecord] = field(default_factory=list)
+    poses: list[PoseRecord] = field(default_factory=list)
+    detections: list[DetectionRecord] = field(default_factory=list)
+    frames: int = 0
+    elapsed_s: float = 0.0
+    score_threshold: float = 0.0
+
+
+def _mm(a: Iterable[float], b: Iterable[float]) -> float:
+    return float(np.linalg.norm(np.subtract(tuple(a), tuple(b)))) * 1000.0
+
+
+def _pose_record(case: EvalFrame, obj: ObjectTruth, perception: Perception) -> PoseRecord | None:
+    truth, frame = obj.pose, case.frame
+    if truth is None or obj.mask is None or frame.depth is None or frame.intrinsics is None:
+        return None
+    base = {
+        "frame": case.name,
+        "object_id": obj.id,
+        "label": obj.label,
+        "shape": truth.shape,
+        "distance_m": float(np.linalg.norm(truth.position)),
+        "occlusion": float(obj.occlusion or 0.0),
+        "visible_px": int(np.count_nonzero(obj.mask)),
+        "tags": case.tags,
+    }
+    config = perception.config.pose
+    start = time.perf_counter()
+    pose = estimate_pose(frame, obj.mask, config)
+    latency = (time.perf_counter() - start) * 1000.0
+    if isinstance(pose, SkillFailure):
+        return PoseRecord(**base, failure=pose.code.value, latency_ms=latency)  # type: ignore[arg-type]
+    rotation = quaternion_to_rotation(pose.orientation)
+    axis = principal_axis(truth)
+    fit = None
+    if truth.shape in ("cylinder", "sphere"):
+        fit = fit_centre(surface_points(frame, obj.mask, config), truth.shape)
+    fitted_axis = None
+    if fit is not None and fit.axis is not None:
+        fitted_axis = axis_error_deg(fit.axis, quaternion_to_rotation(truth.orientation)[:, 2])
+    visible = truth.visible_centroid
+    return PoseRecord(
+        **base,  # type: ignore[arg-type]
+        surface_error_mm=None if visible is None else _mm(pose.position, visible),
+        centre_error_mm=_mm(pose.position, truth.position),
+        shape_centre_error_mm=None if fit is None else _mm(fit.centre, truth.position),
+        principal_axis_error_deg=None if axis is None else axis_error_deg(rotation[:, 0], axis),
+        fitted_axis_error_deg=fitted_axis,
+        rotation_error_deg=rotation_error_deg(rotation, truth),
+        latency_ms=latency,
+    )
+
+
+def _detections(case: EvalFrame, perception: Perception) -> DetectionRecord:
+    detector = perception.detector
+    detector.load()
+    names = [c.name for c in case.categories] or sorted({o.label for o in case.objects})
+    vocabulary = detector.vocabulary
+    raw = detector.detect(case.frame.rgb, prompts=None if vocabulary is not None else names)
+    settings = perception.config.detection
+    found = select(raw, settings.score_threshold, settings.nms_iou, settings.max_detections)
+    accepts: dict[str, set[str]] = {}
+    for name in {o.label for o in case.objects}:
+        listed = set(case.category(name).detector_labels)
+        if vocabulary is None:
+            accepts[name] = {name}
+        elif listed:
+            accepts[name] = listed & set(vocabulary)
+        else:
+            perception.text_matcher.load()
+            accepts[name] = {m.label for m in perception.text_matcher.match(name, vocabulary)}
+    match = match_detections(found.xyxy, found.scores, found.labels, case.objects, accepts)
+    matched = dict(match.true_positives)
+    missed_known = sum(1 for i in match.missed if accepts.get(case.object(i).label))
+    return DetectionRecord(
+        frame=case.name,
+        true_positives=len(match.true_positives),
+        false_positives=len(match.false_positives),
+        missed=len(match.missed),
+        missed_in_vocabulary=missed_known,
+        detections=tuple(
+            (
+                found.labels[i],
+                round(float(found.scores[i]), 3),
+                tuple(round(float(v), 1) for v in found.xyxy[i]),
+                matched.get(i),
+            )
+            for i in range(len(found))
+        ),
+        tags=case.tags,
+    )
+
+
+def _target_box(outcome: Outcome) -> tuple[float, float, float, float] | None:
+    if isinstance(outcome, FindResult | VerifiedObject | Localization):
+        return outcome.target.bbox
+    if isinstance(outcome, GraspPlan):
+        return outcome.localization.target.bbox
+    return None
+
+
+def _query_record(case: EvalFrame, query: QueryCase, perception: Perception) -> QueryRecord:
+    timings = Timings()
+    start = time.perf_counter()
+    try:
+        outcome: Outcome = run_skill(
+            query.skill, perception, case.frame, {"query": query.query}, timings
+        )
+    except VlaskillsError as exc:  # a broken case must not end the evaluation
+        outcome = exc.to_failure()
+    elapsed = (time.perf_counter() - start) * 1000.0 - timings.ms.get("load", 0.0)
+    grasp = None
+    if isinstance(outcome, SkillFailure):
+        code: str | None = outcome.code.value
+        target = None
+        answer = outcome.code.value
+    else:
+        code = None
+        box = _target_box(outcome)
+        target = None if box is None else truth_for_box(box, case.objects)
+        answer = (
+            "target ? (no labelled object)"
+            if target is None
+            else f"target {target.id} ({target.label})"
+        )
+        if isinstance(outcome, GraspPlan) and target is not None and target.pose is not None:
+            g = outcome.grasp
+            closing = quaternion_to_rotation(g.pose.orientation)[:, 1]
+            max_opening = perception.config.grasp.max_opening
+            grasp = check_grasp(g.pose.position, closing, g.width, target.pose, max_opening)
+    expected = " | ".join(query.failures) or "target " + " | ".join(str(t) for t in query.targets)
+    return QueryRecord(
+        frame=case.name,
+        query=query.query,
+        skill=query.skill,
+        kind=query.kind,
+        expected=expected,
+        answer=answer,
+        outcome=classify(query, code, target),
+        latency_ms=max(elapsed, 0.0),
+        stages_ms={k: v for k, v in timings.rounded().items() if k != "load"},
+        tags=case.tags,
+        grasp=grasp,
+    )
+
+
+def run_eval(
+    frames: Iterable[EvalFrame],
+    perception: Perception,
+    *,
+    dataset: str = "",
+    progress: Callable[[str], None] | None = None,
+) -> EvalRun:
+    """Evaluate ``frames`` with ``perception`` (its registry must know ``ground_truth``)."""
+    run = EvalRun(dataset, score_threshold=perception.config.detection.score_threshold)
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="vlaskills-eval-") as tmp:
+        runtimes = FrameRuntimes(perception, Path(tmp))
+        for case in frames:
+            run.frames += 1
+            if progress is not None:
+                progress(f"{case.name}: {len(case.objects)} objects, {len(case.queries)} queries")
+            if case.measure_detection:
+                plain = perception
+                if case.overrides:
+                    plain = perception.derive(override_config(perception.config, case.overrides))
+                run.detections.append(_detections(case, plain))
+            for obj in case.objects:
+                record = _pose_record(case, obj, perception)
+                if record is not None:
+                    run.poses.append(record)
+            runtime = runtimes.for_frame(case)
+            for query in case.queries:
+                run.queries.append(_query_record(case, query, runtime))
+    run.elapsed_s = time.perf_counter() - start
+    return run
