@@ -7,7 +7,7 @@ detector:
   backend: mobilenet_ssd          # SSD MobileNetV2, 24 Open Images classes
   mobilenet_ssd:
     model: ssd_mobilenetv2_oidv4
-    candidate_threshold: 0.1      # decode floor; the core thresholds below decide
+    candidate_threshold: 0.15     # decode floor (= the evidence threshold below: no lower)
     providers: [CPUExecutionProvider]
     threads: 0                    # 0: onnxruntime decides
 segmenter:

@@ -101,6 +101,10 @@ def run_bench(perception: Perception, repeat: int = 30, image: str | None = None
     # the same detector instance, box masks: what find adds on top of the model itself
     box_only = perception.derive(replace(perception.config, segmenter=RoleConfig("box")))
     stages["find_box_masks"] = _measure(lambda: find_object(box_only, photo, query), repeat)
+    # the same find through a FindObject behaviour and the tree runner, measured next to
+    # the direct call (before other models load and compete for the cores)
+    stages["tree_find"] = _measure(partial(_tree_find, box_only, photo, query), repeat)
+    tree_overhead = stages["tree_find"]["median_ms"] - stages["find_box_masks"]["median_ms"]
     stages["find_configured"] = _measure(
         lambda: find_object(perception, photo, query), max(3, repeat // 5), warmup=1
     )
@@ -116,8 +120,6 @@ def run_bench(perception: Perception, repeat: int = 30, image: str | None = None
     mask[120:360, 160:480] = True
     stages["pose"] = _measure(lambda: estimate_pose(rgbd, mask, perception.config.pose), repeat)
 
-    stages["tree_find"] = _measure(partial(_tree_find, box_only, photo, query), repeat)
-    tree_overhead = stages["tree_find"]["median_ms"] - stages["find_box_masks"]["median_ms"]
 
     from .perception_plugins.signature_bench import signature_graph_latency
 

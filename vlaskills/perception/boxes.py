@@ -50,13 +50,12 @@ def nms(
     if class_ids is not None:
         cls = np.asarray(class_ids)[order]
         iou = np.where(cls[:, None] == cls[None, :], iou, 0.0)
-    suppressed = np.zeros(n, dtype=bool)
     keep = []
-    for i in range(n):
-        if suppressed[i]:
-            continue
-        keep.append(i)
-        suppressed |= iou[i] > iou_threshold
+    remaining = np.arange(n)
+    while remaining.size:  # one pass per kept box, not per candidate
+        best = remaining[0]
+        keep.append(best)
+        remaining = remaining[1:][iou[best, remaining[1:]] <= iou_threshold]
     return order[np.asarray(keep, dtype=np.int64)]
 
 

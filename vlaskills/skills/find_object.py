@@ -227,7 +227,8 @@ def _segment(
     box_areas = np.clip(xyxy[:, 2] - xyxy[:, 0], 0, None) * np.clip(
         xyxy[:, 3] - xyxy[:, 1], 0, None
     )
-    weak = masks.reshape(len(xyxy), -1).sum(axis=1) < settings.min_mask_fraction * box_areas
+    areas = np.count_nonzero(masks.reshape(len(xyxy), -1), axis=1)
+    weak = areas < settings.min_mask_fraction * box_areas
     if weak.any():
         if settings.fallback == "box":
             fallback = box_masks(xyxy[weak], frame.height, frame.width)
