@@ -12,20 +12,27 @@ SAMPLES := build/samples
 # ROS 2 processes (tests, node) must keep DDS discovery on the loopback here
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell echo $$((RANDOM % 100 + 1)))
+export FASTRTPS_DEFAULT_PROFILES_FILE ?= $(CURDIR)/config/fastdds_localhost.xml
+INTERFACES := $(VENV)/.interfaces
 
 .PHONY: setup demo test lint bench eval clean
 
 $(INSTALLED): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet -e '.[dev,ros]'
+	touch $@
+
+# ROS 2 message and action packages (interfaces/) built into the venv prefix
+$(INTERFACES): $(INSTALLED) scripts/build_interfaces.sh $(shell find interfaces -type f)
+	scripts/build_interfaces.sh $(VENV)
 	touch $@
 
 $(MODELS): $(INSTALLED) vlaskills/models.py
 	$(VLASKILLS) models pull
 	touch $@
 
-setup: $(MODELS)
+setup: $(MODELS) $(INTERFACES)
 
 $(SAMPLES)/coffee.png: $(INSTALLED)
 	$(PY) scripts/export_samples.py $(SAMPLES)

@@ -11,9 +11,10 @@ pose, and end-to-end ``find``. The headline ratios:
 
 from __future__ import annotations
 
+import importlib.util
 import itertools
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from functools import partial
 from typing import Any
@@ -80,7 +81,13 @@ def _measure(fn: Callable[[], Any], repeat: int, warmup: int = 2) -> dict[str, f
     }
 
 
-def run_bench(perception: Perception, repeat: int = 30, image: str | None = None) -> dict[str, Any]:
+def run_bench(
+    perception: Perception,
+    repeat: int = 30,
+    image: str | None = None,
+    overrides: Sequence[str] = (),
+    config_file: str | None = None,
+) -> dict[str, Any]:
     photo, photo_source = sample_photo(image)
     rgbd, rgbd_source = sample_frame()
     detector: Any = perception.detector
@@ -120,7 +127,6 @@ def run_bench(perception: Perception, repeat: int = 30, image: str | None = None
     mask[120:360, 160:480] = True
     stages["pose"] = _measure(lambda: estimate_pose(rgbd, mask, perception.config.pose), repeat)
 
-
     from .perception_plugins.signature_bench import signature_graph_latency
 
     signature = signature_graph_latency(max(3, repeat // 3), models=perception.models)
@@ -129,7 +135,7 @@ def run_bench(perception: Perception, repeat: int = 30, image: str | None = None
     find_object(perception, photo, query, timings=timings)
     model_ms = stages.get("model", stages["detect"])["median_ms"]
     ratio = stages["find_box_masks"]["median_ms"] / model_ms
-    return {
+    report: dict[str, Any] = {
         "frames": {
             "photo": photo_source,
             "rgbd": rgbd_source,
@@ -152,6 +158,13 @@ def run_bench(perception: Perception, repeat: int = 30, image: str | None = None
         "behaviour_overhead_target_ms": 1.0,
         "signature_graph": signature,
     }
+    if importlib.util.find_spec("rclpy") and importlib.util.find_spec("vlaskills_interfaces"):
+        from .ros.bench import ros_latency_bench
+
+        report["ros"] = ros_latency_bench(
+            duration_s=10.0, rate_hz=30.0, overrides=overrides, config_file=config_file
+        )
+    return report
 
 
 def _tree_find(perception: Perception, frame: Frame, query: str) -> None:
@@ -197,6 +210,10 @@ def format_report(report: dict[str, Any]) -> str:
         f"behaviour layer: +{report['behaviour_overhead_ms']:.3f} ms per skill run "
         f"(target ≤ {report['behaviour_overhead_target_ms']:.0f} ms)"
     )
+    if "ros" in report:
+        from .ros.bench import format_ros_report
+
+        lines.append(format_ros_report(report["ros"]))
     signature = report.get("signature_graph")
     if signature:
         lines.append(f"{signature['label']} ({signature['note']}):")

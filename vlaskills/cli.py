@@ -155,6 +155,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .eval.cli import add_parser as add_eval_parser
 
     add_eval_parser(sub, _common)
+    from .ros.cli import add_parsers as add_ros_parsers
+
+    add_ros_parsers(sub, _common)
     return parser
 
 
@@ -190,6 +193,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "models": _cmd_models,
         "bench": _cmd_bench,
     }
+    from .ros.cli import HANDLERS as ROS_HANDLERS
+
+    handlers.update(ROS_HANDLERS)
     skill = _SKILL_OF.get(args.command, args.command)
     try:
         return handlers[args.command](args)
@@ -507,7 +513,13 @@ def _cmd_models(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_bench
 
-    report = run_bench(_perception(args), repeat=args.repeat, image=args.image)
+    report = run_bench(
+        _perception(args),
+        repeat=args.repeat,
+        image=args.image,
+        overrides=args.overrides,
+        config_file=args.config,
+    )
     if not args.no_mcp:
         from .mcp.bench import mcp_overhead_bench
 

@@ -43,8 +43,8 @@ __all__ = [
     "image_from_array",
     "image_to_array",
     "rgb_from_image",
-    "stamp_to_seconds",
     "stamp_to_nanoseconds",
+    "stamp_to_seconds",
 ]
 
 # encoding → (dtype, channels)
@@ -88,8 +88,7 @@ def image_to_array(msg: Any) -> np.ndarray:
     encoding = str(msg.encoding)
     if encoding not in _LAYOUT:
         raise InputError(
-            f"unsupported image encoding '{encoding}'; expected one of "
-            f"{', '.join(_LAYOUT)}",
+            f"unsupported image encoding '{encoding}'; expected one of {', '.join(_LAYOUT)}",
             hints=("publish rgb8, bgr8 or mono8 colour and 16UC1 or 32FC1 depth",),
         )
     dtype, channels = _LAYOUT[encoding]
@@ -104,8 +103,7 @@ def image_to_array(msg: Any) -> np.ndarray:
     data = _data_bytes(msg.data)
     if data.size != step * height:
         raise InputError(
-            f"image data has {data.size} bytes; step {step} x height {height} "
-            f"needs {step * height}"
+            f"image data has {data.size} bytes; step {step} x height {height} needs {step * height}"
         )
     if step % dtype.itemsize:
         raise InputError(f"image step {step} is not a multiple of the {encoding} pixel size")

@@ -1,0 +1,80 @@
+# ROS 2 parameters of vlaskills_node (the skill server), with their defaults.
+#   vlaskills ros --params-file config/ros_params.yaml
+# Change a live one at run time:  ros2 param set /vlaskills_node target_query mug
+# live: applied at once; the others on the next configure (deactivate, cleanup, configure).
+# Every vlaskills config key (config/default.yaml) is a parameter of the same dotted name;
+# a backend's own parameters go through `overrides` ("detector.mobilenet_ssd.threads=2").
+# Write doubles with a decimal point (10.0): ROS types a parameter by its value.
+vlaskills_node:
+  ros__parameters:
+    config_file: ''  # vlaskills config YAML; empty: config/default.yaml
+    overrides: []  # extra config overrides 'key=value' (e.g. 'detector.mobilenet_ssd.threads=2')
+    color_topic: /camera/color/image_raw  # colour Image (rgb8, bgr8 or mono8)
+    depth_topic: /camera/aligned_depth_to_color/image_raw  # 16UC1 mm or 32FC1 m; empty: none
+    camera_info_topic: /camera/color/camera_info  # CameraInfo of the colour image
+    depth_scale: 0.001  # metres per 16UC1 depth unit (0.001: millimetres)
+    sync:
+      slop: 0.02  # s: largest colour/depth header stamp difference to pair
+      queue_size: 5  # messages per stream held for pairing
+    qos:
+      depth: 2  # history depth of the sensor-data (best effort) subscriptions
+    frame_timeout: 2.0  # live; s: how long a goal waits for a frame by default
+    max_frame_age: 1.0  # live; s since arrival: older, a goal waits for a new frame
+    target_query: ''  # live; continuous mode: find this on every frame; empty: all
+    continuous:
+      enabled: true  # live; detect on incoming frames and publish
+      max_rate: 10.0  # live; Hz: at most this many continuous detections
+    detections_topic: /vision/detections  # vision_msgs/Detection2DArray out
+    object_pose_topic: /vision/object_pose  # geometry_msgs/PoseStamped out
+    debug_image_topic: /vision/debug_image  # annotated rgb8 Image out
+    markers_topic: /vision/markers  # visualization_msgs/MarkerArray out
+    publish_debug_image: true  # live; draw and publish the debug image (when subscribed)
+    action_namespace: vlaskills  # actions are <namespace>/<skill>
+    max_active_goals: 4  # goals accepted at once (all skills); more are rejected
+    frames:
+      tf_static: false  # camera -> frames.base_frame from /tf_static
+      base_frame: ''  # live; frame poses are also given in (e.g. base_link); empty: camera only
+      camera_translation: [0.0, 0.0, 0.0]  # live; m: camera optical frame origin in the base frame
+      camera_rotation: [0.0, 0.0, 0.0, 1.0]  # live; camera optical frame orientation in the base frame (xyzw)
+    record:
+      path: ''  # record inputs and outputs to this bag; empty: off
+      storage: mcap  # bag storage: mcap or sqlite3
+      max_queue: 64  # messages buffered for the bag writer; more are dropped
+    diagnostics_period: 1.0  # s between /diagnostics messages
+    # --- the vlaskills config (defaults: config/default.yaml) ---
+    detector:
+      backend: mobilenet_ssd  # detector backend
+    segmenter:
+      backend: u2netp  # segmenter backend
+    text_matcher:
+      backend: minilm  # text_matcher backend
+    verifier:
+      backend: color  # verifier backend
+    detection:
+      score_threshold: 0.35  # live; found only at or above this detector score [0, 1]
+      evidence_threshold: 0.15  # live; weaker detections still reported as seen [0, 1]
+      nms_iou: 0.45  # live; class-aware NMS overlap [0, 1]
+      max_detections: 20  # live; see config/default.yaml
+    segmentation:
+      min_mask_fraction: 0.05  # live; see config/default.yaml
+      fallback: box  # live; see config/default.yaml
+    pose:
+      min_depth: 0.1  # live; see config/default.yaml
+      max_depth: 10.0  # live; m: farther objects are OUT_OF_RANGE
+      outlier_mad_k: 3.0  # live; see config/default.yaml
+      min_points: 30  # live; see config/default.yaml
+      min_valid_fraction: 0.05  # live; see config/default.yaml
+      max_points: 20000  # live; see config/default.yaml
+    verification:
+      min_margin: 0.1  # live; see config/default.yaml
+    grounding:
+      ambiguity_margin: 0.1  # live; see config/default.yaml
+    grasp:
+      max_opening: 0.085  # live; see config/default.yaml
+      min_opening: 0.0  # live; see config/default.yaml
+      clearance: 0.01  # live; see config/default.yaml
+      finger_depth: 0.03  # live; see config/default.yaml
+      pre_grasp_distance: 0.1  # live; see config/default.yaml
+      max_reach: 0.0  # live; see config/default.yaml
+      upright_tolerance_deg: 30.0  # live; see config/default.yaml
+    model_cache: ''  # model cache dir; empty: default

@@ -1,0 +1,205 @@
+"""The skill server across processes: a camera replaying the Middlebury RGB-D frame, the node,
+and this process as the client. Each action's result equals the offline result on the same
+frame under the same config (the base transform comes from /tf_static in the node and from
+the config offline)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+
+from tests.ros.rosutil import BASE_FRAME, wait_until
+from vlaskills.bench import sample_frame
+from vlaskills.jsonio import envelope
+from vlaskills.skills.registry import run_skill
+
+pytestmark = pytest.mark.usefixtures("skill_node")
+
+SUCCEEDED, CANCELED, ABORTED = 4, 5, 6  # action_msgs/GoalStatus
+
+
+def close(a, b, tol=1e-3, path="") -> None:
+    """Equal JSON, numbers within ``tol`` (the base transform travels as float64 messages)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), f"{path}: keys {set(a) ^ set(b)}"
+        for key in a:
+            close(a[key], b[key], tol, f"{path}.{key}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), f"{path}: {a} != {b}"
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            close(x, y, tol, f"{path}[{i}]")
+    elif isinstance(a, float) or isinstance(b, float):
+        assert math.isclose(a, b, abs_tol=tol), f"{path}: {a} != {b}"
+    else:
+        assert a == b, f"{path}: {a!r} != {b!r}"
+
+
+def offline_envelope(offline, skill: str, args: dict, result) -> dict:
+    """The offline result on the frame the node used (same pixels, depth, intrinsics, stamp)."""
+    stamp = result.header.stamp.sec + result.header.stamp.nanosec * 1e-9
+    frame = dataclasses.replace(sample_frame()[0], stamp=stamp)
+    payload = envelope(skill, run_skill(skill, offline, frame, args))
+    payload.pop("timing_ms", None)
+    return payload
+
+
+CASES = [
+    ("find_object", {"query": "table"}, True),
+    ("localize_pose", {"query": "car"}, True),
+    ("ground_query", {"query": "the largest table"}, True),
+    ("verify_object", {"description": "red table"}, True),
+    ("verify_object", {"description": "gray person"}, False),
+    ("propose_grasp", {"query": "footwear", "max_opening": 0.2}, True),
+    ("propose_grasp", {"query": "table"}, False),
+]
+
+
+@pytest.mark.parametrize(("skill", "args", "ok"), CASES, ids=[f"{c[0]}-{c[2]}" for c in CASES])
+def test_action_equals_the_offline_result(ros_client, offline, skill, args, ok):
+    status, result, stages = ros_client.run_goal(skill, ros_client.goal(skill, **args))
+    payload = json.loads(result.result_json)
+    assert payload.pop("timing_ms")
+    close(payload, offline_envelope(offline, skill, args, result))
+    assert result.success is ok and payload["ok"] is ok
+    assert status == (SUCCEEDED if ok else ABORTED)
+    assert "running" in stages and "model" in stages  # the skill's own stages stream back
+    assert result.header.frame_id == "camera_color_optical_frame"
+    if not ok:
+        assert result.failure.code == payload["failure"]["code"] and result.failure.hints
+        return
+    assert result.failure.code == ""
+    target = payload["result"]["target"]
+    assert result.target.label == target["label"]
+    assert np.allclose(result.target.bbox, target["bbox"], atol=0.06)
+    if skill in ("localize_pose", "propose_grasp"):
+        pose = result.pose.pose
+        assert pose.header.frame_id == "camera_color_optical_frame"
+        position = [pose.pose.position.x, pose.pose.position.y, pose.pose.position.z]
+        assert np.allclose(position, payload["result"]["pose"]["position"], atol=1e-4)
+    if skill == "localize_pose":  # the camera → base transform came from /tf_static
+        assert result.has_pose_in_base
+        assert result.pose_in_base.pose.header.frame_id == BASE_FRAME
+        in_base = payload["result"]["pose_in_base"]["position"]
+        p = result.pose_in_base.pose.pose.position
+        assert np.allclose([p.x, p.y, p.z], in_base, atol=1e-4)
+    if skill == "propose_grasp":
+        assert result.grasp.strategy == payload["result"]["grasp"]["strategy"]
+        assert result.has_grasp_in_base
+    if skill == "verify_object":
+        assert result.verification.passed and result.verification.prompts[0] == "red table"
+
+
+def test_not_found_comes_with_evidence(ros_client):
+    status, result, _ = ros_client.run_goal(
+        "find_object", ros_client.goal("find_object", query="laptop")
+    )
+    assert status == ABORTED and not result.success
+    failure = result.failure
+    assert failure.code == "NOT_FOUND" and "laptop" in failure.message
+    labels = {c.label for c in failure.candidates}
+    assert {"Table", "Person"} <= labels
+    assert all(c.bbox[2] > c.bbox[0] and 0 < c.score <= 1 for c in failure.candidates)
+    assert any("try query" in h for h in failure.hints)
+    evidence = json.loads(failure.evidence_json)
+    assert [c["label"] for c in evidence["candidates"]] == [c.label for c in failure.candidates]
+
+
+def test_per_goal_overrides_and_bad_arguments(ros_client):
+    goal = ros_client.goal(
+        "find_object", query="table", overrides=["detection.score_threshold=0.5"]
+    )
+    status, result, _ = ros_client.run_goal("find_object", goal)
+    assert status == ABORTED and result.failure.code == "LOW_CONFIDENCE"
+    goal = ros_client.goal("find_object", query="table", overrides=["detection.no_such_key=1"])
+    status, result, _ = ros_client.run_goal("find_object", goal)
+    assert result.failure.code == "INVALID_INPUT" and "no_such_key" in result.failure.message
+    goal = ros_client.goal("verify_object", description="red table", box=[5.0, 5.0, 1.0, 1.0])
+    status, result, _ = ros_client.run_goal("verify_object", goal)
+    assert result.failure.code == "INVALID_INPUT" and "box" in result.failure.message
+
+
+def test_cancel_stops_the_skill_at_the_next_stage(ros_client):
+    # "the largest object": every candidate is segmented (a long stage), then posed
+    goal = ros_client.goal("ground_query", query="the largest object")
+    start = time.monotonic()
+    status, result, stages = ros_client.run_goal("ground_query", goal, cancel_on_stage="segment")
+    assert status == CANCELED, (status, stages, result.failure.message)
+    assert result.failure.code == "CANCELLED" and not result.success
+    assert stages[-1] == "segment"  # nothing ran after the stage the cancel arrived in
+    assert json.loads(result.result_json)["failure"]["code"] == "CANCELLED"
+    assert time.monotonic() - start < 30
+
+
+def test_fresh_frame_waits_for_a_newer_frame(ros_client):
+    goal = ros_client.goal("find_object", query="table", fresh_frame=True, timeout=5.0)
+    sent = time.time()
+    status, result, stages = ros_client.run_goal("find_object", goal)
+    assert status == SUCCEEDED and stages[0] == "waiting_for_frame"
+    stamp = result.header.stamp.sec + result.header.stamp.nanosec * 1e-9
+    assert stamp >= sent - 0.05  # taken after the goal was sent (same clock)
+
+
+def test_continuous_detections_and_a_live_target_query(ros_client):
+    from geometry_msgs.msg import PoseStamped
+    from vision_msgs.msg import Detection2DArray
+    from visualization_msgs.msg import MarkerArray
+
+    detections = ros_client.subscribe(Detection2DArray, "/vision/detections")
+    poses = ros_client.subscribe(PoseStamped, "/vision/object_pose")
+    markers = ros_client.subscribe(MarkerArray, "/vision/markers")
+    wait_until(lambda: len(detections) >= 3, 10, "continuous detections")
+    labels = {d.results[0].hypothesis.class_id for d in detections.snapshot()[-1].detections}
+    assert {"Table", "Person"} <= labels  # no target query: everything above the threshold
+    results = ros_client.set_parameters("vlaskills_node", target_query="table")
+    assert all(r.successful for r in results)
+    try:
+        pose = wait_until(lambda: poses.snapshot(), 15, "the target's pose")[-1]
+        assert pose.header.frame_id == "camera_color_optical_frame"
+        assert 1.5 < pose.pose.position.z < 3.5
+        latest = wait_until(
+            lambda: [
+                m
+                for m in detections.snapshot()
+                if m.detections and m.detections[0].results[0].hypothesis.class_id == "Table"
+            ],
+            10,
+            "target detections",
+        )[-1]
+        assert latest.detections[0].results[0].pose.pose.position.z == pytest.approx(
+            pose.pose.position.z, abs=0.05
+        )
+        boxes = wait_until(
+            lambda: [m for m in markers.snapshot() if len(m.markers) >= 3], 10, "markers"
+        )
+        assert boxes[-1].markers[1].header.frame_id == "camera_color_optical_frame"
+    finally:
+        ros_client.set_parameters("vlaskills_node", target_query="")
+    rejected = ros_client.set_parameters("vlaskills_node", **{"continuous.max_rate": -1.0})
+    assert not rejected[0].successful and "max_rate" in rejected[0].reason
+    rejected = ros_client.set_parameters("vlaskills_node", **{"detection.nms_iou": "high"})
+    assert not rejected[0].successful
+
+
+def test_debug_image_while_someone_watches(ros_client):
+    from sensor_msgs.msg import Image
+
+    from vlaskills.ros.inputs import sensor_qos
+
+    images = ros_client.subscribe(Image, "/vision/debug_image", sensor_qos(2))
+    image = wait_until(lambda: images.snapshot(), 10, "a debug image")[-1]
+    assert (image.encoding, image.width, image.height) == ("rgb8", 640, 480)
+    assert image.header.frame_id == "camera_color_optical_frame"
+
+
+def test_the_bounded_rate_is_kept(ros_client):
+    from vision_msgs.msg import Detection2DArray
+
+    inbox = ros_client.subscribe(Detection2DArray, "/vision/detections")
+    time.sleep(3.0)
+    count = len(inbox)
+    assert 5 <= count <= 5 * 3 + 2  # continuous.max_rate 5 Hz on a 10 Hz camera

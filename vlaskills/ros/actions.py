@@ -1,0 +1,242 @@
+"""One ROS 2 action server per skill in :data:`vlaskills.skills.registry.SKILLS`.
+
+``<action_namespace>/<skill>`` (default ``vlaskills/find_object``, ...) with the
+types of ``vlaskills_interfaces/action`` (FindObject, LocalizePose, ...). A goal
+carries the skill's arguments under their own names (``query``,
+``description``, ``box``, ``max_opening``) plus ``overrides``, ``fresh_frame``
+and ``timeout``. The skill runs on the latest synchronised frame when it is at
+most ``max_frame_age`` seconds old (or, with ``fresh_frame``, on the first frame
+that arrives after the goal), waiting up to ``timeout`` seconds (0: the
+``frame_timeout`` parameter) — else STALE_INPUT, saying which input is missing.
+
+Feedback: ``waiting_for_frame``, ``running``, then each stage of the skill as it
+starts (``load``, ``model``, ``segment``, ``pose``, ...). A cancel stops the run
+at the next stage: CANCELED with failure code CANCELLED. Terminal states:
+SUCCEEDED (``success`` true), ABORTED (a structured failure: NOT_FOUND, ...),
+CANCELED. The result's ``result_json`` is the DESIGN.md envelope.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import threading
+import time
+from collections.abc import Callable
+from typing import Any, Protocol
+
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+
+from ..config import FramesConfig
+from ..failures import FailureCode, SkillFailure
+from ..jsonio import envelope
+from ..skills.registry import SKILLS, Outcome
+from .inputs import CameraInputs
+from .messages import action_result, header
+from .outputs import Outputs
+from .params import NodeSettings
+from .runner import CameraFrame, ReportingTimings, SkillRunner
+
+__all__ = ["SkillActions", "SkillHost", "action_type_name", "goal_arguments"]
+
+
+def action_type_name(skill: str) -> str:
+    """find_object → FindObject (the vlaskills_interfaces action of a skill)."""
+    return "".join(part.capitalize() for part in skill.split("_"))
+
+
+def goal_arguments(skill: str, goal: Any) -> dict[str, Any]:
+    """The skill's typed arguments read from the goal's fields of the same names."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(SKILLS[skill].args):
+        value = getattr(goal, f.name)
+        if not isinstance(value, (str, bool, int, float)):
+            value = [float(v) for v in value]  # float64[] arrives as array/ndarray
+        out[f.name] = value
+    return out
+
+
+class SkillHost(Protocol):
+    """What the action servers read from the node at each goal (it changes on reconfigure)."""
+
+    runner: SkillRunner | None
+    inputs: CameraInputs | None
+    outputs: Outputs | None
+    settings: NodeSettings | None
+
+    @property
+    def active(self) -> bool: ...
+
+    def frames_for(self, camera_frame: str) -> FramesConfig | None: ...
+
+
+class SkillActions:
+    """The action servers. Made once, on the first configure, and kept until the node is
+    destroyed: rclpy's ActionServer.destroy() races an executor that is spinning (its
+    wait set still holds the server: "action server pointer is invalid"). Goals that
+    arrive while the node is not active end with BACKEND_UNAVAILABLE."""
+
+    def __init__(self, node: Any, host: SkillHost, namespace: str, callback_group: Any) -> None:
+        import vlaskills_interfaces.action as interfaces
+
+        self.node = node
+        self.host = host
+        self._cancels: dict[bytes, threading.Event] = {}
+        self._lock = threading.Lock()
+        self.servers = []
+        namespace = namespace.strip("/")
+        for skill in SKILLS:
+            action_type = getattr(interfaces, action_type_name(skill))
+            name = f"{namespace}/{skill}" if namespace else skill
+            self.servers.append(
+                ActionServer(
+                    node,
+                    action_type,
+                    name,
+                    execute_callback=self._executor(skill, action_type),
+                    goal_callback=self._on_goal,
+                    cancel_callback=self._on_cancel,
+                    callback_group=callback_group,
+                )
+            )
+
+    def destroy(self) -> None:
+        self.cancel_all()
+        for server in self.servers:
+            server.destroy()
+        self.servers = []
+
+    def cancel_all(self) -> None:
+        """Stop every running goal at its next stage (deactivate, shutdown)."""
+        with self._lock:
+            for event in self._cancels.values():
+                event.set()
+
+    def _on_goal(self, goal_request: Any) -> GoalResponse:
+        with self._lock:
+            busy = len(self._cancels)
+        settings = self.host.settings
+        if settings is not None and busy >= settings.max_active_goals:
+            self.node.get_logger().warning(
+                f"rejecting a goal: {busy} goals are active (max_active_goals)"
+            )
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def _on_cancel(self, goal_handle: Any) -> CancelResponse:
+        with self._lock:
+            event = self._cancels.get(bytes(goal_handle.goal_id.uuid))
+        if event is not None:
+            event.set()
+        return CancelResponse.ACCEPT
+
+    def _executor(self, skill: str, action_type: Any) -> Callable[[Any], Any]:
+        def execute(goal_handle: Any) -> Any:
+            key = bytes(goal_handle.goal_id.uuid)
+            cancel = threading.Event()
+            with self._lock:
+                self._cancels[key] = cancel
+            try:
+                return self._execute(skill, action_type, goal_handle, cancel)
+            finally:
+                with self._lock:
+                    self._cancels.pop(key, None)
+
+        return execute
+
+    def _execute(self, skill: str, action_type: Any, goal_handle: Any, cancel: threading.Event):
+        started = time.monotonic()
+        host = self.host
+        runner, inputs, outputs, settings = host.runner, host.inputs, host.outputs, host.settings
+        goal = goal_handle.request
+
+        def feedback(stage: str) -> None:
+            fb = action_type.Feedback()
+            fb.stage, fb.elapsed = stage, time.monotonic() - started
+            goal_handle.publish_feedback(fb)
+
+        camera: CameraFrame | None = None
+        timings = ReportingTimings(cancel, feedback)
+        if not host.active or runner is None or inputs is None or settings is None:
+            outcome: Outcome = SkillFailure(
+                FailureCode.BACKEND_UNAVAILABLE,
+                "the skill server is not active",
+                {"state": "inactive"},
+                (
+                    f"activate it: ros2 lifecycle set {self.node.get_fully_qualified_name()} "
+                    "activate",
+                ),
+            )
+        else:
+            got = self._frame(goal, inputs, settings, cancel, feedback)
+            if isinstance(got, SkillFailure):
+                outcome = got
+            else:
+                camera = got
+                feedback("running")
+                outcome = runner.run(
+                    skill,
+                    camera.frame,
+                    goal_arguments(skill, goal),
+                    list(goal.overrides),
+                    timings,
+                    host.frames_for(camera.frame_id),
+                )
+                if isinstance(outcome, SkillFailure) and outcome.code is FailureCode.NO_CAMERA_INFO:
+                    outcome = dataclasses.replace(
+                        outcome,
+                        message=f"{outcome.message}: {inputs.camera_info_problem()}",
+                        evidence={**outcome.evidence, "inputs": inputs.status()},
+                    )
+        if camera is not None and outputs is not None and not isinstance(outcome, SkillFailure):
+            outputs.publish_outcome(camera, outcome)
+        head = header(camera.stamp_ns, camera.frame_id) if camera is not None else header(0, "")
+        result_json = json.dumps(envelope(skill, outcome, timings.rounded()), default=str)
+        result = action_result(action_type.Result, outcome, head, result_json)
+        cancelled = isinstance(outcome, SkillFailure) and outcome.code is FailureCode.CANCELLED
+        if cancelled and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        elif isinstance(outcome, SkillFailure):
+            goal_handle.abort()
+        else:
+            goal_handle.succeed()
+        return result
+
+    def _frame(
+        self,
+        goal: Any,
+        inputs: CameraInputs,
+        settings: NodeSettings,
+        cancel: threading.Event,
+        feedback: Callable[[str], None],
+    ) -> CameraFrame | SkillFailure:
+        slot = inputs.slot
+        seq_at_goal = slot.seq
+        timeout = float(goal.timeout) if goal.timeout > 0 else settings.frame_timeout
+        latest = slot.latest()
+        if (
+            not goal.fresh_frame
+            and latest is not None
+            and time.monotonic() - latest.received <= settings.max_frame_age
+        ):
+            return latest.value
+        feedback("waiting_for_frame")
+        after = seq_at_goal if goal.fresh_frame else (latest.seq if latest is not None else 0)
+        got = slot.wait_newer(after, timeout, stop=cancel.is_set)
+        if got is not None:
+            return got.value
+        if cancel.is_set():
+            return SkillFailure(FailureCode.CANCELLED, "cancelled while waiting for a frame")
+        status = inputs.status()
+        age = status["seconds_since_last_frame"]
+        seen = "no frame yet" if age is None else f"the latest frame is {age:.1f} s old"
+        return SkillFailure(
+            FailureCode.STALE_INPUT,
+            f"no fresh camera frame within {timeout:.1f} s ({seen}): {inputs.describe_missing()}",
+            {"inputs": status, "max_frame_age": settings.max_frame_age, "timeout": timeout},
+            (
+                "check that the camera publishes colour, depth and CameraInfo",
+                "check the color_topic, depth_topic and camera_info_topic parameters",
+                "wait longer: raise the goal's timeout",
+            ),
+        )

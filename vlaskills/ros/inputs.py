@@ -1,0 +1,306 @@
+"""Camera inputs: sensor-data subscriptions → synchronised frames, latest only.
+
+Callbacks only convert and validate (a copy of ~1 MB per colour image) and
+hand the result to the synchroniser; no inference runs here. A message that
+cannot be used — wrong step or size, unsupported encoding, depth of another
+size than the colour image, CameraInfo with a zero focal length — is counted,
+logged (throttled) and reported on /diagnostics and in STALE_INPUT /
+NO_CAMERA_INFO failures; the node carries on.
+
+Pairing: colour with depth by header stamp within ``sync.slop``; CameraInfo is
+the latest valid one for the image's size (drivers publish it with every
+image; it rarely changes). The frame's ``frame_id`` is CameraInfo's header
+frame (the camera optical frame, REP-103), else the colour image's.
+
+Only ``subscribe`` needs rclpy: ``vlaskills replay`` feeds the same callbacks
+with messages read from a bag.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from ..failures import InputError
+from ..types import CameraIntrinsics, Frame
+from .conversions import (
+    camera_info_to_intrinsics,
+    depth_from_image,
+    rgb_from_image,
+    stamp_to_nanoseconds,
+)
+from .params import InputSettings
+from .runner import CameraFrame
+from .sync import ApproximateSync, LatestSlot, Stamped
+from .tf_static import StaticTfBuffer
+
+__all__ = ["CameraInputs", "StreamStats", "sensor_qos"]
+
+Recorder = Callable[[str, Any], None]  # (topic, message): e.g. BagRecorder.write
+
+
+def sensor_qos(depth: int) -> Any:
+    """Sensor data: best effort (matches reliable publishers too), volatile, keep last."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        reliability=ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.VOLATILE,
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+    )
+
+
+def tf_static_qos() -> Any:
+    """/tf_static as tf2 publishes it: reliable, transient local (late joiners get it)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        history=HistoryPolicy.KEEP_LAST,
+        depth=100,
+    )
+
+
+@dataclass
+class StreamStats:
+    """Counters of one input stream (updated by its callback)."""
+
+    topic: str
+    received: int = 0
+    rejected: int = 0
+    last_problem: str = ""
+    last_received: float | None = None  # monotonic seconds
+
+    def as_dict(self, now: float) -> dict[str, Any]:
+        age = None if self.last_received is None else round(now - self.last_received, 3)
+        return {
+            "topic": self.topic,
+            "received": self.received,
+            "rejected": self.rejected,
+            "last_problem": self.last_problem,
+            "seconds_since_last": age,
+        }
+
+
+class CameraInputs:
+    """Subscriptions, validation, synchronisation and the latest frame."""
+
+    def __init__(self, settings: InputSettings, logger: Any, record: Recorder | None = None):
+        self.settings = settings
+        self.logger = logger
+        self.record = record
+        streams = ["color", "depth"] if settings.depth_topic else ["color"]
+        self.sync = ApproximateSync(streams, settings.slop, settings.queue_size)
+        self.slot: LatestSlot[CameraFrame] = LatestSlot()
+        self.tf = StaticTfBuffer()
+        self.stats = {
+            "color": StreamStats(settings.color_topic),
+            "depth": StreamStats(settings.depth_topic),
+            "camera_info": StreamStats(settings.camera_info_topic),
+            "tf_static": StreamStats("/tf_static"),
+        }
+        self.problems: deque[str] = deque(maxlen=8)  # the latest problems, any stream
+        self._info: tuple[CameraIntrinsics, str] | None = None  # latest valid, its frame
+        self._node: Any = None
+        self._executor: Any = None
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self._last_log = 0.0
+
+    # --- subscriptions -----------------------------------------------------------------
+    def subscribe(self, name: str, namespace: str = "", context: Any = None) -> None:
+        """Subscribe on a node of our own, ``<name>`` (e.g. ``vlaskills_node_camera``), spun
+        by its own single-threaded executor thread.
+
+        Why not the main node: its MultiThreadedExecutor hands every callback to a pool
+        thread, which doubled the camera → callback latency here (13 ms against 7 ms
+        median, p95 39 ms against 8 ms for 640x480 frames); the hot path gets a thread
+        of its own, and the lifecycle node keeps services and actions.
+        """
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from sensor_msgs.msg import CameraInfo, Image
+
+        s = self.settings
+        node = Node(name, namespace=namespace, context=context, start_parameter_services=False)
+        qos = sensor_qos(s.qos_depth)
+        node.create_subscription(Image, s.color_topic, self.on_color, qos)
+        if s.depth_topic:
+            node.create_subscription(Image, s.depth_topic, self.on_depth, qos)
+        if s.camera_info_topic:
+            node.create_subscription(CameraInfo, s.camera_info_topic, self.on_info, qos)
+        if s.tf_static:
+            try:
+                from tf2_msgs.msg import TFMessage  # built by scripts/build_interfaces.sh
+            except ImportError:
+                node.destroy_node()
+                raise
+            node.create_subscription(TFMessage, "/tf_static", self.on_tf_static, tf_static_qos())
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        thread = threading.Thread(target=self._spin, args=(executor,), name=name, daemon=True)
+        self._node, self._executor, self._thread = node, executor, thread
+        thread.start()
+
+    def _spin(self, executor: Any) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        try:
+            executor.spin()
+        except ExternalShutdownException:  # the context shut down (Ctrl-C): stop quietly
+            pass
+
+    def unsubscribe(self) -> None:
+        """Stop the camera thread and destroy its node; forget the latest frame."""
+        if self._executor is not None:
+            self._executor.shutdown(timeout_sec=5.0)
+        if self._thread is not None:
+            self._thread.join(5.0)
+        if self._node is not None:
+            self._node.destroy_node()
+        self._node = self._executor = self._thread = None
+        self.slot.clear()
+
+    # --- callbacks (convert and validate only) -----------------------------------------
+    def _reject(self, stream: str, problem: str) -> None:
+        stats = self.stats[stream]
+        stats.rejected += 1
+        stats.last_problem = problem
+        self.problems.append(f"{stream}: {problem}")
+        now = time.monotonic()
+        if now - self._last_log > 2.0:  # throttled: a flood of bad frames must not flood logs
+            self._last_log = now
+            self.logger.warning(f"rejected {stream} message on {stats.topic}: {problem}")
+
+    def _received(self, stream: str, topic: str, msg: Any) -> int:
+        stats = self.stats[stream]
+        stats.received += 1
+        stats.last_received = time.monotonic()
+        if self.record is not None:
+            self.record(topic, msg)
+        return stamp_to_nanoseconds(msg.header.stamp) if hasattr(msg, "header") else 0
+
+    def on_color(self, msg: Any) -> None:
+        stamp = self._received("color", self.settings.color_topic, msg)
+        try:
+            rgb = rgb_from_image(msg)
+        except InputError as exc:
+            self._reject("color", exc.message)
+            return
+        self._offer("color", stamp, (rgb, str(msg.header.frame_id)))
+
+    def on_depth(self, msg: Any) -> None:
+        stamp = self._received("depth", self.settings.depth_topic, msg)
+        try:
+            depth = depth_from_image(msg, self.settings.depth_scale)
+        except InputError as exc:
+            self._reject("depth", exc.message)
+            return
+        self._offer("depth", stamp, depth)
+
+    def on_info(self, msg: Any) -> None:
+        self._received("camera_info", self.settings.camera_info_topic, msg)
+        try:
+            intrinsics = camera_info_to_intrinsics(msg)
+        except InputError as exc:
+            self._reject("camera_info", exc.message)
+            with self._lock:
+                self._info = None  # a camera that turned bad is not trusted on old data
+            return
+        with self._lock:
+            self._info = (intrinsics, str(msg.header.frame_id))
+
+    def on_tf_static(self, msg: Any) -> None:
+        self._received("tf_static", "/tf_static", msg)
+        try:
+            self.tf.add(msg.transforms)
+        except ValueError as exc:
+            self._reject("tf_static", str(exc))
+
+    # --- pairing -------------------------------------------------------------------------
+    def _offer(self, stream: str, stamp: int, value: Any) -> None:
+        matched = self.sync.add(stream, stamp, value)
+        if matched is not None:
+            self._emit(matched)
+
+    def _emit(self, matched: dict[str, Stamped]) -> None:
+        rgb, image_frame = matched["color"].value
+        height, width = rgb.shape[:2]
+        depth = matched["depth"].value if "depth" in matched else None
+        if depth is not None and depth.shape != (height, width):
+            self._reject(
+                "depth",
+                f"depth is {depth.shape[1]}x{depth.shape[0]} but the colour image is "
+                f"{width}x{height}; register depth to colour",
+            )
+            return
+        intrinsics, frame_id = None, image_frame
+        with self._lock:
+            info = self._info
+        if info is not None:
+            if (info[0].width, info[0].height) == (width, height):
+                intrinsics, frame_id = info[0], info[1] or image_frame
+            else:
+                self._reject(
+                    "camera_info",
+                    f"CameraInfo is for {info[0].width}x{info[0].height} but the image is "
+                    f"{width}x{height}",
+                )
+        stamp_ns = matched["color"].stamp_ns
+        frame = Frame(
+            rgb=rgb,
+            depth=depth,
+            intrinsics=intrinsics,
+            frame_id=frame_id or "camera_color_optical_frame",
+            stamp=stamp_ns * 1e-9,
+        )
+        self.slot.put(CameraFrame(frame, stamp_ns))
+
+    # --- reporting -----------------------------------------------------------------------
+    def status(self) -> dict[str, Any]:
+        """JSON-ready input status: per-stream counters, the latest frame's age, problems."""
+        now = time.monotonic()
+        latest = self.slot.latest()
+        streams = {
+            name: stats.as_dict(now)
+            for name, stats in self.stats.items()
+            if stats.topic and (name != "tf_static" or self.settings.tf_static)
+        }
+        return {
+            "streams": streams,
+            "frames_synchronised": self.sync.emitted,
+            "frames_overwritten": self.slot.overwritten,
+            "buffered_messages": self.sync.buffered(),
+            "seconds_since_last_frame": None if latest is None else round(now - latest.received, 3),
+            "problems": list(self.problems),
+        }
+
+    def describe_missing(self) -> str:
+        """Why there is no fresh frame, in a phrase ("depth: never received on /d")."""
+        now = time.monotonic()
+        parts = []
+        for name in ("color", "depth", "camera_info"):
+            stats = self.stats[name]
+            if not stats.topic:
+                continue
+            if stats.received == 0:
+                parts.append(f"{name}: nothing received on {stats.topic}")
+            elif stats.rejected and stats.last_problem:
+                parts.append(f"{name}: {stats.rejected} rejected ({stats.last_problem})")
+            elif stats.last_received is not None and now - stats.last_received > 1.0:
+                parts.append(f"{name}: last message {now - stats.last_received:.1f} s ago")
+        return "; ".join(parts) or "inputs arrive but do not pair within sync.slop"
+
+    def camera_info_problem(self) -> str:
+        stats = self.stats["camera_info"]
+        if not stats.topic:
+            return "no camera_info_topic is configured"
+        if stats.received == 0:
+            return f"no CameraInfo received on {stats.topic}"
+        return stats.last_problem or f"CameraInfo on {stats.topic} does not fit the image"

@@ -1,0 +1,331 @@
+"""``vlaskills_node``: the ROS 2 Jazzy skill server, a lifecycle node.
+
+Lifecycle (managed-node conventions, as yolo_ros):
+
+- construction declares every parameter (:mod:`vlaskills.ros.params`);
+- ``configure`` reads them, builds the config and runtime (cheap), creates the
+  publishers, the action servers and the diagnostics timer;
+- ``activate`` loads the models, subscribes to the camera, starts continuous mode;
+- ``deactivate`` cancels running goals, stops continuous mode, unsubscribes and
+  frees the models; ``cleanup`` destroys what configure made.
+
+Threads: the camera subscriptions live on a helper node, ``<name>_camera``,
+spun by a thread of its own while active (their callbacks only convert and
+pair frames); inference runs in the continuous worker thread and in action
+goals' executor threads, one at a time (:class:`~vlaskills.ros.runner.SkillRunner`'s
+lock). Spin the node with a MultiThreadedExecutor (``run_server`` does).
+"""
+
+from __future__ import annotations
+
+import functools
+import traceback
+from collections.abc import Callable
+from typing import Any
+
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.parameter import Parameter
+
+from ..config import Config, FramesConfig, load_config, override_config
+from ..failures import ConfigError, InputError, VlaskillsError
+from .actions import SkillActions
+from .bags import BagRecorder
+from .continuous import ContinuousDetector
+from .inputs import CameraInputs
+from .outputs import Outputs
+from .params import (
+    NODE_PARAMS,
+    NodeSettings,
+    ParamSpec,
+    config_overrides,
+    config_param_specs,
+    yaml_scalar,
+)
+from .runner import SkillRunner
+
+__all__ = ["VlaskillsNode"]
+
+SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
+ERROR = TransitionCallbackReturn.ERROR
+_OK, _WARN = 0, 1
+Transition = Callable[[Any, LifecycleState], TransitionCallbackReturn]
+
+
+def _logged(transition: Transition) -> Transition:
+    """A transition that logs an unexpected exception with its traceback and returns ERROR
+    (rclpy would turn it into ERROR without a word)."""
+
+    @functools.wraps(transition)
+    def wrapper(self: Any, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            return transition(self, state)
+        except Exception:  # a bug: logged in full, and the node goes to error processing
+            self.get_logger().error(f"{transition.__name__} raised:\n{traceback.format_exc()}")
+            return ERROR
+
+    return wrapper
+
+
+class VlaskillsNode(LifecycleNode):
+    """The skill server. ``node_name`` and rclpy Node keyword arguments pass through."""
+
+    def __init__(self, node_name: str = "vlaskills_node", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self._node_specs = {p.name: p for p in NODE_PARAMS}
+        self._config_specs: list[ParamSpec] = []
+        self._declare()
+        self.settings: NodeSettings | None = None
+        self.runner: SkillRunner | None = None
+        self.inputs: CameraInputs | None = None
+        self.outputs: Outputs | None = None
+        self.actions: SkillActions | None = None
+        self.continuous: ContinuousDetector | None = None
+        self.recorder: BagRecorder | None = None
+        self._timer: Any = None
+        self._active = False
+        self._action_group = ReentrantCallbackGroup()
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+
+    # --- parameters ----------------------------------------------------------------------
+    def _declare_one(self, spec: ParamSpec) -> None:
+        descriptor = ParameterDescriptor(
+            description=spec.description + ("" if spec.live else " (applied on configure)"),
+            dynamic_typing=isinstance(spec.default, float),  # accept 10 for 10.0
+        )
+        if spec.string_array:
+            self.declare_parameter(spec.name, Parameter.Type.STRING_ARRAY, descriptor)
+            if self.get_parameter_or(spec.name).type_ is Parameter.Type.NOT_SET:
+                empty = Parameter(spec.name, Parameter.Type.STRING_ARRAY, [])
+                self.set_parameters([empty])  # typed but empty, so that reads succeed
+        else:
+            self.declare_parameter(spec.name, spec.default, descriptor)
+
+    def _declare(self) -> None:
+        self._declare_one(self._node_specs["config_file"])
+        path = str(self.get_parameter("config_file").value or "")
+        try:
+            defaults = load_config(path or None)
+        except ConfigError as exc:  # configure fails with it; declare the built-in defaults
+            self.get_logger().error(f"config_file: {exc.message}")
+            defaults = Config()
+        self._config_specs = config_param_specs(defaults)
+        for spec in self._config_specs:
+            self._declare_one(spec)
+        for spec in NODE_PARAMS:
+            if spec.name != "config_file":
+                self._declare_one(spec)
+
+    def _values(self, changed: list[Parameter] | None = None) -> dict[str, Any]:
+        names = [s.name for s in self._config_specs] + list(self._node_specs)
+        values = {name: self.get_parameter(name).value for name in names}
+        for p in changed or ():
+            values[p.name] = p.value
+        return values
+
+    def _build_config(self, values: dict[str, Any]) -> Config:
+        path = str(values["config_file"] or "") or None
+        return load_config(path, config_overrides(values, self._config_specs))
+
+    def _live(self, name: str) -> bool:
+        spec = self._node_specs.get(name) or next(
+            (s for s in self._config_specs if s.name == name), None
+        )
+        return spec is not None and spec.live
+
+    def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Reject a live value that would not work; others apply on the next configure."""
+        try:
+            values = self._values(params)
+            NodeSettings.from_values(values)
+            if self.runner is not None:
+                items = [
+                    f"{p.name}={yaml_scalar(p.value)}"
+                    for p in params
+                    if self._live(p.name) and p.name not in self._node_specs
+                ]
+                override_config(self.runner.config, items)
+        except (ConfigError, KeyError, TypeError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        if self.settings is None or self.runner is None:
+            return
+        self.settings = NodeSettings.from_values(self._values())
+        items = [
+            f"{p.name}={yaml_scalar(p.value)}"
+            for p in params
+            if self._live(p.name) and p.name not in self._node_specs
+        ]
+        if items:
+            self.runner.set_config(override_config(self.runner.config, items))
+        later = [p.name for p in params if not self._live(p.name)]
+        if later:
+            self.get_logger().info(f"{', '.join(later)}: applied on the next configure")
+
+    # --- lifecycle -----------------------------------------------------------------------
+    @_logged
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            values = self._values()
+            settings = NodeSettings.from_values(values)
+            runner = SkillRunner(self._build_config(values))
+            recorder = None
+            if settings.record_path:
+                recorder = BagRecorder(
+                    settings.record_path, settings.record_storage, settings.record_max_queue
+                )
+        except (ConfigError, InputError) as exc:
+            self.get_logger().error(f"configure failed: {exc.message}")
+            return FAILURE
+        self.settings, self.runner, self.recorder = settings, runner, recorder
+        record = recorder.write if recorder is not None else None
+        self.inputs = CameraInputs(settings.inputs, self.get_logger(), record)
+        self.outputs = Outputs(self, settings)
+        self.outputs.record = record
+        self.continuous = ContinuousDetector(
+            self.inputs.slot,
+            runner,
+            self.outputs,
+            self._settings,
+            self.frames_for,
+            self.get_logger(),
+        )
+        if self.actions is None:  # made once: see SkillActions
+            self.actions = SkillActions(self, self, settings.action_namespace, self._action_group)
+        self._timer = self.create_timer(settings.diagnostics_period, self._publish_diagnostics)
+        self.get_logger().info(
+            f"configured: detector {runner.config.detector.backend}, segmenter "
+            f"{runner.config.segmenter.backend}; colour {settings.color_topic}, depth "
+            f"{settings.depth_topic or '(none)'}, info {settings.camera_info_topic or '(none)'}"
+        )
+        return super().on_configure(state)
+
+    @_logged
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        assert self.runner is not None and self.inputs is not None and self.continuous
+        try:
+            self.runner.load()
+        except VlaskillsError as exc:
+            self.get_logger().error(f"activate failed: {exc.message} {' '.join(exc.hints)}")
+            return FAILURE
+        try:
+            self.inputs.subscribe(f"{self.get_name()}_camera", self.get_namespace(), self.context)
+        except ImportError as exc:  # frames.tf_static without tf2_msgs
+            self.get_logger().error(f"activate failed: {exc}; run scripts/build_interfaces.sh")
+            self.runner.unload()
+            return FAILURE
+        self._active = True
+        self.continuous.start()
+        self.get_logger().info("active: models loaded, subscribed")
+        return super().on_activate(state)
+
+    @_logged
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._stop_activity()
+        self.get_logger().info("inactive: unsubscribed, models freed")
+        return super().on_deactivate(state)
+
+    @_logged
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._release()
+        return super().on_cleanup(state)
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.release()
+        return SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.get_logger().error(f"error in state {state.label}: releasing everything")
+        self.release()
+        return SUCCESS
+
+    def _stop_activity(self) -> None:
+        if not self._active:
+            return
+        self._active = False
+        if self.actions is not None:
+            self.actions.cancel_all()
+        if self.continuous is not None:
+            self.continuous.stop()
+        if self.inputs is not None:
+            self.inputs.unsubscribe()
+        if self.runner is not None:
+            self.runner.unload()
+
+    def _release(self) -> None:
+        """Undo configure (the action servers stay: see SkillActions)."""
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+        if self.actions is not None:
+            self.actions.cancel_all()
+        if self.outputs is not None:
+            self.outputs.destroy()
+        if self.recorder is not None:
+            self.recorder.close()
+        self.outputs = self.recorder = self.continuous = None
+        self.inputs = self.runner = None
+        self.settings = None
+
+    def release(self) -> None:
+        """Stop threads, close the bag, free the models: from any state (shutdown, Ctrl-C).
+        Call it before destroy_node(), with the executor no longer spinning."""
+        self._stop_activity()
+        self._release()
+        if self.actions is not None:
+            self.actions.destroy()
+            self.actions = None
+
+    # --- helpers -------------------------------------------------------------------------
+    @property
+    def max_active_goals(self) -> int:
+        return int(self.get_parameter("max_active_goals").value)
+
+    def _settings(self) -> NodeSettings:
+        assert self.settings is not None
+        return self.settings
+
+    @property
+    def active(self) -> bool:
+        return self._active
+
+    def frames_for(self, camera_frame: str) -> FramesConfig | None:
+        """With frames.tf_static: the camera → base transform from /tf_static (no base
+        frame when it is not known yet); otherwise None (the parameters' transform)."""
+        if self.settings is None or self.runner is None or not self.settings.tf_static:
+            return None
+        base = self.runner.config.frames.base_frame
+        if not base or self.inputs is None:
+            return None
+        found = self.inputs.tf.lookup(base, camera_frame)
+        if found is None:
+            return FramesConfig()
+        return FramesConfig(base, found.translation, found.rotation)
+
+    def _publish_diagnostics(self) -> None:
+        if self.outputs is None or self.inputs is None or self.settings is None:
+            return
+        status = self.inputs.status()
+        age = status["seconds_since_last_frame"]
+        if not self._active:
+            level, message = _OK, "inactive"
+        elif age is None or age > self.settings.max_frame_age:
+            level, message = _WARN, f"no fresh frame: {self.inputs.describe_missing()}"
+        elif status["problems"] and any(s["rejected"] for s in status["streams"].values()):
+            level, message = _WARN, f"frames arrive; rejected some: {status['problems'][-1]}"
+        else:
+            level, message = _OK, "frames arrive"
+        values: dict[str, Any] = {"inputs": status, "active": self._active}
+        if self.continuous is not None:
+            values["continuous"] = self.continuous.status()
+        if self.recorder is not None:
+            values["recorder"] = {
+                "path": str(self.recorder.path),
+                "written": self.recorder.written,
+                "dropped": self.recorder.dropped,
+            }
+        self.outputs.publish_diagnostics(f"{self.get_name()}: inputs", level, message, values)

@@ -1,0 +1,162 @@
+"""The node's outputs: detections, the target's pose, RViz markers, a debug image, diagnostics.
+
+Topics (names are parameters):
+
+- ``/vision/detections`` vision_msgs/Detection2DArray, every processed frame
+  (empty when nothing was found), stamped with the colour image's stamp;
+- ``/vision/object_pose`` geometry_msgs/PoseStamped, the target's pose in the
+  camera optical frame, when it has one;
+- ``/vision/markers`` visualization_msgs/MarkerArray: a box and a label per
+  posed object;
+- ``/vision/debug_image`` sensor_msgs/Image rgb8, drawn only while someone
+  subscribes;
+- ``/diagnostics`` diagnostic_msgs/DiagnosticArray: input counters and problems.
+
+Results are published only while the node is active (lifecycle publishers).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from rclpy.qos import QoSProfile
+
+from ..failures import SkillFailure
+from ..skills.registry import Outcome
+from ..skills.results import FindResult, FoundObject
+from ..types import Detections
+from .conversions import image_from_array
+from .inputs import sensor_qos
+from .messages import detection_array, header, marker_array, outcome_objects, pose_stamped
+from .params import NodeSettings
+from .runner import CameraFrame
+
+__all__ = ["Outputs", "draw_boxes"]
+
+_COLOURS = ((0, 255, 0), (255, 200, 0))  # target, others (RGB)
+
+
+def draw_boxes(rgb: np.ndarray, boxes: Sequence[tuple[Sequence[float], str, float]]) -> np.ndarray:
+    """A copy of ``rgb`` with (xyxy pixels, label, score) boxes drawn; the first is green."""
+    import cv2
+
+    canvas = rgb.copy()
+    for i, (box, label, score) in reversed(list(enumerate(boxes))):
+        colour = _COLOURS[0 if i == 0 else 1]
+        x1, y1, x2, y2 = (round(v) for v in box)
+        cv2.rectangle(canvas, (x1, y1), (x2, y2), colour, 2)
+        cv2.putText(
+            canvas,
+            f"{label} {score:.2f}",
+            (x1 + 2, max(y1 - 6, 12)),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.5,
+            colour,
+            1,
+            cv2.LINE_AA,
+        )
+    return canvas
+
+
+class Outputs:
+    """Publishers of the node; created on configure, destroyed on cleanup."""
+
+    def __init__(self, node: Any, settings: NodeSettings) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import PoseStamped
+        from sensor_msgs.msg import Image
+        from vision_msgs.msg import Detection2DArray
+        from visualization_msgs.msg import MarkerArray
+
+        self.node = node
+        self.settings = settings
+        reliable = QoSProfile(depth=10)
+        self.detections = node.create_lifecycle_publisher(
+            Detection2DArray, settings.detections_topic, reliable
+        )
+        self.pose = node.create_lifecycle_publisher(
+            PoseStamped, settings.object_pose_topic, reliable
+        )
+        self.markers = node.create_lifecycle_publisher(
+            MarkerArray, settings.markers_topic, reliable
+        )
+        self.debug_image = node.create_lifecycle_publisher(
+            Image, settings.debug_image_topic, sensor_qos(1)
+        )
+        # diagnostics report while inactive too: a plain publisher
+        self.diagnostics = node.create_publisher(DiagnosticArray, "/diagnostics", reliable)
+        self.published = 0
+        self.record: Callable[[str, Any], None] | None = None  # e.g. BagRecorder.write
+
+    def _publish(self, publisher: Any, msg: Any) -> None:
+        publisher.publish(msg)
+        if self.record is not None:
+            self.record(publisher.topic_name, msg)
+
+    def destroy(self) -> None:
+        for pub in (self.detections, self.pose, self.markers, self.debug_image):
+            self.node.destroy_lifecycle_publisher(pub)
+        self.node.destroy_publisher(self.diagnostics)
+
+    def publish_detections(self, camera: CameraFrame, detections: Detections) -> None:
+        """Every detection of a frame (continuous mode without a target query)."""
+        head = header(camera.stamp_ns, camera.frame_id)
+        self._publish(self.detections, detection_array(head, detections))
+        self.published += 1
+        if self._wants_debug_image():
+            boxes = [
+                (tuple(detections.xyxy[i]), detections.labels[i], float(detections.scores[i]))
+                for i in range(len(detections))
+            ]
+            self._publish_image(camera, draw_boxes(camera.frame.rgb, boxes))
+
+    def publish_outcome(self, camera: CameraFrame, outcome: Outcome) -> None:
+        """A skill's objects (the target first), its pose and markers; nothing found: empty."""
+        head = header(camera.stamp_ns, camera.frame_id)
+        objects: list[FoundObject] = outcome_objects(outcome)
+        self._publish(self.detections, detection_array(head, objects))
+        self.published += 1
+        if objects and objects[0].pose is not None:
+            self._publish(self.pose, pose_stamped(objects[0].pose, head))
+        self.markers.publish(marker_array(head, objects))
+        if self._wants_debug_image():
+            self._publish_image(camera, self._draw(camera, outcome, objects))
+
+    def _draw(self, camera: CameraFrame, outcome: Outcome, objects: list[FoundObject]) -> Any:
+        if isinstance(outcome, FindResult):
+            from ..annotate import annotate
+
+            return annotate(camera.frame.rgb, outcome, camera.frame.intrinsics)
+        boxes = [(f.bbox, f.label, f.score) for f in objects]
+        if isinstance(outcome, SkillFailure):
+            boxes = [
+                (tuple(c["bbox"]), str(c.get("label", "")), float(c.get("score", 0.0)))
+                for c in outcome.evidence.get("candidates", ())
+                if isinstance(c, dict) and len(c.get("bbox", ())) == 4
+            ]
+        return draw_boxes(camera.frame.rgb, boxes)
+
+    def _wants_debug_image(self) -> bool:
+        return self.settings.publish_debug_image and self.debug_image.get_subscription_count() > 0
+
+    def _publish_image(self, camera: CameraFrame, rgb: np.ndarray) -> None:
+        self.debug_image.publish(
+            image_from_array(rgb, "rgb8", header(camera.stamp_ns, camera.frame_id))
+        )
+
+    def publish_diagnostics(self, name: str, level: int, message: str, values: Any) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        msg = DiagnosticArray()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        status = DiagnosticStatus()
+        status.level = bytes([level])
+        status.name, status.message, status.hardware_id = name, message, "vlaskills"
+        for key, value in values.items():
+            text = value if isinstance(value, str) else json.dumps(value, default=str)
+            status.values.append(KeyValue(key=key, value=text))
+        msg.status.append(status)
+        self.diagnostics.publish(msg)

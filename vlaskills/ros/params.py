@@ -1,0 +1,278 @@
+"""The node's ROS parameters: its own (topics, sync, rates, recording) and the vlaskills config.
+
+Every scalar key of the vlaskills config (``config/default.yaml``) is a ROS
+parameter with the same dotted name — ``detection.score_threshold``,
+``segmenter.backend``, ``frames.base_frame`` — declared with the value the
+config file gives it, so ``ros2 param get`` shows what is in force. A backend's
+own parameters (``detector.mobilenet_ssd.threads``) go through the string-array
+parameter ``overrides`` (``key=value``, as ``vlaskills --set``).
+
+When a parameter is applied:
+
+- *live* parameters take effect at once when set at run time: ``target_query``,
+  the continuous-mode rate, frame timeouts, and every config key but the
+  backends (the next frame or goal runs with it: a derived runtime shares the
+  loaded models);
+- the others (topics, backends, ``config_file``, ``overrides``, recording, QoS)
+  are read on configure: deactivate, clean up and configure again to change them.
+
+Pure Python: the node declares these; tests check the mapping without rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import yaml
+
+from ..config import Config, RoleConfig, to_mapping
+from ..failures import ConfigError
+
+__all__ = [
+    "NODE_PARAMS",
+    "InputSettings",
+    "NodeSettings",
+    "ParamSpec",
+    "config_overrides",
+    "config_param_specs",
+    "yaml_scalar",
+]
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter: name, default (its type follows), description, when applied."""
+
+    name: str
+    default: Any
+    description: str
+    live: bool = False
+    string_array: bool = False  # an empty default whose type cannot be inferred
+
+
+NODE_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("config_file", "", "vlaskills config YAML; empty: config/default.yaml"),
+    ParamSpec(
+        "overrides",
+        None,
+        "extra config overrides 'key=value' (e.g. 'detector.mobilenet_ssd.threads=2')",
+        string_array=True,
+    ),
+    ParamSpec("color_topic", "/camera/color/image_raw", "colour Image (rgb8, bgr8 or mono8)"),
+    ParamSpec(
+        "depth_topic",
+        "/camera/aligned_depth_to_color/image_raw",
+        "depth Image on the colour pixels (16UC1 mm, 32FC1 m); empty: none",
+    ),
+    ParamSpec("camera_info_topic", "/camera/color/camera_info", "CameraInfo of the colour image"),
+    ParamSpec("depth_scale", 0.001, "metres per 16UC1 depth unit (0.001: millimetres)"),
+    ParamSpec("sync.slop", 0.02, "s: largest colour/depth header stamp difference to pair"),
+    ParamSpec("sync.queue_size", 5, "messages per stream held for pairing"),
+    ParamSpec("qos.depth", 2, "history depth of the sensor-data (best effort) subscriptions"),
+    ParamSpec("frame_timeout", 2.0, "s: how long a goal waits for a frame by default", True),
+    ParamSpec("max_frame_age", 1.0, "s since arrival: older, a goal waits for a new frame", True),
+    ParamSpec("target_query", "", "continuous mode: find this on every frame; empty: all", True),
+    ParamSpec("continuous.enabled", True, "detect on incoming frames and publish", True),
+    ParamSpec("continuous.max_rate", 10.0, "Hz: at most this many continuous detections", True),
+    ParamSpec("detections_topic", "/vision/detections", "vision_msgs/Detection2DArray out"),
+    ParamSpec("object_pose_topic", "/vision/object_pose", "geometry_msgs/PoseStamped out"),
+    ParamSpec("debug_image_topic", "/vision/debug_image", "annotated rgb8 Image out"),
+    ParamSpec("markers_topic", "/vision/markers", "visualization_msgs/MarkerArray out"),
+    ParamSpec(
+        "publish_debug_image", True, "draw and publish the debug image (when subscribed)", True
+    ),
+    ParamSpec("action_namespace", "vlaskills", "actions are <namespace>/<skill>"),
+    ParamSpec("max_active_goals", 4, "goals accepted at once (all skills); more are rejected"),
+    ParamSpec("frames.tf_static", False, "camera -> frames.base_frame from /tf_static"),
+    ParamSpec("record.path", "", "record inputs and outputs to this bag; empty: off"),
+    ParamSpec("record.storage", "mcap", "bag storage: mcap or sqlite3"),
+    ParamSpec("record.max_queue", 64, "messages buffered for the bag writer; more are dropped"),
+    ParamSpec("diagnostics_period", 1.0, "s between /diagnostics messages"),
+)
+
+_CONFIG_HELP = {
+    "detection.score_threshold": "found only at or above this detector score [0, 1]",
+    "detection.evidence_threshold": "weaker detections still reported as seen [0, 1]",
+    "detection.nms_iou": "class-aware NMS overlap [0, 1]",
+    "frames.base_frame": "frame poses are also given in (e.g. base_link); empty: camera only",
+    "frames.camera_translation": "m: camera optical frame origin in the base frame",
+    "frames.camera_rotation": "camera optical frame orientation in the base frame (xyzw)",
+    "pose.max_depth": "m: farther objects are OUT_OF_RANGE",
+}
+
+
+def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(_flatten(value, f"{name}."))
+        else:
+            out[name] = value
+    return out
+
+
+def config_param_specs(config: Config) -> list[ParamSpec]:
+    """A parameter per scalar config key, defaulting to ``config``'s value.
+
+    Roles contribute ``<role>.backend`` only (a backend's parameters: ``overrides``).
+    """
+    specs = []
+    data = to_mapping(config)
+    for section, value in data.items():
+        if isinstance(getattr(config, section), RoleConfig):
+            specs.append(ParamSpec(f"{section}.backend", value["backend"], f"{section} backend"))
+            continue
+        if section == "model_cache":
+            specs.append(ParamSpec("model_cache", value or "", "model cache dir; empty: default"))
+            continue
+        for key, default in _flatten(value, f"{section}.").items():
+            if isinstance(default, list):
+                default = [float(v) for v in default]
+            help_text = _CONFIG_HELP.get(key, "see config/default.yaml")
+            specs.append(ParamSpec(key, default, help_text, live=True))
+    return specs
+
+
+def yaml_scalar(value: Any) -> str:
+    """A parameter value as the right-hand side of a ``key=value`` config override."""
+    if isinstance(value, (list, tuple)):
+        value = list(value)
+    return str(yaml.safe_dump(value, default_flow_style=True)).strip().removesuffix("...").strip()
+
+
+def config_overrides(values: Mapping[str, Any], specs: list[ParamSpec]) -> list[str]:
+    """``key=value`` overrides for the config keys among ``values`` (then ``overrides``)."""
+    out = []
+    for spec in specs:
+        if spec.name not in values:
+            continue
+        value = values[spec.name]
+        if spec.name == "model_cache":
+            if value:
+                out.append(f"model_cache={yaml_scalar(value)}")
+            continue
+        out.append(f"{spec.name}={yaml_scalar(value)}")
+    out.extend(str(item) for item in values.get("overrides") or ())
+    return out
+
+
+@dataclass(frozen=True)
+class InputSettings:
+    """Where frames come from and how they are paired (the node's and replay's)."""
+
+    color_topic: str
+    depth_topic: str = ""  # empty: colour only
+    camera_info_topic: str = ""
+    depth_scale: float = 0.001  # metres per 16UC1 unit
+    slop: float = 0.02  # seconds
+    queue_size: int = 5
+    qos_depth: int = 2
+    tf_static: bool = False
+
+
+@dataclass(frozen=True)
+class NodeSettings:
+    """The node's own parameters, typed and checked (ConfigError names a bad one)."""
+
+    config_file: str
+    color_topic: str
+    depth_topic: str
+    camera_info_topic: str
+    depth_scale: float
+    slop: float
+    queue_size: int
+    qos_depth: int
+    frame_timeout: float
+    max_frame_age: float
+    target_query: str
+    continuous: bool
+    max_rate: float
+    detections_topic: str
+    object_pose_topic: str
+    debug_image_topic: str
+    markers_topic: str
+    publish_debug_image: bool
+    action_namespace: str
+    max_active_goals: int
+    tf_static: bool
+    record_path: str
+    record_storage: str
+    record_max_queue: int
+    diagnostics_period: float
+
+    @classmethod
+    def from_values(cls, v: Mapping[str, Any]) -> NodeSettings:
+        settings = cls(
+            config_file=str(v["config_file"]),
+            color_topic=str(v["color_topic"]),
+            depth_topic=str(v["depth_topic"]),
+            camera_info_topic=str(v["camera_info_topic"]),
+            depth_scale=float(v["depth_scale"]),
+            slop=float(v["sync.slop"]),
+            queue_size=int(v["sync.queue_size"]),
+            qos_depth=int(v["qos.depth"]),
+            frame_timeout=float(v["frame_timeout"]),
+            max_frame_age=float(v["max_frame_age"]),
+            target_query=str(v["target_query"]),
+            continuous=bool(v["continuous.enabled"]),
+            max_rate=float(v["continuous.max_rate"]),
+            detections_topic=str(v["detections_topic"]),
+            object_pose_topic=str(v["object_pose_topic"]),
+            debug_image_topic=str(v["debug_image_topic"]),
+            markers_topic=str(v["markers_topic"]),
+            publish_debug_image=bool(v["publish_debug_image"]),
+            action_namespace=str(v["action_namespace"]),
+            max_active_goals=int(v["max_active_goals"]),
+            tf_static=bool(v["frames.tf_static"]),
+            record_path=str(v["record.path"]),
+            record_storage=str(v["record.storage"]),
+            record_max_queue=int(v["record.max_queue"]),
+            diagnostics_period=float(v["diagnostics_period"]),
+        )
+        settings.check()
+        return settings
+
+    @property
+    def inputs(self) -> InputSettings:
+        return InputSettings(
+            self.color_topic,
+            self.depth_topic,
+            self.camera_info_topic,
+            self.depth_scale,
+            self.slop,
+            self.queue_size,
+            self.qos_depth,
+            self.tf_static,
+        )
+
+    def check(self) -> None:
+        positive = {
+            "depth_scale": self.depth_scale,
+            "frame_timeout": self.frame_timeout,
+            "max_frame_age": self.max_frame_age,
+            "continuous.max_rate": self.max_rate,
+            "diagnostics_period": self.diagnostics_period,
+        }
+        for name, value in positive.items():
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"parameter '{name}': expected a positive number, got {value}")
+        if not (math.isfinite(self.slop) and self.slop >= 0):
+            raise ConfigError(f"parameter 'sync.slop': expected seconds >= 0, got {self.slop}")
+        for name, count in (
+            ("sync.queue_size", self.queue_size),
+            ("qos.depth", self.qos_depth),
+            ("max_active_goals", self.max_active_goals),
+            ("record.max_queue", self.record_max_queue),
+        ):
+            if count < 1:
+                raise ConfigError(f"parameter '{name}': expected at least 1, got {count}")
+        if not self.color_topic:
+            raise ConfigError("parameter 'color_topic': expected a topic name, got ''")
+        if self.record_storage not in ("mcap", "sqlite3"):
+            raise ConfigError(
+                f"parameter 'record.storage': expected mcap or sqlite3, got {self.record_storage!r}"
+            )
