@@ -156,9 +156,16 @@ def test_zero_focal_length_is_reported_and_refused(ros_client, bad):
         reported(bad, "positive focal length")
         status, result = goal(ros_client, "localize_pose")
     assert result.failure.code == "NO_CAMERA_INFO" and "focal length" in result.failure.message
+    # once a good CameraInfo flows again the node recovers; the first frames may still pair
+    # with the old info (they race the new one), so allow the client a couple of retries
     with feeding(bad):
-        status, result = goal(ros_client, "localize_pose", fresh_frame=True)
-    assert status == SUCCEEDED and result.pose.pose.header.frame_id == "camera_color_optical_frame"
+        for _ in range(3):
+            status, result = goal(ros_client, "localize_pose", fresh_frame=True)
+            if status == SUCCEEDED:
+                break
+            time.sleep(0.5)
+    assert status == SUCCEEDED, (result.failure.code, result.failure.message)
+    assert result.pose.pose.header.frame_id == "camera_color_optical_frame"
 
 
 def broken(kind: str, cam: Any) -> tuple[Any, Any, str]:
