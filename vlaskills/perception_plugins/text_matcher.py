@@ -18,6 +18,7 @@ not diluted by look-alike labels ("coffee table" is a Table, not a Coffee cup).
 
 from __future__ import annotations
 
+import functools
 import re
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
@@ -240,9 +241,15 @@ class MiniLMTextMatcher:
         return cached
 
 
+@functools.lru_cache(maxsize=_MAX_CACHED_VOCABULARIES)
+def _normalised_labels(labels: tuple[str, ...]) -> dict[str, str]:
+    """normalised label → label, once per vocabulary (every query would redo it)."""
+    return {normalise(label): label for label in labels}
+
+
 def _lexical(query: str, labels: tuple[str, ...]) -> list[tuple[str, str]]:
     """(label, "exact" | "synonym") pairs for the first head phrase that has any."""
-    by_norm = {normalise(label): label for label in labels}
+    by_norm = _normalised_labels(labels)
     for phrase in _head_phrases(normalise(query)):
         hits: dict[str, str] = {}
         if phrase in by_norm:
