@@ -140,7 +140,7 @@ def test_cancel_stops_the_skill_at_the_next_stage(ros_client):
 def test_fresh_frame_waits_for_a_newer_frame(ros_client):
     goal = ros_client.goal("find_object", query="table", fresh_frame=True, timeout=5.0)
     sent = time.time()
-    status, result, stages = ros_client.run_goal("find_object", goal)
+    status, result, _ = ros_client.run_goal("find_object", goal)
     assert status == SUCCEEDED  # ("waiting_for_frame" feedback may precede the goal response)
     stamp = result.header.stamp.sec + result.header.stamp.nanosec * 1e-9
     assert stamp >= sent - 0.05  # taken after the goal was sent (same clock)
