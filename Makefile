@@ -41,9 +41,11 @@ demo: setup $(SAMPLES)/coffee.png
 	$(VLASKILLS) plugins
 	$(VLASKILLS) find $(SAMPLES)/coffee.png --query "coffee cup" --annotate build/coffee_found.png
 	$(VLASKILLS) find $(SAMPLES)/coffee.png --query mug --json
-	$(VLASKILLS) find $(SAMPLES)/motorcycle.png --query bottle --depth $(SAMPLES)/motorcycle_depth.png \
+	@echo "# a real RGB-D frame: 6D pose from ground-truth depth (the SSD sees it only weakly)"
+	$(VLASKILLS) find $(SAMPLES)/motorcycle.png --query table --depth $(SAMPLES)/motorcycle_depth.png \
 		--intrinsics $$(cat $(SAMPLES)/motorcycle_intrinsics.txt) --annotate build/motorcycle_found.png \
-		|| true
+		--set detection.score_threshold=0.15
+	@echo "# a miss, as a planner receives it (exit status 1 is expected)"
 	-$(VLASKILLS) find $(SAMPLES)/astronaut.png --query laptop
 	@echo "annotated images: build/coffee_found.png build/motorcycle_found.png"
 
