@@ -20,10 +20,11 @@ import numpy as np
 
 from ..failures import FailureCode, InputError
 from ..io import parse_intrinsics
+from ..ros.conversions import depth_from_image, rgb_from_image
 from ..types import CameraIntrinsics, Frame
 from .sources import DEFAULT_FRAME_ID, CapturedFrame
 
-__all__ = ["BagCamera", "image_to_array", "is_bag"]
+__all__ = ["BagCamera", "is_bag"]
 
 IMAGE = "sensor_msgs/msg/Image"
 CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
@@ -32,27 +33,6 @@ CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
 def is_bag(path: Path) -> bool:
     """A ROS 2 bag: an .mcap/.db3 file, or a directory holding metadata.yaml."""
     return path.suffix in (".mcap", ".db3") or (path / "metadata.yaml").exists()
-
-
-def image_to_array(msg: Any) -> np.ndarray:
-    """A sensor_msgs/Image → HxWx3 uint8 RGB (colour encodings) or HxW float32/uint16 (depth)."""
-    h, w, enc = int(msg.height), int(msg.width), str(msg.encoding).lower()
-    data = np.asarray(msg.data, dtype=np.uint8)
-    channels = {"rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4, "mono8": 1}
-    if enc in channels:
-        c = channels[enc]
-        pixels = data.reshape(h, int(msg.step))[:, : w * c].reshape(h, w, c)
-        if enc.startswith("bgr"):
-            pixels = pixels[..., [2, 1, 0]]
-        elif c == 1:
-            pixels = np.repeat(pixels, 3, axis=2)
-        return np.ascontiguousarray(pixels[..., :3])
-    dtypes = {"16uc1": np.uint16, "mono16": np.uint16, "32fc1": np.float32}
-    if enc in dtypes:
-        dtype = np.dtype(dtypes[enc]).newbyteorder(">" if msg.is_bigendian else "<")
-        rows = data.reshape(h, int(msg.step))[:, : w * dtype.itemsize]
-        return np.ascontiguousarray(rows).view(dtype).reshape(h, w).astype(dtype.newbyteorder("="))
-    raise InputError(f"image encoding '{msg.encoding}' is not supported")
 
 
 def _stamp(msg: Any) -> float:
@@ -139,9 +119,7 @@ class BagCamera:
 
     def _frame(self, index: int) -> Frame:
         msg = self._message(self._colour, self._colour_times[index])
-        rgb = image_to_array(msg)
-        if rgb.ndim != 3:
-            raise InputError(f"{self._colour.topic}: '{msg.encoding}' is not a colour encoding")
+        rgb = rgb_from_image(msg)  # checks encoding, step and size
         h, w = rgb.shape[:2]
         depth = self._depth_near(self._colour_times[index], (h, w))
         k: CameraIntrinsics | None = None
@@ -168,12 +146,11 @@ class BagCamera:
         )
         if abs(self._depth_times[near] - t) > self.max_depth_skew * 1e9:
             return None
-        depth = image_to_array(self._message(self._depth, self._depth_times[near]))
+        msg = self._message(self._depth, self._depth_times[near])
+        depth = depth_from_image(msg, self.depth_scale)
         if depth.shape != shape:
             raise InputError(f"bag {self.path}: depth {depth.shape} does not match colour {shape}")
-        if depth.dtype == np.uint16:
-            return depth.astype(np.float32) * np.float32(self.depth_scale)
-        return depth.astype(np.float32)
+        return depth
 
     def describe(self) -> dict[str, Any]:
         return {
