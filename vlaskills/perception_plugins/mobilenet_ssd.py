@@ -14,7 +14,6 @@ Two models behind one backend:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,9 +25,9 @@ from ..hookspecs import hookimpl
 from ..models import ModelStore
 from ..perception.boxes import clip_boxes
 from ..perception.ssd_anchors import BoxCoder, SsdAnchorOptions, decode_boxes, ssd_anchors
-from ..timing import Timings
 from ..types import Detections
 from .onnx_session import create_session
+from .staged import StagedDetector
 
 OIDV4_ANCHORS = SsdAnchorOptions(
     input_size_height=300,
@@ -103,7 +102,7 @@ class MobileNetSSDParams:
     threads: int = 0  # 0: onnxruntime decides
 
 
-class MobileNetSSD:
+class MobileNetSSD(StagedDetector):
     """SSD MobileNet detector (closed vocabulary)."""
 
     def __init__(self, params: MobileNetSSDParams, models: ModelStore) -> None:
@@ -170,22 +169,6 @@ class MobileNetSSD:
             scores=scores,
             labels=tuple(self._labels[c + 1] for c in class_idx),
         )
-
-    def detect(
-        self,
-        rgb: np.ndarray,
-        *,
-        prompts: Sequence[str] | None = None,
-        timings: Timings | None = None,
-    ) -> Detections:
-        timings = timings or Timings()
-        with timings.stage("preprocess"):
-            tensor = self.preprocess(rgb)
-        with timings.stage("model"):
-            outputs = self.forward(tensor)
-        with timings.stage("decode"):
-            detections = self.decode(outputs, rgb.shape[1], rgb.shape[0])
-        return detections.only(prompts)
 
 
 def decode_caffe_ssd(output: np.ndarray, width: int, height: int, floor: float) -> Detections:

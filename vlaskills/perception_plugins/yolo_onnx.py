@@ -34,10 +34,11 @@ import numpy as np
 from ..failures import BackendError, ModelMissingError
 from ..hookspecs import hookimpl
 from ..models import ModelStore
-from ..timing import Timings
+from ..perception.boxes import clip_boxes
 from ..types import Detections
 from .onnx_session import OnnxModel, RuntimeParams, load_onnx_model
 from .onnx_signatures import require
+from .staged import StagedDetector
 
 __all__ = [
     "LetterboxInfo",
@@ -230,7 +231,7 @@ def _literal(metadata: Mapping[str, str], key: str) -> Any:
         return None
 
 
-class YoloOnnx:
+class YoloOnnx(StagedDetector):
     """Closed-vocabulary detector over an ultralytics ONNX export.
 
     ``vocabulary`` is ``names`` from the params, else the export's metadata
@@ -331,32 +332,13 @@ class YoloOnnx:
             max_candidates=self.params.max_candidates, multi_label=self.params.multi_label,
         )  # fmt: skip
         offset = np.array([info.left, info.top, info.left, info.top], np.float32)
-        boxes = (xyxy - offset) / info.gain
-        boxes[:, [0, 2]] = boxes[:, [0, 2]].clip(0, width)
-        boxes[:, [1, 3]] = boxes[:, [1, 3]].clip(0, height)
+        boxes = clip_boxes((xyxy - offset) / info.gain, width, height)
         return Detections(boxes, scores, tuple(self._label(int(c)) for c in classes))
 
     def _label(self, class_id: int) -> str:
         if 0 <= class_id < len(self._names):
             return self._names[class_id]
         return f"class_{class_id}"
-
-    def detect(
-        self,
-        rgb: np.ndarray,
-        *,
-        prompts: Sequence[str] | None = None,
-        timings: Timings | None = None,
-    ) -> Detections:
-        timings = timings or Timings()
-        self.load()
-        with timings.stage("preprocess"):
-            tensor = self.preprocess(rgb)
-        with timings.stage("model"):
-            output = self.forward(tensor)
-        with timings.stage("decode"):
-            detections = self.decode(output, rgb.shape[1], rgb.shape[0])
-        return detections.only(prompts)
 
 
 @hookimpl
