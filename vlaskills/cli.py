@@ -38,6 +38,15 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
+def configure_logging(verbose: int) -> None:
+    """Logs to stderr (stdout is for results): -v info, -vv debug."""
+    logging.basicConfig(
+        level=[logging.WARNING, logging.INFO, logging.DEBUG][min(verbose, 2)],
+        stream=sys.stderr,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+
+
 def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--config", metavar="FILE", help="config YAML (default: config/default.yaml)"
@@ -174,11 +183,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 )
             )
         return EXIT_USAGE
-    logging.basicConfig(
-        level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
-        stream=sys.stderr,
-        format="%(levelname)s %(name)s: %(message)s",
-    )
+    configure_logging(args.verbose)
     handlers: dict[str, Callable[[argparse.Namespace], int]] = {
         "find": commands.find,
         "localize": commands.localize,

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import logging
 import sys
 from collections.abc import Sequence
 
-from ..cli import _common
+from ..cli import _common, configure_logging
 from ..failures import VlaskillsError
 from .cli import add_arguments, run_serve
 
@@ -19,11 +18,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_arguments(parser)
     _common(parser)
     args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
-        stream=sys.stderr,
-        format="%(levelname)s %(name)s: %(message)s",
-    )
+    configure_logging(args.verbose)
     try:
         return run_serve(args)
     except VlaskillsError as exc:

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import logging
 import sys
 
+from ..cli import _common, configure_logging
 from ..failures import VlaskillsError
 from .cli import add_ros_arguments, cmd_ros
 
@@ -16,15 +16,9 @@ def main(argv: list[str] | None = None) -> int:
         description="Run vlaskills_node, the ROS 2 skill server (the same as `vlaskills ros`).",
     )
     add_ros_arguments(parser)
-    parser.add_argument("--config", metavar="FILE", help="vlaskills config YAML")
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
-    parser.add_argument("-v", "--verbose", action="count", default=0)
+    _common(parser)
     args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
-        stream=sys.stderr,
-        format="%(levelname)s %(name)s: %(message)s",
-    )
+    configure_logging(args.verbose)
     try:
         return cmd_ros(args)
     except VlaskillsError as exc:
