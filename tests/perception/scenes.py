@@ -1,9 +1,9 @@
-"""Analytic RGB-D scenes by ray casting (numpy), with their ground truth.
+"""Analytic RGB-D scenes for the geometry tests, with their ground truth.
 
-Each renderer casts one ray per pixel centre (integer u, v) of a pinhole camera,
-d = ((u - cx) / fx, (v - cy) / fy, 1), so the ray parameter t of a hit *is* its
-depth Z. It returns a :class:`Scene`: float32 depth in metres (0 where no hit), the
-object mask and the float64 hit points, from which tests compute the expected
+The package's ray caster (:mod:`vlaskills.eval.raycast`) casts one ray per
+pixel centre (integer u, v), d = ((u - cx) / fx, (v - cy) / fy, 1), so the ray
+parameter t of a hit *is* its depth Z. Each scene holds float32 depth in metres (0
+where no hit), the object mask and the float64 hit points, from which tests compute the expected
 visible-surface centroid without going through the code under test.
 """
 
@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vlaskills.eval.raycast import Primitive, cast, pixel_rays
 from vlaskills.types import CameraIntrinsics, Frame
 
 WIDTH, HEIGHT = 640, 480
@@ -38,13 +39,6 @@ class Scene:
         return Frame(rgb, self.depth if depth is None else depth, INTRINSICS)
 
 
-def rays() -> np.ndarray:
-    """(H, W, 3) float64 ray directions with unit z."""
-    v, u = np.mgrid[0:HEIGHT, 0:WIDTH].astype(np.float64)
-    k = INTRINSICS
-    return np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones_like(u)], axis=-1)
-
-
 def rotation(rx_deg: float = 0.0, ry_deg: float = 0.0, rz_deg: float = 0.0) -> np.ndarray:
     """Rz @ Ry @ Rx for angles in degrees."""
     a, b, c = np.radians([rx_deg, ry_deg, rz_deg])
@@ -55,64 +49,41 @@ def rotation(rx_deg: float = 0.0, ry_deg: float = 0.0, rz_deg: float = 0.0) -> n
     return matrix
 
 
-def _finish(t: np.ndarray, hit: np.ndarray, major: np.ndarray, normal: np.ndarray | None) -> Scene:
-    d = rays()
-    t = np.where(hit & (t > 0), t, np.nan)
+def _scene(primitive: Primitive, major: np.ndarray, normal: np.ndarray | None = None) -> Scene:
+    """Cast ``primitive`` with the package's ray caster and lay its hits into a full frame."""
+    cast_hits = cast(primitive, INTRINSICS)
+    v0, v1, u0, u1 = cast_hits.window
+    t = np.full((HEIGHT, WIDTH), np.nan)
+    t[v0:v1, u0:u1] = np.where(np.isfinite(cast_hits.depth), cast_hits.depth, np.nan)
     mask = np.isfinite(t)
-    hits = d * t[..., None]
+    hits = pixel_rays(INTRINSICS, (0, HEIGHT, 0, WIDTH)) * t[..., None]
     depth = np.where(mask, t, 0.0).astype(np.float32)
     return Scene(depth, mask, hits, major / np.linalg.norm(major), normal)
 
 
 def plane(centre: np.ndarray, rot: np.ndarray, half_size: tuple[float, float]) -> Scene:
     """A rectangle centred at ``centre``; rot's columns: long side, short side, normal."""
-    d = rays()
-    e1, e2, n = rot[:, 0], rot[:, 1], rot[:, 2]
-    denom = d @ n
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (centre @ n) / denom
-    local = d * t[..., None] - centre
-    inside = (np.abs(local @ e1) <= half_size[0]) & (np.abs(local @ e2) <= half_size[1])
+    n = rot[:, 2]
     toward = -n if centre @ n > 0 else n
-    return _finish(t, inside, e1, toward)
+    dims = (2 * half_size[0], 2 * half_size[1], 0.0)
+    return _scene(Primitive("rectangle", centre, rot, np.array(dims)), rot[:, 0], toward)
 
 
 def box(centre: np.ndarray, rot: np.ndarray, half_size: tuple[float, float, float]) -> Scene:
-    """An oriented box (slab method); rot's columns are the box axes, longest first."""
-    d = rays() @ rot  # ray directions in the box frame
-    origin = -centre @ rot  # camera centre in the box frame
+    """An oriented box; rot's columns are the box axes, longest first."""
     h = np.asarray(half_size)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t1 = (-h - origin) / d
-        t2 = (h - origin) / d
-    t_near = np.nanmax(np.minimum(t1, t2), axis=-1)
-    t_far = np.nanmin(np.maximum(t1, t2), axis=-1)
-    return _finish(t_near, t_near <= t_far, rot[:, int(np.argmax(h))], None)
+    return _scene(Primitive("box", centre, rot, 2 * h), rot[:, int(np.argmax(h))])
 
 
 def cylinder(centre: np.ndarray, axis: np.ndarray, radius: float, height: float) -> Scene:
     """A closed cylinder (side and caps) of ``radius`` and ``height`` metres."""
     axis = axis / np.linalg.norm(axis)
-    d = rays()
-    o = -centre  # camera centre relative to the cylinder centre
-    d_par = d @ axis
-    d_perp = d - d_par[..., None] * axis
-    o_par = float(o @ axis)
-    o_perp = o - o_par * axis
-    a = np.einsum("...i,...i->...", d_perp, d_perp)
-    b = 2 * d_perp @ o_perp
-    c = float(o_perp @ o_perp) - radius**2
-    disc = b * b - 4 * a * c
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t_side = (-b - np.sqrt(disc)) / (2 * a)
-        side_ok = (disc >= 0) & (np.abs(o_par + t_side * d_par) <= height / 2)
-        t_best = np.where(side_ok, t_side, np.inf)
-        for cap in (-height / 2, height / 2):
-            t_cap = (cap - o_par) / d_par
-            radial = o_perp + t_cap[..., None] * d_perp
-            cap_ok = np.einsum("...i,...i->...", radial, radial) <= radius**2
-            t_best = np.where(cap_ok & (t_cap > 0) & (t_cap < t_best), t_cap, t_best)
-    return _finish(t_best, np.isfinite(t_best), axis, None)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, axis)
+    x /= np.linalg.norm(x)
+    frame = np.column_stack([x, np.cross(axis, x), axis])  # local z along the axis
+    dims = np.array([2 * radius, 2 * radius, height])
+    return _scene(Primitive("cylinder", centre, frame, dims), axis)
 
 
 def degrade(
