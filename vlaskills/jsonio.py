@@ -134,24 +134,31 @@ def outcome_to_json(outcome: Outcome | Verification) -> dict[str, Any]:
 
 
 def tree_outcome_to_json(outcome: TreeOutcome) -> dict[str, Any]:
-    """``run_tree``'s answer: status, each output in its skill's JSON shape, the feedback."""
+    """``run_tree``'s answer (CLI and MCP alike): status, each blackboard output in its
+    skill's JSON shape, the behaviours' feedback, and the candidates the find saw."""
+    outputs = dict(outcome.outputs)
+    found = outputs.pop("find_result", None)  # its target is `target`: say it once
+    if "localization" in outputs:
+        outputs.pop("target", None)  # the localization holds the target
     out: dict[str, Any] = {
         "tree": outcome.tree,
         "status": outcome.status,
         "ticks": outcome.ticks,
         "elapsed_ms": outcome.elapsed_ms,
+        "outputs": {key: _output_to_json(value) for key, value in outputs.items()},
+        "feedback": [{"node": n, "message": m} for n, m in outcome.feedback if m],
     }
-    o = outcome.outputs
-    if "target" in o:
-        out["target"] = found_to_json(o["target"])
-    if "verification" in o:
-        out["verification"] = verification_to_json(o["verification"])
-    if "localization" in o:
-        out.update(outcome_to_json(o["localization"]))
-    if "grasp" in o:
-        out["grasp"] = grasp_to_json(o["grasp"])
-    out["feedback"] = [{"behaviour": name, "message": msg} for name, msg in outcome.feedback if msg]
+    if found is not None:
+        out["candidates"] = [c.evidence() for c in found.candidates]
     return out
+
+
+def _output_to_json(value: Any) -> Any:
+    if isinstance(value, FoundObject):
+        return found_to_json(value)
+    if isinstance(value, Grasp):
+        return grasp_to_json(value)
+    return outcome_to_json(value)
 
 
 def envelope(

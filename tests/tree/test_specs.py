@@ -108,5 +108,8 @@ def test_tree_cli_run_and_show(samples):
     )
     assert run.returncode == 0, run.stderr
     result = json.loads(run.stdout)["result"]
-    assert result["status"] == "SUCCESS" and result["grasp"]["strategy"] in ("side", "top_down")
-    assert "pose" in result and result["target"]["label"] == "Table"
+    outputs = result["outputs"]
+    assert result["status"] == "SUCCESS"
+    assert outputs["grasp"]["strategy"] in ("side", "top_down")
+    assert "pose" in outputs["localization"]
+    assert outputs["localization"]["target"]["label"] == "Table"
