@@ -1,8 +1,9 @@
 """The ``run_tree`` tool: behaviour trees from ``config/trees/*.yaml`` on one frame.
 
 Offered when at least one spec loads. Planners choose a tree by name (never by
-path); the result (the same JSON as ``vlaskills tree run --json``) is the tree's status, its blackboard outputs in the DESIGN.md JSON shapes and, on
-FAILURE, the failing leaf's structured failure.
+path). The result is the same JSON as ``vlaskills tree run --json``: the tree's
+status, its blackboard outputs in the DESIGN.md shapes and, on FAILURE, the
+failing leaf's structured failure.
 """
 
 from __future__ import annotations
