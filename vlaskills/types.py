@@ -254,8 +254,13 @@ class Pose6D:
 class TextMatch:
     """How a free-text query was mapped onto a closed-set detector's label.
 
-    method: "exact", "synonym" or "embedding". similarity is 1.0 for exact and
-    synonym matches, the cosine similarity for embedding matches.
+    method: how the label relates to the query's noun —
+    "exact" / "synonym" (the same thing), "hyponym" (the label is a kind of
+    what the query names: "animal" → Cat), "hypernym" (the label is more
+    general: "motorcycle" → Vehicle; a weak candidate, never the answer on its
+    own), "embedding" (similar wording only), "any" (the query says "object").
+    similarity is 1.0 for lexical matches, the cosine similarity for embedding
+    matches.
     """
 
     query: str
@@ -263,6 +268,11 @@ class TextMatch:
     similarity: float
     method: str
     alternatives: tuple[tuple[str, float], ...] = ()
+
+    @property
+    def is_weak(self) -> bool:
+        """A more general label: evidence that needs confirmation, never an answer alone."""
+        return self.method == "hypernym"
 
 
 def as_tuple3(values: Sequence[float]) -> tuple[float, float, float]:
