@@ -1,0 +1,1 @@
+"""Model conversions run at `vlaskills models pull` time (never at run time)."""
