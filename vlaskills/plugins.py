@@ -35,6 +35,7 @@ log = logging.getLogger(__name__)
 ENTRY_POINT_GROUP = "vlaskills"
 DEFAULT_PLUGINS = (
     "vlaskills.perception_plugins.mobilenet_ssd",
+    "vlaskills.perception_plugins.coco_detectors",
     "vlaskills.perception_plugins.annotations",
     "vlaskills.perception_plugins.yolo_onnx",
     "vlaskills.perception_plugins.grounding_dino_onnx",

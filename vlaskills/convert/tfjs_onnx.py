@@ -424,9 +424,7 @@ def _concat(b: _Builder, node: TfjsNode, *args: Any) -> str:
 def _reshape(b: _Builder, node: TfjsNode, x: Any, shape: Any) -> str:
     if not isinstance(shape, np.ndarray):
         raise ConversionError(f"Reshape '{node.name}': shape is not a constant")
-    return b.emit(
-        "Reshape", [b.name_of(x, "x"), b.const(np.asarray(shape, np.int64))], "reshape"
-    )
+    return b.emit("Reshape", [b.name_of(x, "x"), b.const(np.asarray(shape, np.int64))], "reshape")
 
 
 def _split_v(b: _Builder, node: TfjsNode, x: Any, sizes: Any, axis: Any) -> list[str]:
