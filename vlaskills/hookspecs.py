@@ -39,6 +39,9 @@ Every hook is called with keywords only and receives ``register``, a callback
   keys and wrong types are rejected before your code runs); ``models`` is the
   :class:`vlaskills.models.ModelStore`. Construction must be cheap; load
   weights in ``load()``.
+- A factory that also takes a keyword ``sibling`` receives a callable that
+  builds another backend of the same role by name, with that backend's own
+  parameter section: how the built-in ``fusion`` detector gets its members.
 - ``models`` names the entries of the model registry the backend needs, so
   ``vlaskills plugins`` can show whether they are downloaded.
 - The object returned must satisfy the role's protocol in

@@ -11,6 +11,7 @@ reported by ``vlaskills plugins`` and skipped; it never takes the tool down.
 from __future__ import annotations
 
 import importlib
+import inspect
 import logging
 import os
 from collections.abc import Callable, Iterable
@@ -36,6 +37,7 @@ ENTRY_POINT_GROUP = "vlaskills"
 DEFAULT_PLUGINS = (
     "vlaskills.perception_plugins.mobilenet_ssd",
     "vlaskills.perception_plugins.coco_detectors",
+    "vlaskills.perception_plugins.fusion",
     "vlaskills.perception_plugins.annotations",
     "vlaskills.perception_plugins.yolo_onnx",
     "vlaskills.perception_plugins.grounding_dino_onnx",
@@ -212,7 +214,20 @@ class Registry:
         role = Role(role)
         info = self.get(role, config.backend)
         params = self.params_for(role, config)
-        backend = info.factory(params, models)
+        extra: dict[str, Any] = {}
+        if "sibling" in inspect.signature(info.factory).parameters:
+            # a composite backend (fusion) builds other backends of its role by name,
+            # each with its own section of the same config
+            def sibling(name: str) -> Any:
+                if name == info.name:
+                    raise ConfigError(f"{role} backend '{name}' cannot contain itself")
+                return self.create(role, RoleConfig(name, config.params), models)
+
+            extra["sibling"] = sibling
+        try:
+            backend = info.factory(params, models, **extra)
+        except ValueError as exc:  # a member that cannot serve (e.g. open vocabulary)
+            raise ConfigError(f"config key '{role}.{info.name}': {exc}") from exc
         if not isinstance(backend, _PROTOCOLS[role]):
             raise BackendError(
                 f"{role} backend '{info.name}' from {info.package} does not implement the "

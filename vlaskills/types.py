@@ -159,12 +159,15 @@ class Detections:
 
     xyxy: (N, 4) float32 pixels. scores: (N,) float32 in [0, 1]. labels: N
     strings from the detector's vocabulary. masks: (N, H, W) bool, or None.
+    data: per-detection extras, each a length-N tuple (e.g. ``"source"``: the
+    detector(s) that saw it); selection and merging keep them aligned.
     """
 
     xyxy: np.ndarray
     scores: np.ndarray
     labels: tuple[str, ...]
     masks: np.ndarray | None = None
+    data: Mapping[str, tuple[Any, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         xyxy = np.asarray(self.xyxy, dtype=np.float32)
@@ -184,10 +187,33 @@ class Detections:
                 f"an ({n}, H, W) bool array",
                 _describe(masks),
             )
+        data = {key: tuple(values) for key, values in self.data.items()}
+        for key, values in data.items():
+            _expect(len(values) == n, f"data[{key!r}]", f"{n} values", len(values))
+        object.__setattr__(self, "data", data)
 
     @classmethod
     def empty(cls) -> Detections:
         return cls(np.zeros((0, 4), np.float32), np.zeros((0,), np.float32), ())
+
+    @classmethod
+    def merge(cls, parts: Sequence[Detections]) -> Detections:
+        """One set from several (e.g. several detectors, or tiles); masks are dropped.
+
+        A ``data`` key missing from some parts is filled with None there.
+        """
+        parts = [p for p in parts if len(p)]
+        if not parts:
+            return cls.empty()
+        keys = dict.fromkeys(k for p in parts for k in p.data)
+        return cls(
+            xyxy=np.concatenate([p.xyxy for p in parts]),
+            scores=np.concatenate([p.scores for p in parts]),
+            labels=tuple(label for p in parts for label in p.labels),
+            data={
+                k: tuple(v for p in parts for v in p.data.get(k, (None,) * len(p))) for k in keys
+            },
+        )
 
     def __len__(self) -> int:
         return len(self.labels)
@@ -202,6 +228,7 @@ class Detections:
             scores=self.scores[idx],
             labels=tuple(self.labels[i] for i in idx),
             masks=None if self.masks is None else self.masks[idx],
+            data={k: tuple(v[i] for i in idx) for k, v in self.data.items()},
         )
 
     def only(self, labels: Sequence[str] | None) -> Detections:
@@ -212,7 +239,11 @@ class Detections:
         return self[np.array([label in wanted for label in self.labels], dtype=bool)]
 
     def with_masks(self, masks: np.ndarray) -> Detections:
-        return Detections(self.xyxy, self.scores, self.labels, masks)
+        return Detections(self.xyxy, self.scores, self.labels, masks, self.data)
+
+    def with_data(self, **data: Sequence[Any]) -> Detections:
+        """The same detections with extra per-detection fields (length N each)."""
+        return Detections(self.xyxy, self.scores, self.labels, self.masks, {**self.data, **data})
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,219 @@
+"""``fusion`` detector: several closed-set detectors as one, with one vocabulary.
+
+    each member detects → its scores are calibrated → its labels harmonised
+    → per-member NMS → boxes of the same label from different members that
+    overlap are fused (score-weighted box average, best calibrated score)
+
+Why each step:
+
+- **Calibration**: members' raw scores mean different things (NanoDet's 0.3 is
+  a guess where the SSD's 0.3 is a fair bet), so each member's score goes
+  through ``sigmoid(scale · logit(s) + offset)`` with its own (scale, offset);
+  the defaults were fitted so that one ``detection.score_threshold`` keeps the
+  same precision for every member (docs/detectors.md has the measurements).
+- **Harmonised labels**: the same object class under two names becomes one
+  label ("Coffee cup"/"Mug" with COCO "cup", "Table" with "dining table").
+  Only labels that name the same class are merged; a more general label
+  (Open Images "Vehicle") stays its own, so the text matcher can treat it as
+  the weak evidence it is.
+- **Provenance**: every fused detection keeps ``data["source"]`` (the members
+  that saw it, comma-separated) and ``data["member_scores"]``, so a miss can
+  say what each member saw.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..backends import Detector
+from ..hookspecs import hookimpl
+from ..models import ModelStore
+from ..perception.boxes import box_iou, nms
+from ..timing import Timings
+from ..types import Detections
+
+__all__ = ["HARMONISED_LABELS", "FusedDetector", "FusionParams", "fuse"]
+
+# A member's label → the fused label, for labels that name the same class. Labels not
+# listed are lower-cased and kept as they are (they name a class of their own).
+HARMONISED_LABELS: Mapping[str, str] = {
+    "Mug": "cup",  # COCO's "cup" boxes cover mugs and coffee cups
+    "Coffee cup": "cup",
+    "Table": "dining table",  # COCO's tables are all "dining table"
+    "Cattle": "cow",
+    "Computer mouse": "mouse",  # COCO's "mouse" is the computer mouse
+}
+
+
+@dataclass(frozen=True)
+class FusionParams:
+    # members, by detector backend name; each reads its own section (detector.<name>)
+    members: tuple[str, ...] = ("nanodet", "mobilenet_ssd")
+    # member → (scale, offset) on the logit of its score; absent members: (1, 0)
+    calibration: Mapping[str, Any] = field(default_factory=dict)
+    member_nms_iou: float = 0.5  # one box per object within a member, before fusing
+    fusion_iou: float = 0.55  # boxes of one label from different members overlapping this much fuse
+
+    def __post_init__(self) -> None:
+        if not self.members:
+            raise ValueError("members: expected at least one detector backend name")
+        if "fusion" in self.members:
+            raise ValueError("members: a fusion cannot contain itself")
+        for name, pair in self.calibration.items():
+            ok = (
+                isinstance(pair, (list, tuple))
+                and len(pair) == 2
+                and all(isinstance(v, (int, float)) and math.isfinite(v) for v in pair)
+                and pair[0] > 0
+            )
+            if not ok:
+                raise ValueError(
+                    f"calibration.{name}: expected [scale > 0, offset] (finite), got {pair!r}"
+                )
+        for key in ("member_nms_iou", "fusion_iou"):
+            value = getattr(self, key)
+            if not 0.0 < value <= 1.0:
+                raise ValueError(f"{key}: expected an IoU in (0, 1], got {value}")
+
+    def scale_offset(self, member: str) -> tuple[float, float]:
+        scale, offset = self.calibration.get(member, (1.0, 0.0))
+        return float(scale), float(offset)
+
+
+def harmonise(label: str) -> str:
+    return HARMONISED_LABELS.get(label, label.lower())
+
+
+def calibrate(scores: np.ndarray, scale: float, offset: float) -> np.ndarray:
+    """sigmoid(scale · logit(s) + offset), elementwise; identity for (1, 0)."""
+    if scale == 1.0 and offset == 0.0:
+        return scores.astype(np.float32)
+    s = np.clip(scores.astype(np.float64), 1e-6, 1 - 1e-6)
+    z = scale * np.log(s / (1 - s)) + offset
+    return (1.0 / (1.0 + np.exp(-z))).astype(np.float32)
+
+
+class FusedDetector:
+    """Implements :class:`vlaskills.backends.Detector` over several member detectors."""
+
+    def __init__(
+        self, params: FusionParams, models: ModelStore, sibling: Callable[[str], Any]
+    ) -> None:
+        self.params = params
+        self.members: list[tuple[str, Detector]] = [(n, sibling(n)) for n in params.members]
+        vocabularies = []
+        for name, member in self.members:
+            if member.vocabulary is None:
+                raise ValueError(
+                    f"members: '{name}' is open-vocabulary; fusion merges closed-set detectors"
+                )
+            vocabularies.extend(harmonise(label) for label in member.vocabulary)
+        self.vocabulary: tuple[str, ...] | None = tuple(dict.fromkeys(vocabularies))
+
+    def load(self) -> None:
+        for _, member in self.members:
+            member.load()
+
+    def detect(
+        self,
+        rgb: np.ndarray,
+        *,
+        prompts: Sequence[str] | None = None,
+        timings: Timings | None = None,
+    ) -> Detections:
+        timings = timings or Timings()
+        parts = []
+        for name, member in self.members:
+            own = Timings(timings.cancel)
+            raw = member.detect(rgb, timings=own)
+            for stage, ms in own.ms.items():  # "model" sums every member's forward pass
+                timings.ms[stage] = timings.ms.get(stage, 0.0) + ms
+                timings.ms[f"{stage}.{name}"] = ms
+            parts.append((name, raw))
+        with timings.stage("fuse"):
+            fused = fuse(parts, self.params)
+        return fused.only(prompts)
+
+
+def fuse(parts: Sequence[tuple[str, Detections]], params: FusionParams) -> Detections:
+    """Calibrate, harmonise, NMS within each member, then fuse across members."""
+    kept = []
+    for name, raw in parts:
+        if len(raw) == 0:
+            continue
+        scale, offset = params.scale_offset(name)
+        labels = tuple(harmonise(label) for label in raw.labels)
+        scores = calibrate(raw.scores, scale, offset)
+        _, class_ids = np.unique(np.asarray(labels), return_inverse=True)
+        order = nms(raw.xyxy, scores, params.member_nms_iou, class_ids)
+        kept.append(
+            Detections(
+                raw.xyxy[order],
+                scores[order],
+                tuple(labels[i] for i in order),
+                data={
+                    "source": (name,) * len(order),
+                    "member_scores": tuple({name: round(float(scores[i]), 3)} for i in order),
+                },
+            )
+        )
+    merged = Detections.merge(kept)
+    if len(merged) == 0:
+        return merged
+    return _fuse_boxes(merged, params.fusion_iou)
+
+
+def _fuse_boxes(candidates: Detections, iou_threshold: float) -> Detections:
+    """Greedy clusters of one label across members; one box per cluster.
+
+    The best-scoring box seeds a cluster; other members' boxes of its label that
+    overlap it join (one per member). The fused box is the score-weighted mean,
+    its score the best member's (calibration made them comparable).
+    """
+    order = np.argsort(-candidates.scores, kind="stable")
+    iou = box_iou(candidates.xyxy, candidates.xyxy)
+    sources = candidates.data["source"]
+    used = np.zeros(len(candidates), dtype=bool)
+    boxes, scores, labels, source_out, member_scores = [], [], [], [], []
+    for seed in order:
+        if used[seed]:
+            continue
+        cluster = [int(seed)]
+        members = {sources[seed]}
+        for j in order:
+            if used[j] or j == seed or sources[j] in members:
+                continue
+            if candidates.labels[j] == candidates.labels[seed] and iou[seed, j] >= iou_threshold:
+                cluster.append(int(j))
+                members.add(sources[j])
+        used[cluster] = True
+        weights = candidates.scores[cluster][:, None]
+        boxes.append((candidates.xyxy[cluster] * weights).sum(0) / weights.sum())
+        scores.append(candidates.scores[seed])
+        labels.append(candidates.labels[seed])
+        source_out.append(",".join(sources[i] for i in cluster))
+        combined: dict[str, float] = {}
+        for i in cluster:
+            combined.update(candidates.data["member_scores"][i])
+        member_scores.append(combined)
+    return Detections(
+        np.asarray(boxes, np.float32),
+        np.asarray(scores, np.float32),
+        tuple(labels),
+        data={"source": tuple(source_out), "member_scores": tuple(member_scores)},
+    )
+
+
+@hookimpl
+def register_detectors(register: Any) -> None:
+    register(
+        "fusion",
+        FusedDetector,
+        params=FusionParams,
+        description="several detectors as one: calibrated scores, harmonised labels, fused boxes",
+    )
