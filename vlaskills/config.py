@@ -29,6 +29,7 @@ __all__ = [
     "RoleConfig",
     "SegmentationConfig",
     "VerificationConfig",
+    "ZoomConfig",
     "build",
     "default_config_path",
     "load_config",
@@ -70,6 +71,24 @@ class DetectionConfig:
     evidence_threshold: float = 0.15  # weaker ones still appear as "seen" evidence
     nms_iou: float = 0.45  # class-aware NMS overlap
     max_detections: int = 20
+
+
+@dataclass(frozen=True)
+class ZoomConfig:
+    """A second, tiled look when the full-frame pass did not find the query (small objects)."""
+
+    enabled: bool = True
+    grid: int = 2  # tiles per side
+    overlap: float = 0.2  # of a tile's size, so an object on a seam is whole in one tile
+    budget_ms: float = 300.0  # tiles start only while the time spent fits this budget
+
+    def __post_init__(self) -> None:
+        if not 2 <= self.grid <= 6:
+            raise ValueError(f"grid: expected 2 to 6 tiles per side, got {self.grid}")
+        if not 0.0 <= self.overlap < 0.5:
+            raise ValueError(f"overlap: expected a fraction in [0, 0.5), got {self.overlap}")
+        if not 0.0 <= self.budget_ms <= 60_000.0:
+            raise ValueError(f"budget_ms: expected 0 to 60000 ms, got {self.budget_ms}")
 
 
 @dataclass(frozen=True)
@@ -140,6 +159,7 @@ class Config:
     text_matcher: RoleConfig = RoleConfig("minilm")
     verifier: RoleConfig = RoleConfig("color")
     detection: DetectionConfig = DetectionConfig()
+    zoom: ZoomConfig = ZoomConfig()
     segmentation: SegmentationConfig = SegmentationConfig()
     pose: PoseConfig = PoseConfig()
     verification: VerificationConfig = VerificationConfig()

@@ -46,7 +46,7 @@ def ground_query(
         return failure
     timings = timings or Timings()
     parsed = parse_query(query.strip())
-    detected = detect_noun(perception, frame, parsed.noun, timings)
+    detected = detect_noun(perception, frame, parsed.noun, timings, position=parsed.position)
     if isinstance(detected, SkillFailure):
         return detected
     if len(detected.strong) == 0:
