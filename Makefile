@@ -64,3 +64,17 @@ eval: setup
 
 clean:
 	rm -rf build
+
+# TFJS numerical reference for the CenterNet / NanoDet conversion (optional; node 18+ and npm):
+# tests/perception_plugins/test_tfjs_reference.py runs it live when build/tfjs is present.
+TFJS_REF := build/tfjs
+.PHONY: tfjs-reference tfjs-fixtures
+tfjs-reference: $(TFJS_REF)/node_modules/@tensorflow/tfjs/package.json
+
+$(TFJS_REF)/node_modules/@tensorflow/tfjs/package.json:
+	mkdir -p $(TFJS_REF)
+	npm install --prefix $(TFJS_REF) --no-audit --no-fund --loglevel=error @tensorflow/tfjs@4.22.0
+
+# rebuild tests/assets/tfjs/ (about a minute: 8 runs of the pure-JS backend)
+tfjs-fixtures: tfjs-reference $(MODELS)
+	$(PY) scripts/make_tfjs_fixtures.py --tfjs $(TFJS_REF)
