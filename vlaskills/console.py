@@ -22,13 +22,28 @@ def print_outcome(outcome: Any) -> None:
     elif isinstance(outcome, Localization):
         print_target(outcome.target, outcome.pose)
     elif isinstance(outcome, VerifiedObject):
-        v = outcome.verification
-        print(
-            f"verified '{v.description}' on {outcome.target.label}: {v.probability:.2f}, "
-            f"margin {v.margin:.2f} over '{v.best_alternative[0]}' ({v.verifier})"
-        )
+        print_verification(outcome)
     else:
         print_found(outcome)
+
+
+def print_verification(outcome: Any) -> None:
+    v, target = outcome.verification, outcome.target
+    x1, y1, x2, y2 = target.bbox
+    print(
+        f"verified '{v.description}' on {target.label} at [{x1:.0f}, {y1:.0f}, {x2:.0f}, "
+        f"{y2:.0f}]: {v.probability:.2f}, margin {v.margin:.2f} ({v.verifier})"
+    )
+    for check in v.checks:
+        against = f" over '{check.against}'" if check.against else " (nothing else seen)"
+        print(
+            f"  {check.words}: {check.probability:.2f}, margin {check.margin:.2f}{against} "
+            f"({check.verifier})"
+        )
+    if not v.checks:  # a Verification from elsewhere: its scores are all there is
+        alternative = v.best_alternative
+        if alternative is not None:
+            print(f"  best alternative: '{alternative[0]}' {alternative[1]:.2f}")
 
 
 def print_target(target: Any, pose: Any) -> None:

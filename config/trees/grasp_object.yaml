@@ -1,5 +1,8 @@
 name: grasp_object
-description: find the object (relaxing the threshold once), verify it, localize it, grasp it
+description: >-
+  find the object (relaxing the threshold once), verify what the query says it is
+  (colours; its noun by re-detection, so a relaxed find never ends on another object),
+  localize it, grasp it
 root:
   sequence:
     name: grasp
@@ -9,6 +12,8 @@ root:
           children:
             - find_object: {name: find}
             - find_object: {name: find relaxed, overrides: ["detection.score_threshold=0.15"]}
+      # no description: the query's colours and noun ("the red mug on the left" → "red mug");
+      # the selector and relation were resolved by the find
       - verify_object: {name: verify}
       - localize_pose: {name: localize}
       - propose_grasp: {name: grasp}

@@ -5,12 +5,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cv2
+import numpy as np
 import pytest
 
 from vlaskills.config import load_config
 from vlaskills.failures import ConfigError, FailureCode
 from vlaskills.runtime import Perception
 from vlaskills.tree import load_spec, run_tree
+from vlaskills.types import CameraIntrinsics, Frame
 
 ROOT = Path(__file__).resolve().parents[2]
 TREES = ROOT / "config" / "trees"
@@ -42,17 +45,50 @@ def test_malformed_specs_name_the_key_and_file(tmp_path, text, message):
     assert message in str(info.value) and "bad_tree.yaml" in str(info.value)
 
 
+def coffee_on_a_table() -> Frame:
+    """scikit-image's coffee photo with a depth map drawn for it: the table top 25 cm
+    from the camera, the cup (an ellipse over its pixels) 20 cm; fx = fy = 1400 px."""
+    from skimage import data
+
+    rgb = data.coffee()
+    height, width = rgb.shape[:2]
+    rows, cols = np.mgrid[0:height, 0:width]
+    depth = np.full((height, width), 0.25, np.float32)
+    depth[((cols - 297) / 120) ** 2 + ((rows - 160) / 140) ** 2 < 1] = 0.2
+    k = CameraIntrinsics(1400.0, 1400.0, width / 2, height / 2, width=width, height=height)
+    return Frame(rgb=rgb, depth=depth, intrinsics=k)
+
+
 @pytest.mark.model
-def test_grasp_tree_end_to_end_on_the_middlebury_frame(model_store, motorcycle):
+@pytest.mark.parametrize("query", ["mug", "the red cup", "coffee cup"])
+def test_grasp_tree_verifies_a_plain_query_with_the_default_verifiers(model_store, query):
+    """The verify leaf checks the noun by re-detection (and colours by the color
+    verifier): a plain query needs no verifier the default config lacks."""
+    frame = coffee_on_a_table()
+    perception = Perception(models=model_store)
+    outcome = run_tree(load_spec(TREES / "grasp_object.yaml"), perception, frame, query)
+    assert outcome.status == "SUCCESS", outcome.failure
+    verification = outcome.outputs["verification"]
+    assert verification.passed and verification.checks[-1].verifier.endswith("re-detection")
+    assert verification.description == query.removeprefix("the ")
+    grasp = outcome.outputs["grasp"]
+    assert 0.15 < grasp.pose.position[2] < 0.3 and grasp.width <= 0.085
+
+
+@pytest.mark.model
+def test_grasp_tree_relaxed_retry_never_ends_on_another_object(model_store, motorcycle):
+    """Middlebury: the strict find of "table" fails, the relaxed one (0.15) takes the
+    motorcycle's Table 0.20; re-detecting on its crop sees Bicycle/Vehicle, so the
+    tree stops at verify instead of grasping the motorcycle as a table."""
     perception = Perception(load_config(overrides=["grasp.max_opening=1.0"]), models=model_store)
     outcome = run_tree(load_spec(TREES / "grasp_object.yaml"), perception, motorcycle, "table")
-    assert outcome.status == "SUCCESS", outcome.failure
-    grasp = outcome.outputs["grasp"]
-    assert grasp.pose.frame_id == motorcycle.frame_id and 1.0 < grasp.pose.position[2] < 5.0
-    assert grasp.width <= 1.0
     feedback = dict(outcome.feedback)
     assert feedback["find"].startswith("LOW_CONFIDENCE")  # the strict attempt failed ...
-    assert feedback["find relaxed"].startswith("found Table")  # ... and the retry found it
+    assert feedback["find relaxed"].startswith("found Table")  # ... and the retry took it
+    assert outcome.status == "FAILURE" and "grasp" not in outcome.outputs
+    assert outcome.failure.code is FailureCode.VERIFICATION_FAILED
+    assert outcome.failure.evidence["leaf"] == "verify"
+    assert outcome.failure.evidence["checks"][0]["against"] in ("Bicycle", "Vehicle")
 
 
 @pytest.mark.model
@@ -66,7 +102,7 @@ def test_impossible_query_surfaces_the_leafs_not_found_at_the_root(model_store, 
 
 
 @pytest.mark.model
-def test_tree_cli_run_and_show(samples):
+def test_tree_cli_run_and_show(tmp_path):
     spec = str(TREES / "grasp_object.yaml")
     show = subprocess.run(
         [sys.executable, "-m", "vlaskills", "tree", "show", spec],
@@ -82,6 +118,12 @@ def test_tree_cli_run_and_show(samples):
         timeout=60,
     )
     assert dot.stdout.startswith("digraph")
+    frame = coffee_on_a_table()
+    assert frame.depth is not None and frame.intrinsics is not None
+    image, depth = tmp_path / "coffee.png", tmp_path / "coffee_depth.npy"
+    cv2.imwrite(str(image), frame.rgb[:, :, ::-1])
+    np.save(depth, frame.depth)
+    k = frame.intrinsics
     run = subprocess.run(
         [
             sys.executable,
@@ -91,15 +133,13 @@ def test_tree_cli_run_and_show(samples):
             "run",
             spec,
             "--image",
-            str(samples / "motorcycle.png"),
+            str(image),
             "--depth",
-            str(samples / "motorcycle_depth.png"),
+            str(depth),
             "--intrinsics",
-            (samples / "intrinsics.txt").read_text(),
+            f"{k.fx},{k.fy},{k.cx},{k.cy}",
             "--query",
-            "table",
-            "--set",
-            "grasp.max_opening=1.0",
+            "mug",
             "--json",
         ],
         capture_output=True,
@@ -112,4 +152,4 @@ def test_tree_cli_run_and_show(samples):
     assert result["status"] == "SUCCESS"
     assert outputs["grasp"]["strategy"] in ("side", "top_down")
     assert "pose" in outputs["localization"]
-    assert outputs["localization"]["target"]["label"] == "Table"
+    assert outputs["localization"]["target"]["label"] == "Coffee cup"

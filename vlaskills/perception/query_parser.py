@@ -161,6 +161,18 @@ class ParsedQuery:
     quantifier: str | None = None  # "the" (one definite object), "a"/"any" (any one)
     ignored: tuple[str, ...] = ()  # verbs and politeness, dropped on purpose
     unparsed: tuple[str, ...] = ()  # words the grammar could not place
+    # True when the text names no noun ("the", "the red one", "\x01"): ``noun`` is then
+    # "object" only as a placeholder; a caller must not read it as "any object"
+    implicit_noun: bool = False
+
+    @property
+    def phrase(self) -> str:
+        """What the object is, without determiner, selector or relation: "red cup".
+
+        For messages ("no red cup in view") and for checking the object itself.
+        """
+        size = [] if self.size is None else [self.size]
+        return " ".join([*size, *self.colours, self.noun])
 
     @property
     def is_plain(self) -> bool:
@@ -299,4 +311,5 @@ def parse_query(text: str) -> ParsedQuery:
         quantifier=quantifier,
         ignored=tuple(ignored),
         unparsed=tuple(unparsed),
+        implicit_noun=not noun_words,
     )

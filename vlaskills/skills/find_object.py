@@ -33,6 +33,13 @@ MAX_QUERY_CHARS = 300
 
 
 def validate_query(query: str) -> SkillFailure | None:
+    """INVALID_INPUT for a query no skill can act on, else None.
+
+    Refused: a non-string or empty query, more than ``MAX_QUERY_CHARS``
+    characters, a control character (a NUL is refused, never truncated at), and
+    a query that names no object ("the", "the red one", punctuation): it must
+    not be read as "any object". "any object" / "the largest object" name one.
+    """
     if not isinstance(query, str) or not query.strip():
         return SkillFailure(
             FailureCode.INVALID_INPUT,
@@ -44,6 +51,27 @@ def validate_query(query: str) -> SkillFailure | None:
             FailureCode.INVALID_INPUT,
             f"the query has {len(query)} characters; at most {MAX_QUERY_CHARS} are accepted",
             hints=("describe the object in a few words",),
+        )
+    # C0/C1 control characters and DEL; tab, newline and carriage return read as spaces
+    control = next(
+        (c for c in query if (c < " " and c not in "\t\n\r") or "\x7f" <= c < "\xa0"), None
+    )
+    if control is not None:
+        name = "a NUL" if control == "\0" else f"the control character U+{ord(control):04X}"
+        return SkillFailure(
+            FailureCode.INVALID_INPUT,
+            f"the query contains {name} at position {query.index(control)}; "
+            "a query is plain words",
+            hints=("pass the object's name without control characters, e.g. 'coffee cup'",),
+        )
+    if parse_query(query).implicit_noun:
+        return SkillFailure(
+            FailureCode.INVALID_INPUT,
+            "the query names no object; say what to look for",
+            evidence={"query": query if len(query) <= 80 else query[:77] + "..."},
+            hints=(
+                "name the object, e.g. 'the red cup'; say 'any object' for whatever is there",
+            ),
         )
     return None
 

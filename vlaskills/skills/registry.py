@@ -28,7 +28,7 @@ from .ground_query import ground_query
 from .localize_pose import Localization, base_transform, localize_pose
 from .propose_grasp import Grasp, propose_grasp
 from .results import FindResult, FoundObject
-from .verify_object import Verification, verify_object
+from .verify_object import Verification, validate_description, verify_object
 
 __all__ = ["SKILLS", "GraspPlan", "SkillSpec", "VerifiedObject", "args_schema", "run_skill"]
 
@@ -111,30 +111,57 @@ def _localize(perception: Perception, frame: Frame, args: QueryArgs, timings: Ti
 def _verify(perception: Perception, frame: Frame, args: VerifyArgs, timings: Timings) -> Outcome:
     """The object comes from ``box``, else from finding ``query`` (default: the noun alone,
     so that "red cup" finds any cup and then checks that it is red)."""
+    description = validate_description(args.description)  # before any model runs
     if args.box:
-        target = object_in_box(perception, frame, args.box, args.query or args.description)
+        target = object_in_box(perception, frame, args.box, args.query or description)
     else:
-        query = args.query or parse_query(args.description).noun
+        query = args.query or parse_query(description).noun
         found = find_object(perception, frame, query, with_pose=False, timings=timings)
         if isinstance(found, SkillFailure):
             return found
         target = found.target
     with timings.stage("verify"):
-        verdict = verify_object(perception, frame, target, args.description)
+        verdict = verify_object(perception, frame, target, description)
     return verdict if isinstance(verdict, SkillFailure) else VerifiedObject(target, verdict)
 
 
 def object_in_box(
-    perception: Perception, frame: Frame, box: tuple[float, ...], label: str
+    perception: Perception, frame: Frame, box: tuple[float, ...], query: str
 ) -> FoundObject:
-    """A FoundObject for a box the caller already knows (segmented, no detection)."""
-    if len(box) != 4 or not box[0] < box[2] or not box[1] < box[3]:
-        raise InputError(f"box: expected [x1, y1, x2, y2] with x1 < x2 and y1 < y2, got {box}")
-    xyxy = np.array([box], dtype=np.float32)
+    """A FoundObject for a box the caller already knows (segmented, no detection).
+
+    The box is clipped to the image; one wholly outside it is INVALID_INPUT. Its
+    label is ``BOX_LABEL``: a box says where, not what (verification re-detects).
+    """
+    if len(box) != 4 or not all(np.isfinite(box)):
+        raise InputError(f"box: expected [x1, y1, x2, y2], 4 finite numbers, got {_short(box)}")
+    if not box[0] < box[2] or not box[1] < box[3]:
+        raise InputError(f"box: expected x1 < x2 and y1 < y2, got {_short(box)}")
+    clipped = np.clip(np.asarray(box, dtype=np.float64), 0, [frame.width, frame.height] * 2)
+    if not clipped[0] < clipped[2] or not clipped[1] < clipped[3]:
+        raise InputError(
+            f"box {_short(box)} lies outside the {frame.width}x{frame.height} image",
+            hints=["pass the box in the image's pixels: 0 <= x1 < x2 <= width, likewise y"],
+        )
+    xyxy = clipped.astype(np.float32)[None, :]
     found, _ = locate(
-        perception, frame, Detections(xyxy, np.ones(1), (label,)), label, Timings(), with_pose=False
+        perception,
+        frame,
+        Detections(xyxy, np.ones(1), (BOX_LABEL,)),
+        query,
+        Timings(),
+        with_pose=False,
     )
     return found[0]
+
+
+BOX_LABEL = "given box"
+
+
+def _short(values: tuple[float, ...]) -> str:
+    """At most four values, for a message (a long box is never echoed in full)."""
+    shown = ", ".join(f"{float(v):.6g}" for v in values[:4])
+    return f"[{shown}, ... ({len(values)} values)]" if len(values) > 4 else f"[{shown}]"
 
 
 def _grasp(perception: Perception, frame: Frame, args: GraspArgs, timings: Timings) -> Outcome:

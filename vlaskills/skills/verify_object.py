@@ -1,10 +1,27 @@
 """VerifyWithCLIP: is the found object really what the description says?
 
-Verification is contrastive: the description is scored against alternatives
-(other colours, or other nouns) by the configured verifier and must win by
-``verification.min_margin``. With CLIP (``clip_onnx``) any description can be
-checked; the built-in ``color`` verifier checks colour words only and answers
-BACKEND_UNAVAILABLE for anything else, with a hint to enable CLIP.
+A description passes only when every word of it was checked and held; a
+verifier never passes a word it did not check. The words are split by the
+query grammar, and each part goes to what can check it:
+
+- the **category** (the noun: "mug", "cat") is checked by re-detecting on the
+  crop of the object's box with ``CONTEXT_MARGIN`` around it, contrastively over
+  a closed-set detector's labels: the best detection overlapping the object
+  (IoU at least ``MIN_OVERLAP``) of a label the noun *means* (an exact,
+  synonym or hyponym text match; a more general label or a merely similar
+  wording does not confirm it) must beat the best one of any other label by
+  ``verification.min_margin``;
+- **colours** ("red") go to the configured verifier, contrasted with every
+  other palette colour ("red cup" against "orange cup", "blue cup", ...);
+- other **attributes** ("ceramic") go to the configured verifier too, which
+  may not know them: the built-in ``color`` verifier checks colours only;
+  CLIP (``clip_onnx``) checks any description.
+
+Selectors and relations ("largest", "on the left", "next to the laptop")
+describe an object among others; finding resolves them, a check of one object
+cannot. Words nothing configured can check make the answer
+BACKEND_UNAVAILABLE naming them; a check that fails makes it
+VERIFICATION_FAILED with every score as evidence.
 """
 
 from __future__ import annotations
@@ -16,17 +33,66 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..failures import FailureCode, SkillFailure, VlaskillsError
+from ..perception.boxes import box_iou, select
 from ..perception.colour_terms import BASIC_COLOURS, COLOUR_WORDS, colour_words
+from ..perception.query_parser import ParsedQuery, parse_query
 from ..runtime import Perception
-from ..types import Frame
-from .find_object import FoundObject
+from ..types import Frame, TextMatch
+from .find_object import MAX_QUERY_CHARS, FoundObject
 
-__all__ = ["Verification", "contrast_prompts", "score_description", "verify_object"]
+__all__ = [
+    "CONFIRMING_METHODS",
+    "CONTEXT_MARGIN",
+    "MIN_OVERLAP",
+    "Check",
+    "Verification",
+    "contrast_prompts",
+    "object_description",
+    "score_description",
+    "validate_description",
+    "verify_object",
+]
+
+# Re-detection crop: the box grown by this fraction of its width/height on each side, so
+# the detector sees the object's outline and some surroundings (as in a full frame).
+CONTEXT_MARGIN = 0.25
+# A re-detection is of the object when its box has at least this IoU with the object's
+# box. Measured on scikit-image's coffee, chelsea and astronaut photos and the
+# Middlebury frame: re-detections of the same object overlap 0.85-1.0; neighbours and
+# parts 0.1-0.3; a detector's guess on a 10x10 px crop covers the whole crop (0.58).
+MIN_OVERLAP = 0.5
+# Text-match methods that say a label *is* what the noun names. "hypernym" (a more
+# general label) and "embedding" (similar wording: "motorcycle" ~ Bicycle 0.47) do not.
+CONFIRMING_METHODS = frozenset({"exact", "synonym", "hyponym", "any"})
+_ANY_OBJECT = frozenset({"object", "objects", "thing", "things", "item", "items"})
+_GRAMMAR_WORDS = frozenset({"the", "a", "an", "any", "some", "of", "for", "with", "and", "or"})
+
+
+@dataclass(frozen=True)
+class Check:
+    """One part of a description and how it was checked.
+
+    words: the words of the description it covers ("red"); scores: what the
+    checker saw, best first (prompt or "<label> (re-detected)" → score).
+    """
+
+    words: str
+    verifier: str
+    passed: bool
+    probability: float
+    margin: float  # the checked words' score minus the best contrasting score
+    scores: tuple[tuple[str, float], ...]
+    against: str  # the best contrasting prompt or label ("" when nothing contrasted)
 
 
 @dataclass(frozen=True)
 class Verification:
-    """Scores of the description and its alternatives (probabilities, best first)."""
+    """Scores of the description and its alternatives (probabilities, best first).
+
+    With several checks (colour, category, ...) ``probability`` and ``margin``
+    are the weakest check's, ``scores`` holds every check's scores and
+    ``checks`` each one on its own.
+    """
 
     description: str
     passed: bool
@@ -34,24 +100,36 @@ class Verification:
     margin: float  # description minus the best alternative
     scores: tuple[tuple[str, float], ...]
     verifier: str
+    checks: tuple[Check, ...] = ()
 
     @property
-    def best_alternative(self) -> tuple[str, float]:
-        return next((p, s) for p, s in self.scores if p != self.description)
+    def best_alternative(self) -> tuple[str, float] | None:
+        """The closest contender (prompt or label, score); None when nothing contrasted.
+
+        With checks: the weakest check's contender ("Table" against the noun).
+        """
+        if self.checks:
+            weakest = min(self.checks, key=lambda c: c.margin)
+            if not weakest.against:
+                return None
+            return weakest.against, round(weakest.probability - weakest.margin, 4)
+        return next(((p, s) for p, s in self.scores if p != self.description), None)
 
 
 def contrast_prompts(description: str, vocabulary: Sequence[str] | None = None) -> list[str]:
     """The description followed by its alternatives.
 
-    With colour words: the same phrase in every other palette colour ("red
-    cup" → "orange cup", "blue cup", ...). Without: the detector's other
-    labels ("a mug" → "a bottle", ...), which only a CLIP-like verifier scores.
+    With colour words: the same object in every other palette colour ("the
+    red cup" → "red cup", "orange cup", "blue cup", ...). Without: the
+    detector's other labels ("a mug" → "a mug", "bottle", ...), which only a
+    CLIP-like verifier scores.
     """
-    words = re.findall(r"[a-z]+", description.lower())
     asked = set(colour_words(description))
     if asked:
-        base = " ".join(w for w in words if w not in COLOUR_WORDS)
-        return [description] + [f"{c} {base}".strip() for c in BASIC_COLOURS if c not in asked]
+        words = re.findall(r"[a-z]+", description.lower())
+        base = " ".join(w for w in words if w not in COLOUR_WORDS and w not in _GRAMMAR_WORDS)
+        phrase = " ".join([*[w for w in words if w in COLOUR_WORDS], base]).strip()
+        return [phrase] + [f"{c} {base}".strip() for c in BASIC_COLOURS if c not in asked]
     others = [v.lower() for v in vocabulary or () if v.lower() not in description.lower()]
     return [description, *others]
 
@@ -63,13 +141,17 @@ def score_description(
     description: str,
     alternatives: Sequence[str] | None = None,
 ) -> Verification:
-    """Score without judging failure: grounding uses this on every candidate."""
+    """The configured verifier's contrastive scores; grounding uses this on every candidate.
+
+    Judges nothing but the margin: ``passed`` here means only that the
+    verifier preferred ``description``. Raises BACKEND_UNAVAILABLE when the
+    verifier cannot score the prompts (the color verifier and "ceramic").
+    """
     verifier = perception.verifier
     verifier.load()
     vocabulary = perception.detector.vocabulary
-    prompts = (
-        [description, *alternatives] if alternatives else contrast_prompts(description, vocabulary)
-    )
+    prompts = _prompts(description, alternatives, vocabulary)
+    description = prompts[0]
     probs = np.asarray(verifier.score(frame, np.asarray(target.bbox), target.mask, prompts))
     order = np.argsort(-probs, kind="stable")
     best_other = max((float(probs[i]) for i in range(1, len(prompts))), default=0.0)
@@ -84,15 +166,29 @@ def score_description(
     )
 
 
-def says_nothing_new(description: str, target: FoundObject) -> bool:
-    """True when ``description`` only repeats the target's label ("the table" of a Table).
+def _prompts(
+    description: str, alternatives: Sequence[str] | None, vocabulary: Sequence[str] | None
+) -> list[str]:
+    if not alternatives:
+        return contrast_prompts(description, vocabulary)
+    own = _norm(description)
+    others = [a.strip() for a in alternatives if isinstance(a, str) and a.strip()]
+    others = list(dict.fromkeys(a for a in others if _norm(a) != own))
+    if not others:
+        raise _invalid(
+            "the alternatives must differ from the description: a description cannot be "
+            "contrasted with itself",
+            hint="pass alternatives such as 'blue cup' for 'red cup', or none",
+        )
+    return [description, *others]
 
-    Any other word is an attribute the verifier must check, even a synonym:
-    only a verifier like CLIP can confirm that a Coffee cup is a "mug".
-    """
-    words = set(re.findall(r"[a-z]+", description.lower())) - {"the", "a", "an", "any"}
-    known = set(re.findall(r"[a-z]+", target.label.lower())) | {"object", "thing", "item"}
-    return words <= known
+
+def object_description(query: str) -> str:
+    """The part of ``query`` one object can be checked against: "the red cup on the
+    left" → "red cup" (the selector and relation are resolved by finding it)."""
+    parsed = parse_query(query.strip())
+    words = [*parsed.colours, parsed.noun]
+    return query.strip() if parsed.implicit_noun else " ".join(words)
 
 
 def verify_object(
@@ -102,39 +198,343 @@ def verify_object(
     description: str,
     alternatives: Sequence[str] | None = None,
 ) -> Verification | SkillFailure:
-    """Passed Verification, or VERIFICATION_FAILED with every score as evidence."""
-    if not description.strip():
-        return SkillFailure(FailureCode.INVALID_INPUT, "the description to verify is empty")
-    if says_nothing_new(description, target):
-        # "the table" about a Table: the detector's label is all there is to check
-        return Verification(
-            description,
-            True,
-            target.score,
-            0.0,
-            ((description, round(target.score, 4)),),
-            "detector label",
-        )
+    """A passed Verification, VERIFICATION_FAILED with every score as evidence, or
+    BACKEND_UNAVAILABLE naming the words nothing configured can check.
+
+    ``alternatives`` replace the verifier's own contrast prompts (for the
+    colour or attribute check; the category is always contrasted over the
+    detector's labels).
+    """
     try:
-        result = score_description(perception, frame, target, description.strip(), alternatives)
-    except VlaskillsError as exc:  # e.g. the color verifier asked about a non-colour
-        return exc.to_failure({"target": {"label": target.label, "bbox": list(target.bbox)}})
-    if result.passed:
-        return result
-    alt, alt_score = result.best_alternative
+        text = validate_description(description)
+        box = _box_in_frame(target.bbox, frame)
+        parsed = parse_query(text)
+        checks, unchecked = _run_checks(perception, frame, target, box, parsed, alternatives)
+    except VlaskillsError as exc:
+        return exc.to_failure({"target": _target_evidence(target)})
+    failed = [c for c in checks if not c.passed]
+    if failed:
+        return _failed(perception, text, target, checks, failed, unchecked)
+    if unchecked:
+        return _unavailable(perception, text, target, checks, unchecked)
+    if not checks:  # "any object": nothing to check is not a confirmation
+        return SkillFailure(
+            FailureCode.INVALID_INPUT,
+            f"'{text}' says nothing to check about the object",
+            hints=("describe what the object should be, e.g. 'red cup'",),
+        )
+    weakest = min(checks, key=lambda c: c.margin)
+    return Verification(
+        description=text,
+        passed=True,
+        probability=min(c.probability for c in checks),
+        margin=weakest.margin,
+        scores=tuple(s for c in checks for s in c.scores),
+        verifier=" + ".join(dict.fromkeys(c.verifier for c in checks)),
+        checks=tuple(checks),
+    )
+
+
+def _run_checks(
+    perception: Perception,
+    frame: Frame,
+    target: FoundObject,
+    box: tuple[float, float, float, float],
+    parsed: ParsedQuery,
+    alternatives: Sequence[str] | None,
+) -> tuple[list[Check], list[str]]:
+    """Every check the description needs, run; and the phrases nothing could check."""
+    unchecked = _selectors(parsed)
+    checks: list[Check] = []
+    noun = parsed.noun
+    category_words, attributes = _split_noun(perception, noun)
+    attributes += [w for w in parsed.unparsed if w not in _GRAMMAR_WORDS]
+    if parsed.colours:
+        phrase = " ".join([*parsed.colours, noun])
+        checks.append(_verifier_check(perception, frame, target, phrase, alternatives, "colour"))
+    if attributes:
+        phrase = " ".join([*attributes, noun])
+        try:
+            checks.append(
+                _verifier_check(perception, frame, target, phrase, alternatives, "attribute")
+            )
+        except VlaskillsError as exc:
+            if exc.code is not FailureCode.BACKEND_UNAVAILABLE:
+                raise
+            unchecked.extend(f"'{w}'" for w in attributes)
+    elif alternatives and not parsed.colours:
+        try:
+            checks.append(
+                _verifier_check(perception, frame, target, noun, alternatives, "alternatives")
+            )
+        except VlaskillsError as exc:
+            if exc.code is not FailureCode.BACKEND_UNAVAILABLE:
+                raise
+            unchecked.append(f"'{noun}' against the alternatives")
+    if category_words:
+        category = _category_check(perception, frame, box, category_words)
+        if isinstance(category, str):
+            unchecked.append(category)
+        else:
+            checks.append(category)
+    return checks, unchecked
+
+
+def _selectors(parsed: ParsedQuery) -> list[str]:
+    """The parts of the description about an object among others."""
+    found = []
+    if parsed.size:
+        found.append(f"size '{parsed.size}'")
+    if parsed.superlative:
+        found.append(f"'{parsed.superlative}'")
+    if parsed.ordinal is not None:
+        found.append(f"ordinal {parsed.ordinal}")
+    if parsed.position or parsed.ordinal_from:
+        found.append(f"position '{parsed.position or parsed.ordinal_from}'")
+    if parsed.relation is not None:
+        ref = parsed.relation.reference or "the robot"
+        found.append(f"relation '{parsed.relation.kind.replace('_', ' ')} {ref}'")
+    return found
+
+
+def _split_noun(perception: Perception, noun: str) -> tuple[str, list[str]]:
+    """(the words re-detection checks, the words it does not) of the noun phrase.
+
+    A word before the head noun is an attribute when the text matcher reads
+    the phrase the same with and without it ("ceramic mug" is matched as
+    "mug"); it is part of the category when it changes the match ("coffee
+    cup", "water bottle") or is in a label the noun means.
+    """
+    words = noun.split()
+    if not words or " ".join(words) in _ANY_OBJECT:
+        return "", []
+    vocabulary = perception.detector.vocabulary
+    if vocabulary is None or len(words) == 1:
+        return noun, []
+    matcher = perception.text_matcher
+    matcher.load()
+
+    def key(phrase: str) -> frozenset[tuple[str, str]]:
+        return frozenset((m.label, m.method) for m in matcher.match(phrase, vocabulary))
+
+    label_words = {
+        w for m in _meaning(matcher.match(noun, vocabulary)) for w in m.label.lower().split()
+    }
+    attributes = []
+    for i, word in enumerate(words[:-1]):
+        if word in _GRAMMAR_WORDS or word in label_words:
+            continue
+        if key(" ".join(words[i:])) == key(" ".join(words[i + 1 :])):
+            attributes.append(word)
+    category = " ".join(w for w in words if w not in attributes)
+    return category, attributes
+
+
+def _meaning(matches: Sequence[TextMatch]) -> list[TextMatch]:
+    return [m for m in matches if m.method in CONFIRMING_METHODS and not m.is_weak]
+
+
+def _verifier_check(
+    perception: Perception,
+    frame: Frame,
+    target: FoundObject,
+    phrase: str,
+    alternatives: Sequence[str] | None,
+    what: str,
+) -> Check:
+    result = score_description(perception, frame, target, phrase, alternatives)
+    words = " ".join(w for w in phrase.split() if w in COLOUR_WORDS) if what == "colour" else phrase
+    alternative = result.best_alternative
+    return Check(
+        words=words,
+        verifier=result.verifier,
+        passed=result.passed,
+        probability=result.probability,
+        margin=result.margin,
+        scores=result.scores,
+        against="" if alternative is None else alternative[0],
+    )
+
+
+def _category_check(
+    perception: Perception,
+    frame: Frame,
+    box: tuple[float, float, float, float],
+    noun: str,
+) -> Check | str:
+    """Re-detect on the box's crop; a Check, or why ``noun`` cannot be checked this way."""
+    detector = perception.detector
+    detector.load()
+    vocabulary = detector.vocabulary
+    name = perception.config.detector.backend
+    if vocabulary is None:
+        return f"'{noun}' (the open-vocabulary detector {name} has no labels to contrast)"
+    matcher = perception.text_matcher
+    matcher.load()
+    matches = matcher.match(noun, vocabulary)
+    meant = {m.label for m in _meaning(matches)}
+    if not meant:
+        near = ", ".join(f"{m.label} ({m.method})" for m in matches)
+        return f"'{noun}' (no label of {name} means it" + (f"; only {near}" if near else "") + ")"
+    x1, y1, x2, y2 = box
+    pad_x, pad_y = CONTEXT_MARGIN * (x2 - x1), CONTEXT_MARGIN * (y2 - y1)
+    cx1, cy1 = int(max(0.0, np.floor(x1 - pad_x))), int(max(0.0, np.floor(y1 - pad_y)))
+    cx2 = int(min(float(frame.width), np.ceil(x2 + pad_x)))
+    cy2 = int(min(float(frame.height), np.ceil(y2 + pad_y)))
+    crop = np.ascontiguousarray(frame.rgb[cy1:cy2, cx1:cx2])
+    config = perception.config.detection
+    raw = detector.detect(crop)
+    seen = select(raw, config.evidence_threshold, config.nms_iou, config.max_detections)
+    shifted = seen.xyxy.reshape(-1, 4) + np.array([cx1, cy1, cx1, cy1], dtype=np.float32)
+    overlap = box_iou(shifted, np.array([box], dtype=np.float32))[:, 0]  # (N,)
+    best: dict[str, float] = {}
+    for label, score, iou in zip(seen.labels, seen.scores, overlap, strict=True):
+        if iou >= MIN_OVERLAP:
+            best[label] = max(best.get(label, 0.0), float(score))
+    ranked = sorted(best.items(), key=lambda kv: -kv[1])
+    mine = next(((label, s) for label, s in ranked if label in meant), ("", 0.0))
+    other = next(((label, s) for label, s in ranked if label not in meant), ("", 0.0))
+    margin = mine[1] - other[1]
+    return Check(
+        words=noun,
+        verifier=f"{name} re-detection",
+        passed=mine[1] > 0 and margin >= perception.config.verification.min_margin,
+        probability=mine[1],
+        margin=margin,
+        scores=tuple((f"{label} (re-detected)", round(s, 4)) for label, s in ranked[:5]),
+        against=other[0],
+    )
+
+
+def validate_description(description: object) -> str:
+    """The stripped description, or InputError (INVALID_INPUT) saying what is wrong."""
+    if not isinstance(description, str) or not description.strip():
+        raise _invalid("the description to verify is empty", hint="pass one, e.g. 'red cup'")
+    text = description.strip()
+    if len(text) > MAX_QUERY_CHARS:
+        raise _invalid(
+            f"the description has {len(text)} characters; at most {MAX_QUERY_CHARS} pass",
+            hint="describe the object in a few words",
+        )
+    if any((c < " " and c not in "\t\n\r") or "\x7f" <= c < "\xa0" for c in text):
+        raise _invalid(
+            "the description contains a control character", hint="pass plain words, e.g. 'mug'"
+        )
+    if parse_query(text).implicit_noun:
+        raise _invalid(
+            "the description names no object",
+            hint="name what the object should be, e.g. 'red cup' or 'mug'",
+        )
+    return text
+
+
+def _box_in_frame(bbox: Sequence[float], frame: Frame) -> tuple[float, float, float, float]:
+    """The object's box clipped to the image; INVALID_INPUT when nothing of it is inside."""
+    x1, y1, x2, y2 = (float(v) for v in bbox)
+    if not all(np.isfinite([x1, y1, x2, y2])):
+        raise _invalid(f"box: expected finite pixel coordinates, got {_short(bbox)}")
+    cx1, cy1 = max(x1, 0.0), max(y1, 0.0)
+    cx2, cy2 = min(x2, float(frame.width)), min(y2, float(frame.height))
+    if not (cx1 < cx2 and cy1 < cy2):
+        raise _invalid(
+            f"box {_short(bbox)} lies outside the {frame.width}x{frame.height} image",
+            hint="pass a box in the image's pixels, x1 < x2 <= width, y1 < y2 <= height",
+        )
+    return cx1, cy1, cx2, cy2
+
+
+def _short(bbox: Sequence[float]) -> str:
+    return "[" + ", ".join(f"{float(v):.6g}" for v in list(bbox)[:4]) + "]"
+
+
+def _invalid(message: str, hint: str = "") -> VlaskillsError:
+    from ..failures import InputError
+
+    return InputError(message, hints=[hint] if hint else [])
+
+
+def _norm(text: str) -> str:
+    return " ".join(w for w in re.findall(r"[a-z0-9]+", text.lower()) if w not in _GRAMMAR_WORDS)
+
+
+def _target_evidence(target: FoundObject) -> dict[str, object]:
+    return {
+        "label": target.label,
+        "score": round(target.score, 3),
+        "bbox": [round(float(v), 1) for v in target.bbox],
+    }
+
+
+def _evidence(
+    perception: Perception, target: FoundObject, checks: list[Check], unchecked: list[str]
+) -> dict[str, object]:
+    return {
+        "scores": {p: s for c in checks for p, s in c.scores},
+        "checks": [
+            {
+                "words": c.words,
+                "verifier": c.verifier,
+                "passed": c.passed,
+                "probability": round(c.probability, 4),
+                "margin": round(c.margin, 4),
+                "against": c.against,
+            }
+            for c in checks
+        ],
+        "unchecked": list(unchecked),
+        "margin": round(min((c.margin for c in checks), default=0.0), 4),
+        "min_margin": perception.config.verification.min_margin,
+        "verifier": " + ".join(dict.fromkeys(c.verifier for c in checks)),
+        "target": _target_evidence(target),
+    }
+
+
+def _failed(
+    perception: Perception,
+    text: str,
+    target: FoundObject,
+    checks: list[Check],
+    failed: list[Check],
+    unchecked: list[str],
+) -> SkillFailure:
+    need = perception.config.verification.min_margin
+    parts = []
+    hints: list[str] = []
+    for c in failed:
+        other = c.probability - c.margin  # the best contrasting score
+        against = f" against '{c.against}' {other:.2f}" if c.against else ""
+        parts.append(f"'{c.words}' {c.probability:.2f}{against} ({c.verifier})")
+        if c.against and len(failed) == 1 and not unchecked and c.words != c.against:
+            if c.verifier.endswith("re-detection"):
+                continue  # another label is another object: never hinted
+            # the same object as it looks ("try query 'red cup'"), when nothing else failed
+            hints.append(f"try query '{c.against}'")
     return SkillFailure(
         FailureCode.VERIFICATION_FAILED,
-        f"'{description}' not confirmed: {result.probability:.2f} against '{alt}' "
-        f"{alt_score:.2f} (needs a margin of {perception.config.verification.min_margin:.2f})",
-        evidence={
-            "scores": dict(result.scores),
-            "margin": round(result.margin, 4),
-            "verifier": result.verifier,
-            "target": {
-                "label": target.label,
-                "score": round(target.score, 3),
-                "bbox": [round(v, 1) for v in target.bbox],
-            },
-        },
-        hints=(f"try query '{alt}'", "look from another angle or under better light"),
+        f"'{text}' not confirmed: {'; '.join(parts)} (needs a margin of {need:.2f})",
+        evidence=_evidence(perception, target, checks, unchecked),
+        hints=(*hints, "look from another angle or under better light"),
+    )
+
+
+def _unavailable(
+    perception: Perception,
+    text: str,
+    target: FoundObject,
+    checks: list[Check],
+    unchecked: list[str],
+) -> SkillFailure:
+    held = ", ".join(f"'{c.words}'" for c in checks)
+    return SkillFailure(
+        FailureCode.BACKEND_UNAVAILABLE,
+        f"'{text}' cannot be fully verified: no configured verifier checks "
+        f"{', '.join(unchecked)}" + (f" ({held} held)" if held else ""),
+        evidence=_evidence(perception, target, checks, unchecked),
+        hints=(
+            "enable the clip_onnx verifier to check other attributes",
+            "verify only what the configured verifiers check: colours, and nouns the "
+            "detector has a label for",
+            "selectors and relations ('largest', 'left of the laptop') are resolved by "
+            "find_object / ground_query, not by verifying one object",
+        ),
     )

@@ -46,7 +46,7 @@ from ..skills.find_object import find_object
 from ..skills.ground_query import ground_query
 from ..skills.localize_pose import Localization, base_transform, localize_pose
 from ..skills.propose_grasp import propose_grasp
-from ..skills.verify_object import verify_object
+from ..skills.verify_object import object_description, verify_object
 from ..timing import Timings
 from ..types import Frame
 
@@ -206,7 +206,13 @@ class GroundQuery(FindObject):
 
 
 class VerifyObject(SkillBehaviour):
-    """Verify ``target`` against ``description`` (default: the query); writes ``verification``."""
+    """Verify ``target`` against ``description``; writes ``verification``.
+
+    Without a ``description`` the leaf verifies what the query says the object
+    is — its colours and attributes, and its noun by re-detection ("the red mug
+    on the left" → "red mug"); finding resolved the selector and the relation.
+    A target that a relaxed find picked under another label fails here.
+    """
 
     reads = ("frame", "target")
     optional_reads = ("query",)
@@ -220,11 +226,15 @@ class VerifyObject(SkillBehaviour):
 
     def load(self, perception: Perception) -> None:
         perception.verifier.load()
+        perception.detector.load()  # the noun is checked by re-detection
+        perception.text_matcher.load()
 
     def work(
         self, perception: Perception, inputs: dict[str, Any], timings: Timings
     ) -> dict[str, Any] | SkillFailure:
-        description = self.description or inputs["query"] or inputs["target"].query
+        description = self.description or object_description(
+            inputs["query"] or inputs["target"].query
+        )
         with timings.stage("verify"):
             verdict = verify_object(perception, inputs["frame"], inputs["target"], description)
         return verdict if isinstance(verdict, SkillFailure) else {"verification": verdict}
