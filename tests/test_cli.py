@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import subprocess
@@ -17,12 +18,15 @@ pytestmark = pytest.mark.model
 COFFEE_CUP = [178, 18, 418, 305]
 
 
-def run(*args: str, env: dict[str, str] | None = None) -> tuple[int, dict | None, str]:
+def run(
+    *args: str, env: dict[str, str] | None = None, timeout: float = 120
+) -> tuple[int, dict | None, str]:
     proc = subprocess.run(
         [sys.executable, "-m", "vlaskills", *args],
         capture_output=True,
+        stdin=subprocess.DEVNULL,  # `serve` would otherwise wait for MCP messages
         text=True,
-        timeout=120,
+        timeout=timeout,
         env={**os.environ, **(env or {})},
     )
     assert "Traceback" not in proc.stderr, proc.stderr
@@ -222,6 +226,20 @@ def _bad_cases(tmp: Path, samples: Path) -> dict[str, tuple[list[str], int, str]
             "INVALID_INPUT",
         ),
         "huge query": (["find", image, "--query", "cup " * 200], 2, "INVALID_INPUT"),
+        # read as "any object", these found the coffee cup with ok: true
+        "control characters": (["find", image, "--query", "\x01\x02\x03"], 2, "INVALID_INPUT"),
+        "no noun": (["find", image, "--query", "the"], 2, "INVALID_INPUT"),
+        "no noun, verify": (["verify", image, "--query", "the red one"], 2, "INVALID_INPUT"),
+        "box outside the image": (
+            ["verify", image, "--query", "red cup", "--box=1000,1000,1200,1300"],
+            2,
+            "INVALID_INPUT",
+        ),
+        "infinite box": (
+            ["verify", image, "--query", "cup", "--box=0,0,inf,inf"],
+            2,
+            "INVALID_INPUT",
+        ),
     }
 
 
@@ -242,6 +260,11 @@ def _bad_cases(tmp: Path, samples: Path) -> dict[str, tuple[list[str], int, str]
         "unknown --set key",
         "bad --set value",
         "huge query",
+        "control characters",
+        "no noun",
+        "no noun, verify",
+        "box outside the image",
+        "infinite box",
     ],
 )
 def test_bad_input_is_a_structured_failure(samples: Path, tmp_path: Path, case: str):
@@ -289,3 +312,104 @@ def test_corrupt_model_is_reported_with_the_fix(samples: Path, tmp_path: Path, m
     failure = payload["failure"]
     assert failure["code"] == "BACKEND_UNAVAILABLE" and "sha256" in failure["message"]
     assert "vlaskills models pull ssd_mobilenetv2_oidv4 --force" in failure["hints"][0]
+
+
+def test_verify_passes_only_what_it_checked(samples: Path):
+    image = str(samples / "coffee.png")
+    # a 10x10 box of table top: this passed as "detector label", probability 1, margin 0
+    code, payload, _ = run("verify", image, "--query", "blue giraffe", "--box=0,0,10,10", "--json")
+    assert code == 1 and payload["ok"] is False
+    assert payload["failure"]["code"] in ("VERIFICATION_FAILED", "BACKEND_UNAVAILABLE")
+    assert any("giraffe" in w for w in payload["failure"]["evidence"]["unchecked"])
+    code, payload, _ = run("verify", image, "--query", "blue cup", "--json")
+    assert code == 1 and payload["failure"]["code"] == "VERIFICATION_FAILED"
+    code, payload, _ = run("verify", image, "--query", "red cup", "--json")
+    assert code == 0 and payload["result"]["verification"]["passed"] is True
+    scores = payload["result"]["verification"]["scores"]
+    assert scores["red cup"] > scores["blue cup"] and "Coffee cup (re-detected)" in scores
+    code, payload, _ = run("verify", image, "--query", "mug", "--box=178,18,418,305", "--json")
+    assert code == 0 and payload["result"]["verification"]["passed"] is True
+
+
+def test_verify_prints_a_result_with_one_score(tmp_path: Path):
+    from skimage import data
+
+    image = tmp_path / "chelsea.png"
+    cv2.imwrite(str(image), data.chelsea()[:, :, ::-1])  # was BACKEND_ERROR StopIteration
+    proc = subprocess.run(
+        [sys.executable, "-m", "vlaskills", "verify", str(image), "--query", "the cat"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("verified 'the cat' on Cat") and "re-detection" in proc.stdout
+
+
+def _special_files(tmp: Path) -> dict[str, Path]:
+    fifo = tmp / "camera.fifo"
+    os.mkfifo(fifo)
+    huge = tmp / "huge.png"
+    with huge.open("wb") as handle:  # sparse: no disk is used
+        handle.truncate(128 * 1024 * 1024 + 1)
+    return {"fifo": fifo, "huge": huge, "zero": Path("/dev/zero")}
+
+
+@pytest.mark.parametrize(
+    ("where", "special"),
+    [
+        ("image", "fifo"),
+        ("image", "zero"),
+        ("image", "huge"),
+        ("depth", "fifo"),
+        ("config", "fifo"),
+        ("config", "zero"),
+        ("tree spec", "fifo"),
+        ("tree image", "fifo"),
+    ],
+)
+def test_special_files_are_refused_not_read(samples: Path, tmp_path: Path, where, special):
+    path = str(_special_files(tmp_path)[special])
+    image, spec = str(samples / "coffee.png"), "config/trees/grasp_object.yaml"
+    args = {
+        "image": ["find", path, "--query", "cup"],
+        "depth": ["find", image, "--query", "cup", "--depth", path, "--intrinsics", "5,5,3,2"],
+        "config": ["find", image, "--query", "cup", "--config", path],
+        "tree spec": ["tree", "run", path, "--image", image, "--query", "cup"],
+        "tree image": ["tree", "run", spec, "--image", path, "--query", "cup"],
+    }[where]
+    code, payload, _ = run(*args, "--json", timeout=60)  # a blocked read was a hang
+    assert code == 2 and payload["failure"]["code"] == "INVALID_INPUT"
+    assert path in payload["failure"]["message"]
+    if special == "huge":  # refused by its size, before a byte is read
+        assert "at most 134217728" in payload["failure"]["message"]
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf"])
+def test_serve_call_timeout_must_be_positive(value: str):
+    code, payload, _ = run("serve", f"--call-timeout={value}", "--json", timeout=60)
+    assert code == 2 and "--call-timeout" in payload["failure"]["message"]
+
+
+def test_a_reader_that_leaves_early_gets_no_traceback(samples: Path):
+    """`find ... --json | head -c 1`: the JSON (12 kB here, with every weak candidate) is
+    larger than the pipe (shrunk to one 4 kB page), so the write is cut mid-way."""
+    read_end, write_end = os.pipe()
+    fcntl.fcntl(write_end, fcntl.F_SETPIPE_SZ, 4096)
+    lots = [
+        "detector.mobilenet_ssd.candidate_threshold=0.01",
+        "detection.evidence_threshold=0.01",
+        "detection.score_threshold=0.01",
+        "detection.max_detections=100",
+        "segmenter.backend=box",
+    ]
+    command = [sys.executable, "-m", "vlaskills", "find", str(samples / "motorcycle.png")]
+    command += ["--query", "any object", "--json", *[f"--set={s}" for s in lots]]
+    proc = subprocess.Popen(command, stdout=write_end, stderr=subprocess.PIPE, text=True)
+    os.close(write_end)
+    first = os.read(read_end, 1)
+    os.close(read_end)
+    _, stderr = proc.communicate(timeout=120)
+    assert first == b"{"
+    assert "Traceback" not in stderr and "BrokenPipe" not in stderr, stderr
+    assert proc.returncode == 1

@@ -3,7 +3,12 @@
 Exit status: 0 success, 1 a skill failure (structured), 2 a usage error.
 With ``--json`` exactly one JSON object goes to stdout; logs go to stderr.
 No traceback reaches the user: unexpected errors become BACKEND_ERROR
-failures (``-v`` logs the traceback to stderr).
+failures (``-v`` logs the traceback to stderr). When the reader of stdout goes
+away (``vlaskills find ... --json | head -c 1``) the command stops quietly.
+
+Files: images and depth maps are read only when they are regular files of at
+most 128 MiB, configs and tree specs of at most 1 MiB (``vlaskills.io``); a FIFO
+or a device is a usage error, never a read that blocks.
 """
 
 from __future__ import annotations
@@ -11,6 +16,8 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
+import os
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -169,21 +176,68 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
     except UsageError as exc:
-        print(f"{exc}\n{parser.format_usage().strip()}", file=sys.stderr)
-        if "--json" in argv:  # a planner parsing stdout still gets one structured object
-            failure = SkillFailure(FailureCode.INVALID_INPUT, str(exc), hints=("see --help",))
-            command = argv[0] if argv else ""
-            print(
-                json.dumps(
-                    {
-                        "ok": False,
-                        "skill": SKILL_OF.get(command, command),
-                        "failure": failure.to_json(),
-                    }
-                )
-            )
-        return EXIT_USAGE
+        return _usage_failure(parser, argv, exc)
+    try:
+        check_numbers(args)
+    except UsageError as exc:
+        return _usage_failure(parser, argv, exc)
     configure_logging(args.verbose)
+    try:
+        return _run(args)
+    except BrokenPipeError:
+        # the reader left (`| head -c 1`): nothing more to say, and nowhere to say it
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # the exit-time flush must not fail again
+        os.close(devnull)
+        return EXIT_FAILURE
+
+
+# Numeric options and their valid ranges: (attribute, lowest, highest, lowest included).
+# A NaN or inf, or a value outside, is a usage error before anything runs.
+NUMBER_RANGES: dict[str, tuple[float, float, bool]] = {
+    "call_timeout": (0.0, 86_400.0, False),  # serve: seconds per call; 0 would time out all
+    "timeout": (0.0, 86_400.0, False),  # tree run: seconds
+    "depth_scale": (0.0, 1_000.0, False),  # metres per depth unit
+    "max_opening": (0.0, 10.0, True),  # grasp: metres; 0 takes the config's
+    "repeat": (1.0, 100_000.0, True),  # bench: timed runs
+}
+
+
+def check_numbers(args: argparse.Namespace) -> None:
+    """UsageError naming the option when a numeric option is NaN, infinite or out of range."""
+    for name, (low, high, low_ok) in NUMBER_RANGES.items():
+        value = getattr(args, name, None)
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            continue
+        inside = math.isfinite(value) and (low <= value if low_ok else low < value)
+        if not inside or value > high:
+            bound = f"{'>=' if low_ok else '>'} {low:g}"
+            option = "--" + name.replace("_", "-")
+            raise UsageError(f"{option}: expected a number {bound} and <= {high:g}, got {value}")
+    config = getattr(args, "config", None)
+    if config:
+        from .io import check_text_file
+
+        try:
+            check_text_file(config, "config")
+        except InputError as exc:
+            raise UsageError(f"--config: {exc.message}") from exc
+
+
+def _usage_failure(parser: argparse.ArgumentParser, argv: list[str], exc: Exception) -> int:
+    print(f"{exc}\n{parser.format_usage().strip()}", file=sys.stderr)
+    if "--json" in argv:  # a planner parsing stdout still gets one structured object
+        failure = SkillFailure(FailureCode.INVALID_INPUT, str(exc), hints=("see --help",))
+        command = argv[0] if argv else ""
+        print(
+            json.dumps(
+                {"ok": False, "skill": SKILL_OF.get(command, command), "failure": failure.to_json()}
+            )
+        )
+    return EXIT_USAGE
+
+
+def _run(args: argparse.Namespace) -> int:
     handlers: dict[str, Callable[[argparse.Namespace], int]] = {
         "find": commands.find,
         "localize": commands.localize,
@@ -201,7 +255,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     handlers.update(ROS_HANDLERS)
     skill = SKILL_OF.get(args.command, args.command)
     try:
-        return handlers[args.command](args)
+        status = handlers[args.command](args)
+        sys.stdout.flush()  # a reader that left shows here, not at interpreter exit
+        return status
+    except BrokenPipeError:
+        raise
     except (ConfigError, InputError) as exc:
         return report(args, skill, exc.to_failure(), EXIT_USAGE)
     except VlaskillsError as exc:

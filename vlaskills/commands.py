@@ -122,8 +122,10 @@ def write_annotation(path: Path, frame: Any, result: Any) -> None:
 
 
 def tree(args: argparse.Namespace) -> int:
+    from .io import check_text_file
     from .tree import build_tree, load_spec
 
+    check_text_file(args.spec, "tree spec")  # a FIFO or /dev/zero would block the YAML read
     spec = load_spec(args.spec)
     if args.tree_command == "show":
         import py_trees

@@ -3,10 +3,18 @@
 Anything a camera or a person may hand us is converted, not refused:
 grayscale, RGBA, palette and 16-bit images become HxWx3 uint8 RGB. What cannot
 be used raises :class:`InputError` with the reason and the fix.
+
+Only regular files are read, and at most ``MAX_FRAME_FILE_BYTES`` (image or
+depth) or ``MAX_TEXT_FILE_BYTES`` (a YAML config or tree spec, see
+:func:`check_text_file`): a FIFO, a device (``/dev/zero``), a socket or a
+directory is INVALID_INPUT, never a read that blocks or fills the memory.
 """
 
 from __future__ import annotations
 
+import io
+import os
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +22,22 @@ import numpy as np
 from .failures import FailureCode, InputError
 from .types import CameraIntrinsics, Frame
 
-__all__ = ["load_frame", "parse_intrinsics", "read_depth", "read_image"]
+__all__ = [
+    "MAX_FRAME_FILE_BYTES",
+    "MAX_TEXT_FILE_BYTES",
+    "check_text_file",
+    "load_frame",
+    "parse_intrinsics",
+    "read_depth",
+    "read_image",
+    "read_regular_file",
+]
+
+# A 4K 16-bit PNG depth map is about 16 MiB and a 4K float32 .npy 32 MiB; 128 MiB leaves
+# room for any camera frame and stops a stray multi-GiB file before it is read.
+MAX_FRAME_FILE_BYTES = 128 * 1024 * 1024
+# Configs and tree specs are a few KiB of YAML.
+MAX_TEXT_FILE_BYTES = 1024 * 1024
 
 
 def read_image(path: str | Path) -> np.ndarray:
@@ -58,10 +81,10 @@ def read_depth(path: str | Path, depth_scale: float = 0.001) -> np.ndarray:
         raise InputError(f"--depth-scale: expected a positive number, got {depth_scale}")
     path = Path(path)
     if path.suffix.lower() == ".npy":
-        _read_bytes(path, "depth")
-        try:
-            depth = np.load(path, allow_pickle=False)
-        except (ValueError, OSError) as exc:
+        data = _read_bytes(path, "depth")
+        try:  # from the bytes already read: the path is opened once, and checked
+            depth = np.load(io.BytesIO(data), allow_pickle=False)
+        except (ValueError, OSError, EOFError) as exc:
             raise InputError(f"{path} is not a readable .npy array: {exc}") from exc
     else:
         import cv2
@@ -135,16 +158,68 @@ def load_frame(
     return Frame(rgb=rgb, depth=depth_m, intrinsics=k, frame_id=frame_id)
 
 
-def _read_bytes(path: str | Path, what: str) -> bytes:
+def read_regular_file(path: str | Path, what: str, max_bytes: int) -> bytes:
+    """The bytes of the regular file ``path``, at most ``max_bytes`` of them.
+
+    A FIFO or a device is refused before anything is read (it is opened
+    non-blocking, then checked), so neither blocks nor streams forever.
+    Raises InputError for a missing, special, oversized or unreadable file.
+    """
     path = Path(path)
     try:
-        data = path.read_bytes()
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except FileNotFoundError:
         raise InputError(f"{what} file {path} does not exist") from None
     except IsADirectoryError:
         raise InputError(f"{what} path {path} is a directory, not a file") from None
     except OSError as exc:
         raise InputError(f"cannot read {what} file {path}: {exc.strerror}") from exc
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise InputError(f"{what} path {path} is a directory, not a file")
+        if not stat.S_ISREG(info.st_mode):
+            raise InputError(
+                f"{what} path {path} is {_kind(info.st_mode)}, not a regular file",
+                hints=["pass a file saved on disk"],
+            )
+        if info.st_size > max_bytes:
+            raise InputError(
+                f"{what} file {path} has {info.st_size} bytes; at most {max_bytes} are read",
+                hints=[f"pass a {what} file under {max_bytes // (1024 * 1024)} MiB"],
+            )
+        os.set_blocking(fd, True)
+        with os.fdopen(fd, "rb", closefd=True) as handle:
+            fd = -1
+            data = handle.read(max_bytes + 1)  # a file that grows while read stops here too
+    except OSError as exc:
+        raise InputError(f"cannot read {what} file {path}: {exc.strerror}") from exc
+    finally:
+        if fd >= 0:
+            os.close(fd)
+    if len(data) > max_bytes:
+        raise InputError(f"{what} file {path} has more than {max_bytes} bytes")
+    return data
+
+
+def check_text_file(path: str | Path, what: str) -> None:
+    """InputError unless ``path`` is a regular file of at most ``MAX_TEXT_FILE_BYTES``
+    (for a config or tree spec that another module then reads)."""
+    read_regular_file(path, what, MAX_TEXT_FILE_BYTES)
+
+
+def _kind(mode: int) -> str:
+    if stat.S_ISFIFO(mode):
+        return "a FIFO (named pipe)"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a plain file"
+
+
+def _read_bytes(path: str | Path, what: str) -> bytes:
+    data = read_regular_file(path, what, MAX_FRAME_FILE_BYTES)
     if not data:
-        raise InputError(f"{what} file {path} is empty")
+        raise InputError(f"{what} file {Path(path)} is empty")
     return data
