@@ -35,7 +35,7 @@ def print_verification(outcome: Any) -> None:
         f"{y2:.0f}]: {v.probability:.2f}, margin {v.margin:.2f} ({v.verifier})"
     )
     for check in v.checks:
-        against = f" over '{check.against}'" if check.against else " (nothing else seen)"
+        against = f" over '{check.against}'" if check.against else ", nothing else seen"
         print(
             f"  {check.words}: {check.probability:.2f}, margin {check.margin:.2f}{against} "
             f"({check.verifier})"

@@ -209,14 +209,15 @@ def verify_object(
         text = validate_description(description)
         box = _box_in_frame(target.bbox, frame)
         parsed = parse_query(text)
-        checks, unchecked = _run_checks(perception, frame, target, box, parsed, alternatives)
+        checks, missing = _run_checks(perception, frame, target, box, parsed, alternatives)
     except VlaskillsError as exc:
         return exc.to_failure({"target": _target_evidence(target)})
+    unchecked = [phrase for _, phrase in missing]
     failed = [c for c in checks if not c.passed]
     if failed:
         return _failed(perception, text, target, checks, failed, unchecked)
-    if unchecked:
-        return _unavailable(perception, text, target, checks, unchecked)
+    if missing:
+        return _unavailable(perception, text, parsed, target, checks, missing)
     if not checks:  # "any object": nothing to check is not a confirmation
         return SkillFailure(
             FailureCode.INVALID_INPUT,
@@ -242,9 +243,10 @@ def _run_checks(
     box: tuple[float, float, float, float],
     parsed: ParsedQuery,
     alternatives: Sequence[str] | None,
-) -> tuple[list[Check], list[str]]:
-    """Every check the description needs, run; and the phrases nothing could check."""
-    unchecked = _selectors(parsed)
+) -> tuple[list[Check], list[tuple[str, str]]]:
+    """Every check the description needs, run; and (kind, phrase) of what nothing could
+    check, kind "selector", "attribute" or "noun"."""
+    unchecked = [("selector", phrase) for phrase in _selectors(parsed)]
     checks: list[Check] = []
     noun = parsed.noun
     category_words, attributes = _split_noun(perception, noun)
@@ -261,7 +263,7 @@ def _run_checks(
         except VlaskillsError as exc:
             if exc.code is not FailureCode.BACKEND_UNAVAILABLE:
                 raise
-            unchecked.extend(f"'{w}'" for w in attributes)
+            unchecked.extend(("attribute", f"'{w}'") for w in attributes)
     elif alternatives and not parsed.colours:
         try:
             checks.append(
@@ -270,11 +272,11 @@ def _run_checks(
         except VlaskillsError as exc:
             if exc.code is not FailureCode.BACKEND_UNAVAILABLE:
                 raise
-            unchecked.append(f"'{noun}' against the alternatives")
+            unchecked.append(("attribute", f"'{noun}' against the alternatives"))
     if category_words:
         category = _category_check(perception, frame, box, category_words)
         if isinstance(category, str):
-            unchecked.append(category)
+            unchecked.append(("noun", category))
         else:
             checks.append(category)
     return checks, unchecked
@@ -520,21 +522,30 @@ def _failed(
 def _unavailable(
     perception: Perception,
     text: str,
+    parsed: ParsedQuery,
     target: FoundObject,
     checks: list[Check],
-    unchecked: list[str],
+    missing: list[tuple[str, str]],
 ) -> SkillFailure:
+    unchecked = [phrase for _, phrase in missing]
+    kinds = {kind for kind, _ in missing}
     held = ", ".join(f"'{c.words}'" for c in checks)
+    hints = []
+    if "attribute" in kinds:
+        hints.append("enable the clip_onnx verifier to check other attributes")
+    if "noun" in kinds:
+        hints.append(
+            f"select a detector with a label for '{parsed.noun}', or enable the clip_onnx verifier"
+        )
+    if "selector" in kinds:
+        hints.append(
+            "selectors and relations ('largest', 'left of the laptop') are resolved by "
+            f"find_object / ground_query; verify '{object_description(text)}' instead"
+        )
     return SkillFailure(
         FailureCode.BACKEND_UNAVAILABLE,
         f"'{text}' cannot be fully verified: no configured verifier checks "
         f"{', '.join(unchecked)}" + (f" ({held} held)" if held else ""),
         evidence=_evidence(perception, target, checks, unchecked),
-        hints=(
-            "enable the clip_onnx verifier to check other attributes",
-            "verify only what the configured verifiers check: colours, and nouns the "
-            "detector has a label for",
-            "selectors and relations ('largest', 'left of the laptop') are resolved by "
-            "find_object / ground_query, not by verifying one object",
-        ),
+        hints=tuple(hints),
     )
