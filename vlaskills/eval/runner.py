@@ -180,7 +180,8 @@ def _detections(case: EvalFrame, perception: Perception) -> DetectionRecord:
             accepts[name] = listed & set(vocabulary)
         else:
             perception.text_matcher.load()
-            accepts[name] = {m.label for m in perception.text_matcher.match(name, vocabulary)}
+            matches = perception.text_matcher.match(name, vocabulary)
+            accepts[name] = {m.label for m in matches if not m.is_weak}  # weak: not the class
     match = match_detections(found.xyxy, found.scores, found.labels, case.objects, accepts)
     matched = dict(match.true_positives)
     missed_known = sum(1 for i in match.missed if accepts.get(case.object(i).label))

@@ -1,19 +1,47 @@
 """Closed-vocabulary text matcher: a user's words → a closed-set detector's labels.
 
-Evidence, strongest first:
+A label is a match only when it names what the query names or a kind of it;
+a label that merely looks like the query ("motorcycle" ~ Bicycle) never is.
+Evidence comes from WordNet through the pulled relation table
+(:mod:`vlaskills.perception.lexicon`, model ``wordnet_lexicon``) and the
+reviewed label table (:mod:`vlaskills.perception.label_overrides`):
 
-1. exact: the query equals a label after :func:`normalise` (case, articles,
-   plurals, punctuation). If the whole query does not match, its head noun is
-   tried: the words before a preposition, then shorter and shorter tails
-   ("the red mug on the desk" → "red mug" → "mug").
-2. synonym: the same phrase is in :data:`SYNONYMS` ("mug" → Mug and Coffee cup).
-3. embedding: MiniLM cosine similarity between the query and each label
-   written as ``LABEL_TEMPLATE``; labels at or above the threshold, and within
-   ``margin`` of the best match, qualify.
+==========  ==============================  =====================================
+relation    example                         what the matcher returns
+==========  ==============================  =====================================
+same        "sofa" → couch, "mugs" → Mug    a match, method "exact" / "synonym"
+hyponym     "animal" → cat, dog             a match, method "hyponym"
+hypernym    "motorcycle" → Vehicle          weak (method "hypernym", is_weak):
+                                            evidence that needs confirmation
+related     "motorcycle" → bicycle          never a match: :attr:`LabelLookup.related`
+==========  ==============================  =====================================
 
-Exact and synonym matches have similarity 1.0, so once one is found an
-embedding match must reach ``1 - margin`` to join it: the lexical answer is
-not diluted by look-alike labels ("coffee table" is a Table, not a Coffee cup).
+The query's head noun is found as before: the whole phrase, then the words
+before a preposition and their shorter tails ("the red mug on the desk" →
+"red mug" → "mug"); the first phrase that is a label or a WordNet noun decides.
+
+An ambiguous word — two of its senses name different labels, "bike" with both
+bicycle and motorcycle — is reported in :attr:`LabelLookup.ambiguous` (the
+labels of each sense), and :attr:`LabelLookup.senses` says which WordNet sense
+each match came through, so a skill can answer AMBIGUOUS.
+
+Generic and shape labels ("object", "cylinder": ``GENERIC_LABELS``) match only
+when the query says their word; never as a kind of a specific noun.
+
+Embedding similarity (all-MiniLM-L6-v2, cosine to ``LABEL_TEMPLATE``) is the
+last resort, and only for a query none of whose head phrases WordNet knows
+("macbook"): for a word WordNet knows, its silence means "unrelated", and
+similar wording would be exactly the swap this module exists to prevent. Even
+then an embedding match is refused when another label within ``margin`` of the
+best one is its sibling or cousin in WordNet: two related labels that score
+alike ("ebike" ~ motorcycle 0.46 and bicycle 0.44) are exactly what a sentence
+embedding cannot tell apart, so both become "similar" evidence instead; only
+labels that are the same as the best one (or a kind of it) may join it.
+Generic, shape and container labels (Box) never come from the embedding.
+What stays unsafe: an unknown word whose right label is missing from the
+vocabulary can still be matched to the one similar label that is there; its
+method says "embedding" so a caller can ask
+for confirmation.
 """
 
 from __future__ import annotations
@@ -22,63 +50,32 @@ import functools
 import re
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..failures import ModelMissingError
 from ..hookspecs import hookimpl
 from ..models import ModelStore
+from ..perception import label_overrides as overrides
+from ..perception.lexicon import LabelRelation, Lexicon, Relation
 from ..types import TextMatch
 from .minilm import SentenceEncoder
 
-__all__ = ["SYNONYMS", "MiniLMTextMatcher", "MiniLMTextMatcherParams", "normalise"]
+__all__ = [
+    "LabelLookup",
+    "MiniLMTextMatcher",
+    "MiniLMTextMatcherParams",
+    "RelatedLabel",
+    "normalise",
+]
 
 # Measured on 39 paraphrase queries vs 41 unrelated ones over a 23-label Open
 # Images vocabulary: the photo template separates them best (AUC 0.976 vs 0.966
 # for the bare label; unrelated queries top out at 0.38-0.41 instead of 0.55-0.69).
 LABEL_TEMPLATE = "a photo of a {label}"
-
-# Phrase → labels it may mean; keys are normalised on import, and labels absent
-# from the detector's vocabulary are skipped. For words the embedding scores
-# too low (carton 0.27, woman 0.40) and for overlapping classes a detector
-# confuses (a mug is often boxed as "Coffee cup", a car as "Vehicle").
-SYNONYMS: Mapping[str, tuple[str, ...]] = {
-    "cup": ("Mug", "Coffee cup"),
-    "mug": ("Mug", "Coffee cup"),
-    "teacup": ("Coffee cup", "Mug"),
-    "coffee mug": ("Mug", "Coffee cup"),
-    "coffee cup": ("Coffee cup", "Mug"),
-    "carton": ("Box",),
-    "package": ("Box",),
-    "parcel": ("Box",),
-    "cardboard box": ("Box",),
-    "water bottle": ("Bottle",),
-    "flask": ("Bottle",),
-    "sneaker": ("Footwear",),
-    "shoe": ("Footwear",),
-    "boot": ("Footwear",),
-    "high heel": ("Footwear",),
-    "monitor": ("Computer monitor",),
-    "screen": ("Computer monitor",),
-    "display": ("Computer monitor",),
-    "mouse": ("Computer mouse",),
-    "laptop computer": ("Laptop",),
-    "notebook computer": ("Laptop",),
-    "human": ("Person",),
-    "man": ("Person",),
-    "men": ("Person",),
-    "woman": ("Person",),
-    "women": ("Person",),
-    "people": ("Person",),
-    "child": ("Person",),
-    "bike": ("Bicycle",),
-    "exercise bike": ("Stationary bicycle",),
-    "car": ("Vehicle",),
-    "truck": ("Vehicle",),
-    "cow": ("Cattle",),
-}
 
 _ARTICLES = frozenset({"the", "a", "an", "any", "some"})
 # A phrase's head noun comes before these: "cup of coffee", "the mug on the desk".
@@ -87,6 +84,7 @@ _PREPOSITIONS = frozenset(
 )
 _MAX_CACHED_VOCABULARIES = 8
 _MAX_CACHED_QUERIES = 256
+_KIND_OF = (Relation.SAME, Relation.HYPONYM, Relation.HYPERNYM)
 
 
 def _singular(word: str) -> str:
@@ -105,13 +103,10 @@ def normalise(text: str) -> str:
     return " ".join(_singular(w) for w in words if w not in _ARTICLES)
 
 
-_SYNONYM_INDEX: dict[str, tuple[str, ...]] = {normalise(k): v for k, v in SYNONYMS.items()}
-
-
-def _head_phrases(normalised: str) -> list[str]:
-    """The whole phrase, then the words before a preposition and their tails."""
-    words = normalised.split()
-    phrases = [normalised] if normalised else []
+def _head_phrases(text: str) -> list[str]:
+    """The whole phrase, then the words before a preposition and their tails (unsingularised)."""
+    words = [w for w in re.findall(r"[a-z0-9]+", text.lower()) if w not in _ARTICLES]
+    phrases = [" ".join(words)] if words else []
     cut = next((i for i, w in enumerate(words) if w in _PREPOSITIONS), len(words))
     head = words[:cut] if cut > 0 else words
     phrases += [" ".join(head[i:]) for i in range(len(head))]
@@ -119,19 +114,61 @@ def _head_phrases(normalised: str) -> list[str]:
 
 
 @dataclass(frozen=True)
+class RelatedLabel:
+    """A label that names a different thing than the query: a substitute at most.
+
+    relation: "related" (a sibling or cousin in WordNet, ``steps`` apart through
+    their common ancestor) or "similar" (embedding look-alike of a word WordNet
+    does not know; ``steps`` is -1 and ``cosine`` says how alike).
+    """
+
+    label: str
+    relation: str
+    steps: int
+    cosine: float | None = None
+
+
+@dataclass(frozen=True)
+class LabelLookup:
+    """Everything the matcher knows about a query against one vocabulary.
+
+    matches: the labels the query means, best first (never weak, never related);
+    weak: more general labels ("motorcycle" → Vehicle), closest first;
+    related: different things, closest first (lexical closeness, not score);
+    senses: label → the query word's WordNet sense (1-based) the match or weak
+    candidate came through; ambiguous: when two senses of the query name
+    different labels, one tuple of labels per sense ("bike": (motorcycle,),
+    (bicycle,)), else empty; phrase: the head phrase that was read ("" when
+    none); known: WordNet (or the vocabulary) knows that phrase.
+    """
+
+    query: str
+    phrase: str
+    matches: tuple[TextMatch, ...]
+    weak: tuple[TextMatch, ...] = ()
+    related: tuple[RelatedLabel, ...] = ()
+    senses: Mapping[str, int] = field(default_factory=dict)
+    ambiguous: tuple[tuple[str, ...], ...] = ()
+    known: bool = True
+
+    def sense_of(self, label: str) -> int | None:
+        return self.senses.get(label)
+
+
+@dataclass(frozen=True)
 class MiniLMTextMatcherParams:
     # Cosine to LABEL_TEMPLATE, on the measurements above: unrelated queries
     # peak at 0.41 (sofa → Chair) apart from horse/sheep → Cattle (0.45/0.51),
     # and 87% of the paraphrases' right labels reach 0.45 (kitten → Cat 0.52,
-    # truck → Vehicle 0.48; novel → Book 0.43 does not). Balanced accuracy on
-    # that set peaks at 0.39, but within 0.01 of unrelated words (traffic light
-    # 0.385), so it would not carry over; synonyms cover low-scoring words.
+    # truck → Vehicle 0.48; novel → Book 0.43 does not). Only words WordNet does
+    # not know reach the embedding now; the threshold still bounds them.
     similarity_threshold: float = 0.45
-    max_labels: int = 3  # at most this many labels per query
-    # Embedding matches further than this below the best match are dropped:
-    # "a laptop computer" ranks Laptop 0.74, then Computer monitor 0.52.
+    max_labels: int = 3  # at most this many embedding matches (lexical ones are all kept)
+    # Embedding labels further than this below the best are dropped; a *different*
+    # label within it makes the best one unsafe (see the module docstring).
     margin: float = 0.15
     model: str = "all_minilm_l6_v2"  # model-registry name of the sentence encoder
+    lexicon: str = "wordnet_lexicon"  # model-registry name of the WordNet relation table
 
     def __post_init__(self) -> None:
         if not -1.0 <= self.similarity_threshold <= 1.0:
@@ -145,65 +182,154 @@ class MiniLMTextMatcherParams:
             raise ValueError(f"margin: expected a cosine gap in [0, 2], got {self.margin}")
         if not self.model:
             raise ValueError("model: expected a model name, got ''")
+        if not self.lexicon:
+            raise ValueError("lexicon: expected a model name, got ''")
 
 
 class MiniLMTextMatcher:
-    """Implements :class:`vlaskills.backends.TextMatcher` with all-MiniLM-L6-v2.
+    """Implements :class:`vlaskills.backends.TextMatcher`: WordNet relations, MiniLM last.
 
-    Construction is cheap; ``load()`` (or the first ``match``) loads the encoder.
-    Label embeddings are cached per vocabulary.
+    Construction is cheap; ``load()`` (or the first ``match``) loads the
+    relation table and the encoder. ``model_dir`` is the model store, or the
+    MiniLM folder (the lexicon is then its sibling folder in the same cache,
+    unless ``lexicon_dir`` says otherwise).
     """
 
-    def __init__(self, params: MiniLMTextMatcherParams, model_dir: Path | ModelStore) -> None:
+    def __init__(
+        self,
+        params: MiniLMTextMatcherParams,
+        model_dir: Path | ModelStore,
+        lexicon_dir: Path | None = None,
+    ) -> None:
         self.params = params
         # from the registry a ModelStore arrives: the model is verified (sha256) on load
         self._store = model_dir if isinstance(model_dir, ModelStore) else None
         folder = self._store.folder(params.model) if self._store else Path(model_dir)  # type: ignore[arg-type]
+        if lexicon_dir is None:
+            lexicon_dir = (
+                self._store.folder(params.lexicon)
+                if self._store
+                else folder.parent / params.lexicon
+            )
         self._encoder = SentenceEncoder(folder, name=params.model)
+        self._lexicon = Lexicon(lexicon_dir)
         self._cache: OrderedDict[tuple[str, ...], np.ndarray] = OrderedDict()
         self._queries: OrderedDict[str, np.ndarray] = OrderedDict()
+        self._lookups: OrderedDict[tuple[str, tuple[str, ...]], LabelLookup] = OrderedDict()
 
     def load(self) -> None:
+        self._load_lexicon()
+        self._load_encoder()
+
+    def _load_lexicon(self) -> None:
+        if self._store is not None:
+            self._store.require(self.params.lexicon)
+        elif not (self._lexicon.folder / "lexicon.json").is_file():
+            raise ModelMissingError(
+                f"model '{self.params.lexicon}' is not in {self._lexicon.folder}; "
+                f"run: vlaskills models pull {self.params.lexicon}",
+                hints=[f"run: vlaskills models pull {self.params.lexicon}"],
+            )
+        self._lexicon.load()
+
+    def _load_encoder(self) -> None:
         if self._store is not None and not self._encoder.loaded:
             self._store.require(self.params.model)
         self._encoder.load()
 
-    def match(self, query: str, vocabulary: Sequence[str]) -> tuple[TextMatch, ...]:
-        """Every label the query may mean, best first (at most ``max_labels``).
+    @property
+    def lexicon(self) -> Lexicon:
+        return self._lexicon
 
-        Each match carries the same ``alternatives``: up to 3 (label, cosine)
-        pairs, best first, of the labels that did not make it.
+    def match(self, query: str, vocabulary: Sequence[str]) -> tuple[TextMatch, ...]:
+        """The labels the query means, best first, then the weak (more general) ones.
+
+        Weak candidates have ``is_weak``: evidence that needs confirmation, never
+        an answer alone. Related labels are not here: see :meth:`related`.
         """
+        found = self.lookup(query, vocabulary)
+        return found.matches + found.weak
+
+    def related(self, query: str, vocabulary: Sequence[str]) -> tuple[RelatedLabel, ...]:
+        """Labels that name a different thing than the query, closest first."""
+        return self.lookup(query, vocabulary).related
+
+    def lookup(self, query: str, vocabulary: Sequence[str]) -> LabelLookup:
+        """Matches, weak candidates, related labels and ambiguity of ``query``."""
         text = query.strip()
         if not text:
             raise ValueError(f"query: expected some words, got {query!r}")
         labels = tuple(dict.fromkeys(vocabulary))
         if not labels:
-            return ()
+            return LabelLookup(query, "", ())
+        key = (text, labels)
+        cached = self._lookups.get(key)
+        if cached is None:
+            self._load_lexicon()
+            cached = self._lookup(query, text, labels)
+            self._lookups[key] = cached
+            if len(self._lookups) > _MAX_CACHED_QUERIES:
+                self._lookups.popitem(last=False)
+        else:
+            self._lookups.move_to_end(key)
+        return cached
+
+    def _lookup(self, query: str, text: str, labels: tuple[str, ...]) -> LabelLookup:
+        by_norm = _normalised_labels(labels)
+        for phrase in _head_phrases(text):
+            exact = by_norm.get(normalise(phrase), ())
+            lemma = self._lexicon.lemma(phrase)
+            if not exact and lemma is None:
+                continue
+            if lemma is not None:
+                relations = self._lexicon.relations(lemma, labels)
+            else:  # a label WordNet has no lemma for ("High heels"): its label relations
+                relations = self._lexicon.label_relations(exact[0], labels)
+            return _assemble(query, phrase, exact, relations, labels, self._lexicon)
+        return self._embedding_lookup(query, text, labels)
+
+    def _embedding_lookup(self, query: str, text: str, labels: tuple[str, ...]) -> LabelLookup:
+        """The last resort, for words WordNet does not know (see the module docstring)."""
         ranked = self.ranked(text, labels)
-        cosine_of = dict(ranked)
-        # Exact first, then synonyms by cosine: "cup of coffee" → Coffee cup before Mug.
-        lexical = sorted(
-            _lexical(text, labels), key=lambda hit: (hit[1] != "exact", -cosine_of[hit[0]])
-        )
-        chosen: dict[str, tuple[float, str]] = {label: (1.0, method) for label, method in lexical}
-        best = 1.0 if chosen else ranked[0][1]
-        floor = max(self.params.similarity_threshold, best - self.params.margin)
-        for label, cosine in ranked:
-            if cosine >= floor and label not in chosen:
-                chosen[label] = (cosine, "embedding")
-        kept = list(chosen.items())[: self.params.max_labels]
+        allowed = [
+            (label, c)
+            for label, c in ranked
+            if overrides.label_key(label) not in overrides.EMBEDDING_EXCLUDED
+        ]
+        if not allowed or allowed[0][1] < self.params.similarity_threshold:
+            return LabelLookup(query, "", (), known=False)
+        best, best_cosine = allowed[0]
+        close = [(label, c) for label, c in allowed[1:] if c >= best_cosine - self.params.margin]
+        same = [(label, c) for label, c in close if self._kind_of(best, label)]
+        different = [
+            (label, c)
+            for label, c in close
+            if self._lexicon.label_relation(best, label) is Relation.RELATED
+        ]
+        if different:  # siblings the embedding cannot tell apart: none is safe
+            similar = [(best, best_cosine), *close]
+            return LabelLookup(
+                query,
+                "",
+                (),
+                related=tuple(RelatedLabel(label, "similar", -1, c) for label, c in similar),
+                known=False,
+            )
+        kept = (
+            [(best, best_cosine)] + [x for x in same if x[1] >= self.params.similarity_threshold]
+        )[: self.params.max_labels]
         names = {label for label, _ in kept}
         alternatives = tuple((label, c) for label, c in ranked if label not in names)[:3]
-        return tuple(
-            TextMatch(query, label, similarity, method, alternatives)
-            for label, (similarity, method) in kept
-        )
+        matches = tuple(TextMatch(query, label, c, "embedding", alternatives) for label, c in kept)
+        return LabelLookup(query, "", matches, known=False)
+
+    def _kind_of(self, a: str, b: str) -> bool:
+        return self._lexicon.label_relation(a, b) in _KIND_OF
 
     def ranked(self, query: str, vocabulary: Sequence[str]) -> tuple[tuple[str, float], ...]:
         """Every label with its embedding cosine to ``query``, best first.
 
-        Also what a caller can show when ``match`` found nothing.
+        Wording similarity only, not meaning: for display, never for matching.
         """
         labels = tuple(dict.fromkeys(vocabulary))
         if not labels:
@@ -217,7 +343,7 @@ class MiniLMTextMatcher:
         """A robot asks for the same thing frame after frame: remember recent queries."""
         vec = self._queries.get(query)
         if vec is None:
-            self.load()
+            self._load_encoder()
             vec = self._encoder.encode([query])[0]
             self._queries[query] = vec
             if len(self._queries) > _MAX_CACHED_QUERIES:
@@ -231,7 +357,7 @@ class MiniLMTextMatcher:
         cached = self._cache.get(labels)
         if cached is None:
             texts = [LABEL_TEMPLATE.format(label=label.lower()) for label in labels]
-            self.load()
+            self._load_encoder()
             cached = self._encoder.encode(texts)
             self._cache[labels] = cached
             if len(self._cache) > _MAX_CACHED_VOCABULARIES:
@@ -241,26 +367,76 @@ class MiniLMTextMatcher:
         return cached
 
 
+_ORDER = {Relation.SAME: 0, Relation.HYPONYM: 1, Relation.HYPERNYM: 2, Relation.RELATED: 3}
+
+
+def _assemble(
+    query: str,
+    phrase: str,
+    exact: tuple[str, ...],
+    relations: list[LabelRelation],
+    labels: tuple[str, ...],
+    lexicon: Lexicon,
+) -> LabelLookup:
+    """Sort one phrase's relations into matches, weak candidates and related labels."""
+    position = {label: i for i, label in enumerate(labels)}
+    relations = sorted(relations, key=lambda r: (_ORDER[r.relation], r.steps, position[r.label]))
+    matches: list[TextMatch] = []
+    weak: list[TextMatch] = []
+    related: list[RelatedLabel] = []
+    senses: dict[str, int] = {}
+    matches += [TextMatch(query, label, 1.0, "exact") for label in exact]
+    for r in relations:
+        if r.label in exact:
+            senses[r.label] = r.sense
+            continue
+        generic = overrides.label_key(r.label) in overrides.GENERIC_LABELS
+        if r.relation is Relation.SAME and not generic:
+            matches.append(TextMatch(query, r.label, 1.0, "synonym"))
+        elif r.relation is Relation.HYPONYM and not generic:
+            matches.append(TextMatch(query, r.label, 1.0, "hyponym"))
+        elif r.relation in (Relation.HYPERNYM, Relation.SAME, Relation.HYPONYM):
+            weak.append(TextMatch(query, r.label, 1.0, "hypernym"))
+        else:
+            related.append(RelatedLabel(r.label, "related", r.steps))
+            continue
+        senses[r.label] = r.sense
+    return LabelLookup(
+        query,
+        phrase,
+        tuple(matches),
+        tuple(weak),
+        tuple(related),
+        senses,
+        _ambiguity(matches, senses, lexicon),
+    )
+
+
+def _ambiguity(
+    matches: list[TextMatch], senses: Mapping[str, int], lexicon: Lexicon
+) -> tuple[tuple[str, ...], ...]:
+    """Label groups per sense, when two senses' labels are different things ("bike")."""
+    groups: dict[int, list[str]] = {}
+    for m in matches:
+        if m.label in senses:
+            groups.setdefault(senses[m.label], []).append(m.label)
+    if len(groups) < 2:
+        return ()
+    ordered = [tuple(groups[s]) for s in sorted(groups)]
+    for i, first in enumerate(ordered):
+        for second in ordered[i + 1 :]:
+            if any(lexicon.label_relation(a, b) not in _KIND_OF for a in first for b in second):
+                return tuple(ordered)
+    return ()
+
+
 @functools.lru_cache(maxsize=_MAX_CACHED_VOCABULARIES)
-def _normalised_labels(labels: tuple[str, ...]) -> dict[str, str]:
-    """normalised label → label, once per vocabulary (every query would redo it)."""
-    return {normalise(label): label for label in labels}
-
-
-def _lexical(query: str, labels: tuple[str, ...]) -> list[tuple[str, str]]:
-    """(label, "exact" | "synonym") pairs for the first head phrase that has any."""
-    by_norm = _normalised_labels(labels)
-    for phrase in _head_phrases(normalise(query)):
-        hits: dict[str, str] = {}
-        if phrase in by_norm:
-            hits[by_norm[phrase]] = "exact"
-        for target in _SYNONYM_INDEX.get(phrase, ()):
-            label = by_norm.get(normalise(target))
-            if label is not None and label not in hits:
-                hits[label] = "synonym"
-        if hits:
-            return list(hits.items())
-    return []
+def _normalised_labels(labels: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
+    """normalised label → labels, once per vocabulary (a fused one may hold "Cat" and "cat")."""
+    out: dict[str, tuple[str, ...]] = {}
+    for label in labels:
+        out[normalise(label)] = (*out.get(normalise(label), ()), label)
+    return out
 
 
 @hookimpl
@@ -269,6 +445,7 @@ def register_text_matchers(register: Any) -> None:
         "minilm",
         MiniLMTextMatcher,
         params=MiniLMTextMatcherParams,
-        models=("all_minilm_l6_v2",),
-        description="exact → synonym → all-MiniLM-L6-v2 similarity onto closed labels",
+        models=("wordnet_lexicon", "all_minilm_l6_v2"),
+        description="exact → WordNet same/kind-of (reviewed label table) → "
+        "all-MiniLM-L6-v2 for unknown words; related labels never match",
     )

@@ -13,6 +13,7 @@ is there but below the threshold.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,6 +26,9 @@ from ..perception.query_parser import parse_query
 from ..runtime import Perception
 from ..timing import Timings
 from ..types import Detections, Frame, Pose6D, TextMatch
+
+if TYPE_CHECKING:
+    from ..perception_plugins.text_matcher import LabelLookup
 from .results import FindResult, FoundObject
 
 __all__ = ["Detected", "FindResult", "FoundObject", "detect_noun", "find_object", "validate_query"]
@@ -86,6 +90,8 @@ class Detected:
     matches: tuple[TextMatch, ...]  # the labels the noun may mean
     relevant: Detections  # matching labels above the evidence threshold
     strong: Detections  # matching labels above the score threshold, one box per object
+    # the text matcher's full answer (weak, related, ambiguous), when it gives one
+    lookup: LabelLookup | None = None
 
 
 def detect_noun(
@@ -106,6 +112,7 @@ def detect_noun(
         detector.load()
     vocabulary = detector.vocabulary
     matches: tuple[TextMatch, ...] = ()
+    lookup: LabelLookup | None = None
     if vocabulary is None:  # open vocabulary: the detector reads the noun itself
         raw = detector.detect(frame.rgb, prompts=[noun], timings=timings)
         wanted = set(raw.labels)
@@ -117,17 +124,22 @@ def detect_noun(
                 matches = tuple(TextMatch(noun, v, 1.0, "any") for v in vocabulary)
             else:
                 perception.text_matcher.load()
-                matches = perception.text_matcher.match(noun, vocabulary)
-        wanted = {m.label for m in matches}
+                lookup = _label_lookup(perception, noun, vocabulary)
+                if lookup is not None:
+                    matches = lookup.matches + lookup.weak  # what match() returns
+                else:
+                    matches = perception.text_matcher.match(noun, vocabulary)
+        wanted = {m.label for m in matches if not m.is_weak}
     with timings.stage("select"):
         seen = select(raw, config.evidence_threshold, config.nms_iou, config.max_detections)
-        if vocabulary is not None and not matches:
-            return _no_label_failure(noun, vocabulary, seen)
+        if vocabulary is not None and all(m.is_weak for m in matches):
+            # only more general labels (or none): the detector has no label for the noun
+            return _no_label_failure(noun, vocabulary, seen, lookup, matches)
         relevant = seen[np.array([label in wanted for label in seen.labels], dtype=bool)]
         strong = relevant[relevant.scores >= config.score_threshold]
         # one object may score as several matching labels (Mug and Coffee cup): keep the best
         strong = strong[nms(strong.xyxy, strong.scores, config.nms_iou)]
-    return Detected(noun, raw, seen, matches, relevant, strong)
+    return Detected(noun, raw, seen, matches, relevant, strong, lookup)
 
 
 def locate(
@@ -190,6 +202,8 @@ def find_object(
     if len(detected.strong) == 0:
         return miss_failure(query, detected, perception.config)
     strong = detected.strong
+    if failure := sense_ambiguity(query, detected):
+        return failure
     if parsed.quantifier == "the" and is_tie(strong.scores, perception.config):
         return ambiguous_failure(query, parsed.noun, seen_evidence(strong))
     # only the target gets a pose: candidates are alternatives, not destinations
@@ -293,31 +307,160 @@ def _seen_summary(seen: Detections) -> str:
     return ", ".join(f"{seen.labels[i]} {seen.scores[i]:.2f}" for i in range(min(len(seen), 4)))
 
 
-def _try_hints(seen: Detections, limit: int = 3) -> list[str]:
-    labels = list(dict.fromkeys(seen.labels))[:limit]
-    return [f"try query '{label.lower()}'" for label in labels]
+def _label_lookup(
+    perception: Perception, noun: str, vocabulary: tuple[str, ...]
+) -> LabelLookup | None:
+    """The matcher's weak / related / ambiguous answer, if it gives one (``lookup``)."""
+    lookup = getattr(perception.text_matcher, "lookup", None)
+    return lookup(noun, vocabulary) if callable(lookup) else None
 
 
-def _no_label_failure(query: str, vocabulary: tuple[str, ...], seen: Detections) -> SkillFailure:
+def _weak_labels(matches: tuple[TextMatch, ...]) -> list[str]:
+    return [m.label for m in matches if m.is_weak]
+
+
+def _try_hints(
+    query: str,
+    seen: Detections,
+    matches: tuple[TextMatch, ...] = (),
+    lookup: LabelLookup | None = None,
+    limit: int = 3,
+) -> list[str]:
+    """Substitutes and confirmations for what is in view; never a label that is not.
+
+    A substitute is a different object than the query names, and says so:
+    related labels (siblings, cousins) first, closest in meaning first, then the
+    other labels in view by score. A weak (more general) label in view is a
+    candidate to confirm, not a substitute. Labels the query means are not here.
+    """
+    in_view = set(seen.labels)
+    weak = [label for label in _weak_labels(matches) if label in in_view]
+    others = _substitutes(seen, matches, lookup)
+    hints = [
+        f"confirm: '{label.lower()}' is in view and is more general than '{query}'; "
+        f"verify it is a {query} before using it (verify_object)"
+        for label in weak
+    ]
+    hints += [
+        f"substitute: '{label.lower()}' is in view (a different object than '{query}'); "
+        f"only if that will do, try query '{label.lower()}'"
+        for label in others[:limit]
+    ]
+    return hints
+
+
+def _substitutes(
+    seen: Detections, matches: tuple[TextMatch, ...], lookup: LabelLookup | None
+) -> list[str]:
+    """Labels in view that are different objects: related ones first, closest in meaning
+    first (ties by score); then the others in view, best score first."""
+    in_view = list(dict.fromkeys(seen.labels))  # best score first
+    excluded = {m.label for m in matches}
+    steps = {r.label: r.steps for r in lookup.related} if lookup else {}
+    others = [label for label in in_view if label not in excluded]
+    others.sort(key=lambda label: (label not in steps, steps.get(label, 0)))  # stable: score
+    return others
+
+
+def _substitute_evidence(
+    seen: Detections, matches: tuple[TextMatch, ...], lookup: LabelLookup | None, limit: int = 3
+) -> list[dict[str, object]]:
+    """The best detection of each substitute the hints name (a different object)."""
+    rows = []
+    for label in _substitutes(seen, matches, lookup)[:limit]:
+        best = seen[np.array([x == label for x in seen.labels], dtype=bool)]
+        row = seen_evidence(best, 1)[0]
+        rows.append({**row, "substitute": True})
+    return rows
+
+
+def _label_evidence(matches: tuple[TextMatch, ...]) -> list[dict[str, object]]:
+    return [
+        {"label": m.label, "similarity": round(m.similarity, 3), "method": m.method}
+        | ({"needs_confirmation": True} if m.is_weak else {})
+        for m in matches
+    ]
+
+
+def _weak_evidence(seen: Detections, matches: tuple[TextMatch, ...]) -> list[dict[str, object]]:
+    """Detections of more general labels: candidates that need confirmation."""
+    weak = set(_weak_labels(matches))
+    keep = np.array([label in weak for label in seen.labels], dtype=bool)
+    return [{**c, "needs_confirmation": True} for c in seen_evidence(seen[keep])]
+
+
+def _no_label_failure(
+    query: str,
+    vocabulary: tuple[str, ...],
+    seen: Detections,
+    lookup: LabelLookup | None = None,
+    weak: tuple[TextMatch, ...] = (),
+) -> SkillFailure:
+    """NOT_FOUND: no label of the detector names ``query`` nor a kind of it.
+
+    ``weak``: more general labels ("kitten" → Cat); what of them is in view is
+    evidence that needs confirmation, never a substitute.
+    """
+    evidence: dict[str, object] = {
+        "candidates": seen_evidence(seen),
+        "vocabulary": list(vocabulary),
+    }
+    message = f"the detector has no label for '{query}'; saw: {_seen_summary(seen)}"
+    if weak:
+        evidence["labels"] = _label_evidence(weak)
+    if weak_seen := _weak_evidence(seen, weak):
+        evidence["weak_candidates"] = weak_seen
+        message += f"; {weak_seen[0]['label']} is more general and needs confirmation"
+    if substitutes := _substitute_evidence(seen, weak, lookup):
+        evidence["substitutes"] = substitutes
     return SkillFailure(
         FailureCode.NOT_FOUND,
-        f"the detector has no label for '{query}'; saw: {_seen_summary(seen)}",
-        evidence={"candidates": seen_evidence(seen), "vocabulary": list(vocabulary)},
+        message,
+        evidence=evidence,
         hints=(
-            *_try_hints(seen),
-            f"use one of the detector's labels: {', '.join(v.lower() for v in vocabulary)}",
+            *_try_hints(query, seen, weak, lookup),
             "select an open-vocabulary detector backend (e.g. grounding_dino_onnx)",
         ),
     )
 
 
+def sense_ambiguity(query: str, detected: Detected) -> SkillFailure | None:
+    """AMBIGUOUS when the query's word names different labels and more than one is in view.
+
+    "bike" with a bicycle and a motorcycle in view: the planner must say which.
+    With only one meaning in view, that one is the answer.
+    """
+    lookup = detected.lookup
+    if lookup is None or not lookup.ambiguous:
+        return None
+    strong = detected.strong
+    in_view = [group for group in lookup.ambiguous if set(group) & set(strong.labels)]
+    if len(in_view) < 2:
+        return None
+    candidates = [{**c, "sense": lookup.senses.get(str(c["label"]))} for c in seen_evidence(strong)]
+    meanings = [group[0].lower() for group in in_view]
+    return SkillFailure(
+        FailureCode.AMBIGUOUS,
+        f"'{query}' can mean {' or '.join(repr(m) for m in meanings)}, and both are in view; "
+        "say which",
+        {"candidates": candidates, "meanings": [list(g) for g in in_view]},
+        tuple(f"clarify: try query '{m}' if '{query}' means {m} (in view)" for m in meanings),
+    )
+
+
 def miss_failure(query: str, detected: Detected, config: Config) -> SkillFailure:
-    """NOT_FOUND or LOW_CONFIDENCE for a noun with no strong detection."""
+    """NOT_FOUND or LOW_CONFIDENCE for a noun with no strong detection.
+
+    LOW_CONFIDENCE (and its "relax the threshold" hint) only when a detection
+    of a label the query *means* (not a weak, more general one, not a related
+    one) is in view below the score threshold: relaxing never steers toward a
+    different object.
+    """
     matches, relevant, seen = detected.matches, detected.relevant, detected.seen
-    label_evidence = [
-        {"label": m.label, "similarity": round(m.similarity, 3), "method": m.method}
-        for m in matches
-    ]
+    label_evidence = _label_evidence(matches)
+    meant = {m.label for m in matches if not m.is_weak}
+    relevant = relevant[np.array([label in meant for label in relevant.labels], dtype=bool)]
+    weak = _weak_evidence(seen, matches)
     if len(relevant):
         best = float(relevant.scores[0])
         relaxed = max(best - 0.05, 0.05)
@@ -329,15 +472,29 @@ def miss_failure(query: str, detected: Detected, config: Config) -> SkillFailure
                 "candidates": seen_evidence(relevant),
                 "labels": label_evidence,
                 "score_threshold": config.detection.score_threshold,
+                **({"weak_candidates": weak} if weak else {}),
             },
             hints=(
                 "move closer or improve the view of the object",
-                f"relax the threshold: --set detection.score_threshold={relaxed:.2f}",
+                f"recover: relax the threshold to see this {query}: "
+                f"--set detection.score_threshold={relaxed:.2f}",
             ),
         )
+    substitutes = _substitute_evidence(seen, matches, detected.lookup)
+    message = f"no {query} in view; saw: {_seen_summary(seen)}"
+    if weak:
+        message += f"; {weak[0]['label']} is more general and needs confirmation"
     return SkillFailure(
         FailureCode.NOT_FOUND,
-        f"no {query} in view; saw: {_seen_summary(seen)}",
-        evidence={"candidates": seen_evidence(seen), "labels": label_evidence},
-        hints=(*_try_hints(seen), "look elsewhere: turn the camera or move the robot"),
+        message,
+        evidence={
+            "candidates": seen_evidence(seen),
+            "labels": label_evidence,
+            **({"weak_candidates": weak} if weak else {}),
+            **({"substitutes": substitutes} if substitutes else {}),
+        },
+        hints=(
+            *_try_hints(query, seen, matches, detected.lookup),
+            "look elsewhere: turn the camera or move the robot",
+        ),
     )
