@@ -32,7 +32,7 @@ from ..models import CENTERNET_OUTPUTS, NANODET_OUTPUTS, ModelStore
 from ..perception.boxes import clip_boxes
 from ..perception.coco import COCO_LABELS
 from ..types import Detections
-from .onnx_session import create_session
+from .onnx_session import check_threads, create_session
 from .staged import StagedDetector
 
 __all__ = [
@@ -65,8 +65,7 @@ class CocoDetectorParams:
             raise ValueError(
                 f"candidate_threshold: expected a score in (0, 1), got {self.candidate_threshold}"
             )
-        if not 0 <= self.threads <= 256:
-            raise ValueError(f"threads: expected 0 (automatic) to 256, got {self.threads}")
+        check_threads(self.threads)
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ from ..models import ModelStore
 from ..perception.boxes import clip_boxes
 from ..perception.ssd_anchors import BoxCoder, SsdAnchorOptions, decode_boxes, ssd_anchors
 from ..types import Detections
-from .onnx_session import create_session
+from .onnx_session import check_threads, create_session
 from .staged import StagedDetector
 
 OIDV4_ANCHORS = SsdAnchorOptions(
@@ -100,6 +100,9 @@ class MobileNetSSDParams:
     candidate_threshold: float = 0.15  # scores below this are never reported, even as evidence
     providers: tuple[str, ...] = ("CPUExecutionProvider",)
     threads: int = 0  # 0: onnxruntime decides
+
+    def __post_init__(self) -> None:
+        check_threads(self.threads)
 
 
 class MobileNetSSD(StagedDetector):

@@ -33,6 +33,7 @@ __all__ = [
     "OnnxModel",
     "RuntimeParams",
     "TensorInfo",
+    "check_threads",
     "choose_providers",
     "create_session",
     "load_onnx_model",
@@ -76,8 +77,18 @@ class RuntimeParams:
                 f"graph_optimization: expected one of {', '.join(GRAPH_OPTIMIZATION_LEVELS)}, "
                 f"got {self.graph_optimization!r}"
             )
-        if self.threads < 0 or self.warmup_runs < 0:
-            raise ValueError("threads and warmup_runs: expected integers >= 0")
+        check_threads(self.threads)
+        if not 0 <= self.warmup_runs <= 100:
+            raise ValueError(f"warmup_runs: expected 0 to 100, got {self.warmup_runs}")
+
+
+MAX_THREADS = 256  # more intra-op threads than this is a typo, and onnxruntime hangs on 100000
+
+
+def check_threads(threads: int) -> None:
+    """ValueError unless ``threads`` is 0 (onnxruntime decides) to MAX_THREADS."""
+    if not 0 <= threads <= MAX_THREADS:
+        raise ValueError(f"threads: expected 0 (automatic) to {MAX_THREADS}, got {threads}")
 
 
 def choose_providers(

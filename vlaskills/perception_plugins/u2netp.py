@@ -16,7 +16,7 @@ import numpy as np
 from ..hookspecs import hookimpl
 from ..models import ModelStore
 from ..types import Frame
-from .onnx_session import create_session
+from .onnx_session import check_threads, create_session
 
 _MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
 _STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
@@ -29,6 +29,13 @@ class U2NetPParams:
     margin: float = 0.1  # crop widening, as a fraction of the box size per side
     providers: tuple[str, ...] = ("CPUExecutionProvider",)
     threads: int = 0
+
+    def __post_init__(self) -> None:
+        check_threads(self.threads)
+        if not 0.0 < self.threshold < 1.0:
+            raise ValueError(f"threshold: expected a saliency in (0, 1), got {self.threshold}")
+        if not 0.0 <= self.margin <= 1.0:
+            raise ValueError(f"margin: expected a fraction in [0, 1], got {self.margin}")
 
 
 class U2NetPSegmenter:
