@@ -4,12 +4,31 @@
 # Each role names its backend; the keys beside `backend` hold parameters per backend
 # name, so switching (`--set segmenter.backend=grabcut`) keeps the others' settings.
 detector:
-  backend: mobilenet_ssd          # SSD MobileNetV2, 24 Open Images classes
-  mobilenet_ssd:
-    model: ssd_mobilenetv2_oidv4
-    candidate_threshold: 0.15     # decode floor (= the evidence threshold below: no lower)
+  backend: fusion                 # NanoDet-m (COCO-80) + SSD MobileNetV2 (24 Open Images classes) as one
+  fusion:
+    members: [nanodet, mobilenet_ssd]
+    # member → [scale, offset] on the logit of its score (Platt scaling), fitted on the
+    # labelled real frames by scripts/tune_detectors.py: one threshold, one meaning
+    calibration:
+      nanodet: [1.68, -0.52]
+      mobilenet_ssd: [1.74, -0.29]
+    member_nms_iou: 0.5
+    fusion_iou: 0.55              # same label, different members, this much overlap: one object
+  nanodet:
+    model: nanodet_coco
+    candidate_threshold: 0.1      # decode floor (raw score, before calibration)
     providers: [CPUExecutionProvider]
     threads: 0                    # 0: onnxruntime decides
+  centernet:
+    model: centernet_coco
+    candidate_threshold: 0.1
+    providers: [CPUExecutionProvider]
+    threads: 0
+  mobilenet_ssd:
+    model: ssd_mobilenetv2_oidv4
+    candidate_threshold: 0.1
+    providers: [CPUExecutionProvider]
+    threads: 0
 segmenter:
   backend: u2netp                 # learned salient-object mask in the box crop
   u2netp:
@@ -24,10 +43,15 @@ text_matcher:
 verifier:
   backend: color
 detection:
-  score_threshold: 0.35           # found only at or above this score
+  score_threshold: 0.35           # found only at or above this (calibrated) score
   evidence_threshold: 0.15        # weaker detections still reported as "seen"
   nms_iou: 0.45
   max_detections: 20
+zoom:                             # a tiled second look when the full frame misses the query
+  enabled: true
+  grid: 2                         # tiles per side
+  overlap: 0.2                    # of a tile's size
+  budget_ms: 300.0                # tiles start only while the time spent fits this
 segmentation:
   min_mask_fraction: 0.05         # smaller masks (of the box area) fall back
   fallback: box

@@ -154,7 +154,7 @@ class GraspConfig:
 
 @dataclass(frozen=True)
 class Config:
-    detector: RoleConfig = RoleConfig("mobilenet_ssd")
+    detector: RoleConfig = RoleConfig("fusion")
     segmenter: RoleConfig = RoleConfig("u2netp")
     text_matcher: RoleConfig = RoleConfig("minilm")
     verifier: RoleConfig = RoleConfig("color")
