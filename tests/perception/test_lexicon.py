@@ -14,15 +14,14 @@ from vlaskills.failures import ModelMissingError
 from vlaskills.models import ModelStore
 from vlaskills.perception import label_overrides as overrides
 from vlaskills.perception.lexicon import (
-    IRREGULAR_PLURALS,
     TABLE,
     Lexicon,
     Relation,
-    WordNet,
-    base_forms,
-    lemma_key,
+    label_spec,
+    open_wordnet,
     relate,
 )
+from vlaskills.perception.wordnet import IRREGULAR_PLURALS, WordNet, base_forms, lemma_key
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +31,7 @@ def folder(model_store: ModelStore) -> Path:
 
 @pytest.fixture(scope="module")
 def wordnet(folder: Path) -> WordNet:
-    return WordNet.open(folder)
+    return open_wordnet(folder)
 
 
 @pytest.fixture(scope="module")
@@ -55,6 +54,10 @@ def test_reader_reads_senses_lemmas_and_hypernyms(wordnet: WordNet) -> None:
     assert wordnet.sense("physicist.n.01") in einstein.hypernyms
     assert wordnet.depth(wordnet.sense("entity.n.01")) == 0
     assert len(wordnet.index) > 100_000
+    # the reviewed drop: a wheeled vehicle is no container (the bare reader keeps the edge)
+    container = wordnet.sense("container.n.01")
+    assert container not in wordnet.ancestors(wheeled)
+    assert container in WordNet(wordnet.folder).ancestors(wheeled)
 
 
 def test_every_reviewed_synset_resolves(wordnet: WordNet) -> None:
@@ -110,7 +113,7 @@ def test_the_table_agrees_with_wordnet_itself(lexicon: Lexicon, wordnet: WordNet
         live = set()
         source = word if word in wordnet.index else IRREGULAR_PLURALS[word]
         for label in labels:
-            found = relate(wordnet, source, label, wordnet.label_spec(label))
+            found = relate(wordnet, source, label, label_spec(wordnet, label))
             if found is not None:
                 live.add((label, found.relation, found.sense))
         assert table == live, word

@@ -27,6 +27,13 @@ def chelsea() -> Frame:
 
 
 @pytest.fixture(scope="module")
+def ssd(model_store):
+    """The Open Images SSD alone (on chelsea: Cat 0.85; on coffee: Coffee cup 0.55, Mug...)."""
+    config = load_config(overrides=["detector.backend=mobilenet_ssd"])
+    return Perception(config, models=model_store)
+
+
+@pytest.fixture(scope="module")
 def nanodet(model_store):
     """A COCO-80 detector (on the coffee photo: cup 0.53, toilet, dining table, carrot,
     wine glass 0.21, bottle 0.18)."""
@@ -69,15 +76,15 @@ def _assert_hints_name_only_what_is_in_view(failure: SkillFailure, query: str) -
     assert not any("use one of the detector's labels" in h for h in failure.hints)
 
 
-def test_a_different_animal_is_a_marked_substitute_never_a_match(perception, chelsea):
-    failure = _failure(find_object(perception, chelsea, "dog"), FailureCode.NOT_FOUND)
+def test_a_different_animal_is_a_marked_substitute_never_a_match(ssd, chelsea):
+    failure = _failure(find_object(ssd, chelsea, "dog"), FailureCode.NOT_FOUND)
     assert "substitute: 'cat' is in view (a different object than 'dog')" in failure.hints[0]
     assert not any("threshold" in h for h in failure.hints)
     _assert_hints_name_only_what_is_in_view(failure, "dog")
 
 
-def test_a_more_general_label_is_a_candidate_to_confirm(perception, model_store, chelsea):
-    failure = _failure(find_object(perception, chelsea, "kitten"), FailureCode.NOT_FOUND)
+def test_a_more_general_label_is_a_candidate_to_confirm(ssd, model_store, chelsea):
+    failure = _failure(find_object(ssd, chelsea, "kitten"), FailureCode.NOT_FOUND)
     (weak,) = failure.evidence["weak_candidates"]
     assert weak["label"] == "Cat" and weak["needs_confirmation"] is True
     assert failure.hints[0].startswith("confirm: 'cat' is in view and is more general")
@@ -87,15 +94,16 @@ def test_a_more_general_label_is_a_candidate_to_confirm(perception, model_store,
     assert labels["Cat"]["method"] == "hypernym" and labels["Cat"]["needs_confirmation"]
     _assert_hints_name_only_what_is_in_view(failure, "kitten")
     # a weak candidate below a strict threshold is no reason to relax it
-    strict = Perception(
-        load_config(overrides=["detection.score_threshold=0.9"]), models=model_store
+    config = load_config(
+        overrides=["detector.backend=mobilenet_ssd", "detection.score_threshold=0.9"]
     )
+    strict = Perception(config, models=model_store)
     failure = _failure(find_object(strict, chelsea, "kitten"), FailureCode.NOT_FOUND)
     assert not any("threshold" in h for h in failure.hints)
 
 
-def test_a_kind_of_the_query_is_found(perception, chelsea):
-    result = find_object(perception, chelsea, "animal")
+def test_a_kind_of_the_query_is_found(ssd, chelsea):
+    result = find_object(ssd, chelsea, "animal")
     assert isinstance(result, FindResult) and result.target.label == "Cat"
     assert {m.label: m.method for m in result.label_matches}["Cat"] == "hyponym"
 
@@ -121,8 +129,8 @@ def test_relax_the_threshold_only_for_a_label_the_query_means(strict_nanodet, co
     assert any(h.startswith("substitute: 'cup'") for h in miss.hints)
 
 
-def test_an_unknown_label_never_lists_the_vocabulary(perception, coffee):
-    failure = _failure(find_object(perception, coffee, "teacup"), FailureCode.NOT_FOUND)
+def test_an_unknown_label_never_lists_the_vocabulary(ssd, coffee):
+    failure = _failure(find_object(ssd, coffee, "teacup"), FailureCode.NOT_FOUND)
     assert "Mug" in failure.evidence["vocabulary"]  # evidence, not a hint
     assert failure.hints[0].startswith("substitute: 'coffee cup' is in view")
     _assert_hints_name_only_what_is_in_view(failure, "teacup")
@@ -167,3 +175,14 @@ def test_bike_with_both_meanings_in_view_is_ambiguous(bikes, motorcycle):
     # "motorbike" means only one of them
     result = find_object(bikes, motorcycle, "motorbike")
     assert isinstance(result, FindResult) and result.target.label == "motorcycle"
+
+
+def test_the_fused_default_detector_keeps_vehicle_weak(perception, motorcycle):
+    """The default detector fuses NanoDet (COCO) and the SSD (Open Images): "vehicle" and
+    "motorcycle" share one vocabulary, and only one of them is the motorcycle's name."""
+    result = find_object(perception, motorcycle, "the motorcycle")
+    assert isinstance(result, FindResult) and result.target.label == "motorcycle"
+    methods = {m.label: m.method for m in result.label_matches}
+    assert methods["motorcycle"] == "exact"
+    assert "bicycle" not in methods
+    assert all(m.is_weak for m in result.label_matches if m.label != "motorcycle")
