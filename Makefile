@@ -28,7 +28,7 @@ $(INTERFACES): $(INSTALLED) scripts/build_interfaces.sh $(shell find interfaces 
 	scripts/build_interfaces.sh $(VENV)
 	touch $@
 
-$(MODELS): $(INSTALLED) vlaskills/models.py
+$(MODELS): $(INSTALLED) vlaskills/models.py vlaskills/perception/label_overrides.py vlaskills/convert/tfjs_onnx.py
 	$(VLASKILLS) models pull
 	touch $@
 

@@ -39,11 +39,11 @@ segmenter:
   grabcut:
     iterations: 3
 text_matcher:
-  backend: minilm                 # exact → synonym → MiniLM embedding similarity
+  backend: minilm                 # exact → WordNet same / kind of (reviewed labels) → MiniLM for unknown words
 verifier:
   backend: color
 detection:
-  score_threshold: 0.35           # found only at or above this (calibrated) score
+  score_threshold: 0.3            # found only at or above this (calibrated) score (docs/detectors.md)
   evidence_threshold: 0.15        # weaker detections still reported as "seen"
   nms_iou: 0.45
   max_detections: 20

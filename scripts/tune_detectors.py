@@ -113,6 +113,7 @@ def main() -> None:
     parser.add_argument("--out", default="")
     parser.add_argument("--cache", default="build/tune_detectors.pkl", help="raw candidates")
     parser.add_argument("--verbose", action="store_true", help="per-frame matches")
+    parser.add_argument("--threshold", type=float, default=FIXED_THRESHOLD, help="fixed one")
     args = parser.parse_args()
     frames = {p.name: load_frame_dir(p) for p in sorted(Path(args.frames).iterdir()) if p.is_dir()}
     perception = Perception(load_config())
@@ -170,7 +171,7 @@ def main() -> None:
         for held in frames:
             train = {n: f for n, f in frames.items() if n != held}
             cal = fit_calibration(train, raw, members, accepts)
-            got = _score({held: frames[held]}, raw, members, cal, FIXED_THRESHOLD, accepts)
+            got = _score({held: frames[held]}, raw, members, cal, args.threshold, accepts)
             fixed = [a + b for a, b in zip(fixed, got, strict=True)]
         rows.append(
             (
@@ -187,7 +188,7 @@ def main() -> None:
         )
     lines = [
         "| detector set | held-out recall / precision (fitted threshold) | "
-        f"held-out recall / precision (threshold {FIXED_THRESHOLD}) | known objects | "
+        f"held-out recall / precision (threshold {args.threshold}) | known objects | "
         "model ms (640x480) | threshold (all frames) | calibration (scale, offset) |",
         "|---|---|---|---|---|---|---|",
     ]

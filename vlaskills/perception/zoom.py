@@ -7,11 +7,13 @@ same bottle scores twice as high (NanoDet: 0.27 → 0.56 on the Middlebury
 shelf). Detections are mapped back to frame pixels and merged with the
 full-frame pass; the core's NMS then keeps one box per object.
 
-Tiles run in order — first those the query's position word points at ("the
-bottle on the right" → the right-hand tiles) — until the time budget would
-be exceeded. A detection touching a tile's inner edge is a cut-off piece of a
-larger object and is dropped: the full-frame pass or a neighbouring tile sees
-the whole of it.
+Where the full-frame pass has faint candidates of the wanted class, the
+first crops are centred on them ("look closer": a square ``CONTEXT`` times the
+candidate's size, at least ``MIN_CROP_PX``); then the grid tiles follow, first
+those the query's position word points at ("the bottle on the right" → the
+right-hand tiles), until the time budget would be exceeded. A detection
+touching a tile's inner edge is a cut-off piece of a larger object and is
+dropped: the full-frame pass or a neighbouring tile sees the whole of it.
 """
 
 from __future__ import annotations
@@ -25,9 +27,12 @@ from ..backends import Detector
 from ..timing import Timings
 from ..types import Detections
 
-__all__ = ["Tile", "detect_tiles", "plan_tiles"]
+__all__ = ["Tile", "candidate_crops", "detect_tiles", "plan_tiles"]
 
 EDGE_MARGIN_PX = 2.0  # a box this close to an inner tile edge is cut off by the tile
+CONTEXT = 6.0  # a candidate's crop spans this many times its larger side
+MIN_CROP_PX = 288  # and at least this: detectors score best near their own scale (416 px)
+MAX_CANDIDATE_CROPS = 3
 
 # which tile centres a position word prefers (normalised x, y in [0, 1])
 _POSITION_TARGETS = {
@@ -76,6 +81,19 @@ def plan_tiles(
 
         tiles.sort(key=distance)
     return tiles
+
+
+def candidate_crops(xyxy: np.ndarray, width: int, height: int) -> list[Tile]:
+    """Square crops centred on candidate boxes (best first), clipped to the frame."""
+    crops: list[Tile] = []
+    for x1, y1, x2, y2 in np.asarray(xyxy, np.float32)[:MAX_CANDIDATE_CROPS]:
+        side = max(CONTEXT * max(x2 - x1, y2 - y1), MIN_CROP_PX)
+        side = min(side, width, height)
+        cx, cy = (x1 + x2) / 2, (y1 + y2) / 2
+        x0 = int(round(min(max(cx - side / 2, 0), width - side)))
+        y0 = int(round(min(max(cy - side / 2, 0), height - side)))
+        crops.append(Tile(x0, y0, int(round(x0 + side)), int(round(y0 + side))))
+    return crops
 
 
 def detect_tiles(

@@ -16,6 +16,11 @@ Why each step:
   Only labels that name the same class are merged; a more general label
   (Open Images "Vehicle") stays its own, so the text matcher can treat it as
   the weak evidence it is.
+- **No word, no vote**: a member cannot name a class it has no label for, so
+  it names the nearest one it has (the Open Images SSD calls a motorcycle's
+  rear half "Bicycle"). A detection seen by one member only, lying mostly
+  (``CONFUSION_OVERLAP`` of its area) inside a better-scored detection of a
+  label that member lacks, is that confusion and is dropped.
 - **Provenance**: every fused detection keeps ``data["source"]`` (the members
   that saw it, comma-separated) and ``data["member_scores"]``, so a miss can
   say what each member saw.
@@ -37,7 +42,9 @@ from ..perception.boxes import box_iou, nms
 from ..timing import Timings
 from ..types import Detections
 
-__all__ = ["HARMONISED_LABELS", "FusedDetector", "FusionParams", "fuse"]
+__all__ = ["CONFUSION_OVERLAP", "HARMONISED_LABELS", "FusedDetector", "FusionParams", "fuse"]
+
+CONFUSION_OVERLAP = 0.5  # of a lone member's box inside a detection it has no word for
 
 # A member's label → the fused label, for labels that name the same class. Labels not
 # listed are lower-cased and kept as they are (they name a class of their own).
@@ -114,6 +121,10 @@ class FusedDetector:
                 )
             vocabularies.extend(harmonise(label) for label in member.vocabulary)
         self.vocabulary: tuple[str, ...] | None = tuple(dict.fromkeys(vocabularies))
+        self._vocabularies = {
+            name: frozenset(harmonise(label) for label in member.vocabulary or ())
+            for name, member in self.members
+        }
 
     def load(self) -> None:
         for _, member in self.members:
@@ -136,12 +147,20 @@ class FusedDetector:
                 timings.ms[f"{stage}.{name}"] = ms
             parts.append((name, raw))
         with timings.stage("fuse"):
-            fused = fuse(parts, self.params)
+            fused = fuse(parts, self.params, self._vocabularies)
         return fused.only(prompts)
 
 
-def fuse(parts: Sequence[tuple[str, Detections]], params: FusionParams) -> Detections:
-    """Calibrate, harmonise, NMS within each member, then fuse across members."""
+def fuse(
+    parts: Sequence[tuple[str, Detections]],
+    params: FusionParams,
+    vocabularies: Mapping[str, frozenset[str]] | None = None,
+) -> Detections:
+    """Calibrate, harmonise, NMS within each member, then fuse across members.
+
+    With ``vocabularies`` (member → its harmonised labels), a lone member's
+    detection inside a better one of a class it has no word for is dropped.
+    """
     kept = []
     for name, raw in parts:
         if len(raw) == 0:
@@ -165,7 +184,30 @@ def fuse(parts: Sequence[tuple[str, Detections]], params: FusionParams) -> Detec
     merged = Detections.merge(kept)
     if len(merged) == 0:
         return merged
-    return _fuse_boxes(merged, params.fusion_iou)
+    fused = _fuse_boxes(merged, params.fusion_iou)
+    return fused if vocabularies is None else _drop_confusions(fused, vocabularies)
+
+
+def _drop_confusions(fused: Detections, vocabularies: Mapping[str, frozenset[str]]) -> Detections:
+    x1, y1, x2, y2 = (fused.xyxy[:, i] for i in range(4))
+    area = np.maximum(x2 - x1, 1e-6) * np.maximum(y2 - y1, 1e-6)
+    iw = np.clip(np.minimum(x2[:, None], x2[None]) - np.maximum(x1[:, None], x1[None]), 0, None)
+    ih = np.clip(np.minimum(y2[:, None], y2[None]) - np.maximum(y1[:, None], y1[None]), 0, None)
+    inside = iw * ih / area[:, None]  # [i, j]: the fraction of box i inside box j
+    keep = np.ones(len(fused), dtype=bool)
+    for i, source in enumerate(fused.data["source"]):
+        if "," in source:  # seen by several members: not one member's confusion
+            continue
+        known = vocabularies.get(source, frozenset())
+        for j in range(len(fused)):
+            if (
+                fused.scores[j] > fused.scores[i]
+                and fused.labels[j] not in known
+                and inside[i, j] >= CONFUSION_OVERLAP
+            ):
+                keep[i] = False
+                break
+    return fused[keep]
 
 
 def _fuse_boxes(candidates: Detections, iou_threshold: float) -> Detections:

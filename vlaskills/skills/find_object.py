@@ -17,12 +17,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..config import Config
+from ..config import Config, DetectionConfig
 from ..failures import FailureCode, SkillFailure
 from ..perception.boxes import nms, select
 from ..perception.geometry import estimate_pose
 from ..perception.masks import box_masks
 from ..perception.query_parser import parse_query
+from ..perception.zoom import candidate_crops, detect_tiles, plan_tiles
 from ..runtime import Perception
 from ..timing import Timings
 from ..types import Detections, Frame, Pose6D, TextMatch
@@ -100,11 +101,14 @@ def detect_noun(
     noun: str,
     timings: Timings,
     raw: Detections | None = None,
+    position: str | None = None,
 ) -> Detected | SkillFailure:
     """Detect (or reuse ``raw``) and keep the detections whose label ``noun`` means.
 
-    ``noun`` "object" means any label. Returns NOT_FOUND when no label of a
-    closed-set detector means the noun.
+    ``noun`` "object" means any label; a weak (more general) label is evidence,
+    never a match. When the full-frame pass has no match, a tiled second look
+    (config ``zoom``) runs first on the tiles nearest ``position`` ("left", ...).
+    Returns NOT_FOUND when no label of a closed-set detector means the noun.
     """
     config = perception.config.detection
     detector = perception.detector
@@ -113,6 +117,7 @@ def detect_noun(
     vocabulary = detector.vocabulary
     matches: tuple[TextMatch, ...] = ()
     lookup: LabelLookup | None = None
+    zoomable = raw is None  # a reference noun reuses the target's pass, zoom included
     if vocabulary is None:  # open vocabulary: the detector reads the noun itself
         raw = detector.detect(frame.rgb, prompts=[noun], timings=timings)
         wanted = set(raw.labels)
@@ -131,15 +136,39 @@ def detect_noun(
                     matches = perception.text_matcher.match(noun, vocabulary)
         wanted = {m.label for m in matches if not m.is_weak}
     with timings.stage("select"):
-        seen = select(raw, config.evidence_threshold, config.nms_iou, config.max_detections)
+        seen, relevant, strong = _select_wanted(raw, wanted, config)
         if vocabulary is not None and all(m.is_weak for m in matches):
             # only more general labels (or none): the detector has no label for the noun
             return _no_label_failure(noun, vocabulary, seen, lookup, matches)
-        relevant = seen[np.array([label in wanted for label in seen.labels], dtype=bool)]
-        strong = relevant[relevant.scores >= config.score_threshold]
-        # one object may score as several matching labels (Mug and Coffee cup): keep the best
-        strong = strong[nms(strong.xyxy, strong.scores, config.nms_iou)]
+    zoom = perception.config.zoom
+    if zoomable and zoom.enabled and len(strong) == 0 and wanted:
+        # small objects: a tiled second look, merged with the full-frame pass
+        faint = raw[np.array([label in wanted for label in raw.labels], dtype=bool)]
+        faint = faint[nms(faint.xyxy, faint.scores, config.nms_iou)]
+        tiles = candidate_crops(faint.xyxy, frame.width, frame.height) + plan_tiles(
+            frame.width, frame.height, zoom.grid, zoom.overlap, position
+        )
+        with timings.stage("zoom"):  # its forward passes are counted here, not in "model"
+            zoomed = detect_tiles(
+                detector, frame.rgb, tiles, zoom.budget_ms, Timings(timings.cancel)
+            )
+        raw = Detections.merge([raw.with_data(zoom=(None,) * len(raw)), zoomed])
+        with timings.stage("select"):
+            seen, relevant, strong = _select_wanted(raw, wanted, config)
     return Detected(noun, raw, seen, matches, relevant, strong, lookup)
+
+
+def _select_wanted(
+    raw: Detections, wanted: set[str], config: DetectionConfig
+) -> tuple[Detections, Detections, Detections]:
+    """(seen: any label above the evidence threshold; relevant: the wanted labels among
+    them; strong: the relevant ones above the score threshold, one box per object)."""
+    seen = select(raw, config.evidence_threshold, config.nms_iou, config.max_detections)
+    relevant = seen[np.array([label in wanted for label in seen.labels], dtype=bool)]
+    strong = relevant[relevant.scores >= config.score_threshold]
+    # one object may score as several matching labels (Mug and Coffee cup): keep the best
+    strong = strong[nms(strong.xyxy, strong.scores, config.nms_iou)]
+    return seen, relevant, strong
 
 
 def locate(
@@ -196,7 +225,7 @@ def find_object(
         from .ground_query import ground_query
 
         return ground_query(perception, frame, query, with_pose=with_pose, timings=timings)
-    detected = detect_noun(perception, frame, parsed.noun, timings)
+    detected = detect_noun(perception, frame, parsed.noun, timings, position=parsed.position)
     if isinstance(detected, SkillFailure):
         return detected
     if len(detected.strong) == 0:
