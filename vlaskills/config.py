@@ -3,14 +3,23 @@
 One mechanism builds every section and every backend's parameters: a frozen
 dataclass is filled from a mapping by :func:`build`, which rejects unknown
 keys and wrongly typed values with an error that names the dotted key.
+
+Each section field declares its valid range once, in its metadata
+(:func:`ranged`, :func:`one_of`); the section's ``__post_init__`` enforces it,
+so a value out of range is refused however it arrives: the YAML file, the
+command line's ``--set``, MCP ``set``, a ROS goal's ``overrides`` or a ROS
+parameter, a tree leaf's ``overrides`` or a dataclass built in Python.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import math
+import os
 import types
 import typing
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
@@ -32,11 +41,120 @@ __all__ = [
     "ZoomConfig",
     "build",
     "default_config_path",
+    "field_rule",
     "load_config",
     "override_config",
 ]
 
 T = TypeVar("T")
+
+
+class FieldValueError(ValueError):
+    """A section field's value is outside its declared range; ``build`` names the dotted key."""
+
+    def __init__(self, name: str, reason: str) -> None:
+        super().__init__(f"{name}: {reason}")
+        self.name = name
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """A number's valid range; always finite (NaN and infinities are refused)."""
+
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False  # lo itself is outside the range
+    hi_open: bool = False
+
+    def holds(self, value: float) -> bool:
+        if not math.isfinite(value):
+            return False
+        if self.lo is not None and (value <= self.lo if self.lo_open else value < self.lo):
+            return False
+        return self.hi is None or (value < self.hi if self.hi_open else value <= self.hi)
+
+    def describe(self, integer: bool) -> str:
+        kind = "an integer" if integer else "a number"
+        if self.lo is not None and self.hi is not None:
+            left, right = "(" if self.lo_open else "[", ")" if self.hi_open else "]"
+            return f"{kind} in {left}{_num(self.lo)}, {_num(self.hi)}{right}"
+        if self.lo is not None:
+            return f"{kind} {'>' if self.lo_open else '>='} {_num(self.lo)}"
+        if self.hi is not None:
+            return f"{kind} {'<' if self.hi_open else '<='} {_num(self.hi)}"
+        return f"a finite {kind[2:] if integer else 'number'}"
+
+
+def _num(value: float) -> str:
+    return str(int(value)) if float(value).is_integer() else f"{value:g}"
+
+
+def ranged(
+    default: float,
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    lo_open: bool = False,
+    hi_open: bool = False,
+) -> Any:
+    """A numeric section field with its valid range (finite, within lo..hi)."""
+    return field(default=default, metadata={"range": Bounds(lo, hi, lo_open, hi_open)})
+
+
+def one_of(default: str, names: Callable[[], Iterable[str]]) -> Any:
+    """A string section field whose value must be ``default`` or one of ``names()``.
+
+    ``names`` is looked up only for another value (the default needs no lookup, so
+    the defaults can be built while the modules ``names`` reads are still importing).
+    """
+    return field(default=default, metadata={"choices": names})
+
+
+def field_rule(cls: type, name: str) -> str:
+    """What field ``name`` of section ``cls`` accepts, in words ("" when it declares nothing)."""
+    f = {f.name: f for f in dataclasses.fields(cls)}[name]
+    if "range" in f.metadata:
+        integer = typing.get_type_hints(cls)[name] is int
+        return str(f.metadata["range"].describe(integer))
+    if "choices" in f.metadata:
+        return "one of: " + ", ".join(f.metadata["choices"]())
+    return ""
+
+
+def _check_fields(section: Any) -> None:
+    """Enforce every field's declared range or choices (called by each section's __post_init__)."""
+    for f in dataclasses.fields(section):
+        value = getattr(section, f.name)
+        if "range" in f.metadata:
+            bounds: Bounds = f.metadata["range"]
+            integer = isinstance(f.default, int) and not isinstance(f.default, bool)
+            ok = (
+                isinstance(value, (int, float))
+                and not isinstance(value, bool)
+                and (isinstance(value, int) or not integer)
+                and bounds.holds(float(value))
+            )
+            if not ok:
+                raise FieldValueError(f.name, f"expected {bounds.describe(integer)}, got {value!r}")
+        if "choices" in f.metadata and value != f.default:
+            names = tuple(f.metadata["choices"]())
+            if value not in names:
+                raise FieldValueError(
+                    f.name, f"expected one of: {', '.join(names)}; got {_short(value)}"
+                )
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
+
+
+class _Checked:
+    """Mixin: a section dataclass that enforces its fields' declared ranges on construction."""
+
+    def __post_init__(self) -> None:
+        _check_fields(self)
 
 
 @dataclass(frozen=True)
@@ -64,13 +182,13 @@ class RoleConfig:
 
 
 @dataclass(frozen=True)
-class DetectionConfig:
+class DetectionConfig(_Checked):
     """Thresholds applied by the core to every detector's candidates."""
 
-    score_threshold: float = 0.35  # candidates below this are not reported as found
-    evidence_threshold: float = 0.15  # weaker ones still appear as "seen" evidence
-    nms_iou: float = 0.45  # class-aware NMS overlap
-    max_detections: int = 20
+    score_threshold: float = ranged(0.3, 0.0, 1.0)  # calibrated; below it: not found
+    evidence_threshold: float = ranged(0.15, 0.0, 1.0)  # weaker ones still "seen" evidence
+    nms_iou: float = ranged(0.45, 0.0, 1.0, lo_open=True)  # class-aware NMS overlap
+    max_detections: int = ranged(20, 1, 10_000)
 
 
 @dataclass(frozen=True)
@@ -91,38 +209,69 @@ class ZoomConfig:
             raise ValueError(f"budget_ms: expected 0 to 60000 ms, got {self.budget_ms}")
 
 
+@functools.lru_cache(maxsize=4)
+def _registered_segmenters(blocked: str) -> tuple[str, ...]:
+    from .backends import Role  # late: plugins import this module
+    from .plugins import Registry
+
+    return tuple(info.name for info in Registry.discover().by_role(Role.SEGMENTER))
+
+
+def _segmenter_names() -> tuple[str, ...]:
+    """The registered segmenters (built-in and entry points); ``box`` is always one."""
+    names = _registered_segmenters(os.environ.get("VLASKILLS_DISABLE_PLUGINS", ""))
+    return names if "box" in names else ("box", *names)
+
+
 @dataclass(frozen=True)
-class SegmentationConfig:
-    """When to distrust a mask and fall back to the plain box."""
+class SegmentationConfig(_Checked):
+    """When to distrust a mask and fall back to another segmenter (the plain box by default)."""
 
-    min_mask_fraction: float = 0.05  # of the box area
-    fallback: str = "box"
+    min_mask_fraction: float = ranged(0.05, 0.0, 1.0)  # of the box area
+    fallback: str = one_of("box", _segmenter_names)  # a registered segmenter
 
 
 @dataclass(frozen=True)
-class PoseConfig:
+class PoseConfig(_Checked):
     """Depth filtering and fitting parameters for 6D pose from mask + depth."""
 
-    min_depth: float = 0.1  # metres; closer readings are sensor artefacts
-    max_depth: float = 10.0  # metres
-    outlier_mad_k: float = 3.0  # drop points beyond k robust sigmas (1.4826 * MAD) in depth
-    min_points: int = 30  # fewer valid points → DEPTH_INVALID
-    min_valid_fraction: float = 0.05  # of mask pixels with valid depth
-    max_points: int = 20000  # subsample larger masks for PCA (deterministic stride)
+    min_depth: float = ranged(0.1, 0.0, 1000.0)  # metres; closer readings are sensor artefacts
+    max_depth: float = ranged(10.0, 0.0, 1000.0, lo_open=True)  # metres
+    # drop points beyond k robust sigmas (1.4826 * MAD) in depth
+    outlier_mad_k: float = ranged(3.0, 0.0, 1000.0, lo_open=True)
+    min_points: int = ranged(30, 1, 10_000_000)  # fewer valid points → DEPTH_INVALID
+    min_valid_fraction: float = ranged(0.05, 0.0, 1.0)  # of mask pixels with valid depth
+    # subsample larger masks for PCA (deterministic stride)
+    max_points: int = ranged(20000, 1, 10_000_000)
+
+    def __post_init__(self) -> None:
+        _check_fields(self)
+        if not self.min_depth < self.max_depth:
+            raise FieldValueError(
+                "max_depth",
+                f"expected more than min_depth ({self.min_depth:g} m), got {self.max_depth:g}",
+            )
 
 
 @dataclass(frozen=True)
-class VerificationConfig:
+class VerificationConfig(_Checked):
     """Contrastive verification: the description must beat every alternative by a margin."""
 
-    min_margin: float = 0.1  # probability of the description minus the best alternative's
+    # probability of the description minus the best alternative's
+    min_margin: float = ranged(0.1, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
-class GroundingConfig:
+class GroundingConfig(_Checked):
     """Choosing one object when the query says "the" and several remain."""
 
-    ambiguity_margin: float = 0.1  # AMBIGUOUS when the runner-up scores within this of the best
+    # AMBIGUOUS when the runner-up scores within this of the best
+    ambiguity_margin: float = ranged(0.1, 0.0, 1.0)
+
+
+# a rotation this close to unit length is normalised (values rounded in a YAML file);
+# farther, it is a mistake, not a rotation
+QUATERNION_NORM_TOLERANCE = 1e-2
 
 
 @dataclass(frozen=True)
@@ -131,25 +280,69 @@ class FramesConfig:
 
     With ``base_frame`` set, poses and grasps are also given in that frame:
     p_base = R · p_camera + t, where (t, R) is the camera optical frame's pose in
-    the base frame.
+    the base frame. ``camera_translation``: 3 finite numbers (metres);
+    ``camera_rotation``: a unit quaternion xyzw (4 finite numbers, normalised when
+    its length is within 1 % of 1).
     """
 
     base_frame: str = ""  # e.g. "base_link"; empty: camera frame only
     camera_translation: tuple[float, ...] = (0.0, 0.0, 0.0)  # metres, in the base frame
     camera_rotation: tuple[float, ...] = (0.0, 0.0, 0.0, 1.0)  # quaternion xyzw
 
+    def __post_init__(self) -> None:
+        t, q = self.camera_translation, self.camera_rotation
+        if len(t) != 3 or not all(_finite(v) for v in t):
+            raise FieldValueError(
+                "camera_translation", f"expected [x, y, z], 3 finite metres, got {_short(t)}"
+            )
+        if len(q) != 4 or not all(_finite(v) for v in q):
+            raise FieldValueError(
+                "camera_rotation",
+                f"expected a unit quaternion [qx, qy, qz, qw], 4 finite numbers, got {_short(q)}",
+            )
+        norm = math.sqrt(sum(float(v) ** 2 for v in q))
+        if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+            raise FieldValueError(
+                "camera_rotation",
+                f"expected a unit quaternion [qx, qy, qz, qw] (length 1), got {_short(q)} "
+                f"of length {norm:.6g}",
+            )
+        object.__setattr__(self, "camera_rotation", tuple(float(v) / norm for v in q))
+        object.__setattr__(self, "camera_translation", tuple(float(v) for v in t))
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+# no parallel gripper opens or reaches farther than this (metres)
+MAX_GRIPPER_METRES = 10.0
+
 
 @dataclass(frozen=True)
-class GraspConfig:
+class GraspConfig(_Checked):
     """A parallel-jaw gripper and how grasps are placed."""
 
-    max_opening: float = 0.085  # metres between the fingers, fully open
-    min_opening: float = 0.0  # narrower objects slip through
-    clearance: float = 0.01  # metres added to the object's width when opening
-    finger_depth: float = 0.03  # how far the fingertips reach past the grasped surface
-    pre_grasp_distance: float = 0.10  # metres back along the approach
-    max_reach: float = 0.0  # metres from the base origin; 0: not checked
-    upright_tolerance_deg: float = 30.0  # major axis this close to vertical: side grasp
+    # metres between the fingers, fully open
+    max_opening: float = ranged(0.085, 0.0, MAX_GRIPPER_METRES, lo_open=True)
+    min_opening: float = ranged(0.0, 0.0, MAX_GRIPPER_METRES)  # narrower objects slip through
+    # metres added to the object's width when opening
+    clearance: float = ranged(0.01, 0.0, MAX_GRIPPER_METRES)
+    # how far the fingertips reach past the grasped surface
+    finger_depth: float = ranged(0.03, 0.0, MAX_GRIPPER_METRES)
+    # metres back along the approach
+    pre_grasp_distance: float = ranged(0.10, 0.0, MAX_GRIPPER_METRES)
+    max_reach: float = ranged(0.0, 0.0, 1000.0)  # metres from the base origin; 0: not checked
+    # major axis this close to vertical: side grasp
+    upright_tolerance_deg: float = ranged(30.0, 0.0, 90.0)
+
+    def __post_init__(self) -> None:
+        _check_fields(self)
+        if self.min_opening > self.max_opening:
+            raise FieldValueError(
+                "min_opening",
+                f"expected at most max_opening ({self.max_opening:g} m), got {self.min_opening:g}",
+            )
 
 
 @dataclass(frozen=True)
@@ -272,6 +465,9 @@ def build(cls: type[T], data: Any, path: str, label: str = "config key") -> T:
         return cls(**values)
     except TypeError as exc:  # a required field is missing
         raise ConfigError(f"{where}: {exc}") from exc
+    except FieldValueError as exc:
+        key = f"{path}.{exc.name}" if path else exc.name
+        raise ConfigError(f"{label} '{key}': {exc.reason}") from exc
     except ValueError as exc:
         raise ConfigError(f"{where}: {exc}") from exc
 

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
+from ..failures import ConfigError
+from ..overrides import PER_CALL_PREFIXES, PER_CALL_ROLES, check_call_override
 from ..skills.find_object import MAX_QUERY_CHARS
 from ..skills.registry import SKILLS, args_schema
 
@@ -33,17 +35,9 @@ __all__ = [
 
 MAX_PATH_CHARS = 4096
 MAX_OVERRIDES = 8
-# what a planner may change per call: thresholds and which registered backend plays a role;
-# never model paths, backend parameters, the model cache or the robot's frames
-SETTABLE_PREFIXES = (
-    "detection.",
-    "segmentation.",
-    "pose.",
-    "verification.",
-    "grounding.",
-    "grasp.",
-)
-SETTABLE_ROLES = ("detector", "segmenter", "verifier", "text_matcher")
+# what a planner may change per call: the one list every face uses (vlaskills.overrides)
+SETTABLE_PREFIXES = PER_CALL_PREFIXES
+SETTABLE_ROLES = PER_CALL_ROLES
 
 FRAME_ARGUMENTS = ("image", "depth", "depth_scale", "intrinsics", "camera")
 _TEXT_ARGUMENTS = ("query", "description")  # checked like a query (length, not blank)
@@ -192,17 +186,11 @@ def check_arguments(tool: ToolDef, arguments: Mapping[str, Any] | None) -> dict[
 
 
 def check_override(item: str) -> None:
-    """Only thresholds and role backends may be set per call (see SETTABLE_PREFIXES)."""
-    key = item.partition("=")[0].strip()
-    role, _, rest = key.partition(".")
-    if "=" not in item:
-        raise ArgumentError(f"set: expected key=value, got {_short(item)!r}")
-    if key.startswith(SETTABLE_PREFIXES) or (role in SETTABLE_ROLES and rest == "backend"):
-        return
-    raise ArgumentError(
-        f"set: '{_short(key)}' cannot be changed per call; allowed: "
-        f"{', '.join(p + '*' for p in SETTABLE_PREFIXES)}, <role>.backend",
-    )
+    """Only the per-call keys of vlaskills.overrides may be set (thresholds, role backends)."""
+    try:
+        check_call_override(item, "set")
+    except ConfigError as exc:
+        raise ArgumentError(exc.message) from None
 
 
 def _describe(error: Any, tool: ToolDef) -> str:

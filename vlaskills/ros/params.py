@@ -16,11 +16,18 @@ When a parameter is applied:
 - the others (topics, backends, ``config_file``, ``overrides``, recording, QoS)
   are read on configure: deactivate, clean up and configure again to change them.
 
+A config parameter's description ends with its valid range, read from the
+config section's declaration (``config.field_rule``), and every set is checked
+against it before it is accepted (:func:`check_config_values`, run by
+``NodeSettings.from_values``, which the node's set-parameters callback calls):
+``detection.score_threshold`` 2.0 is refused, not "successful".
+
 Pure Python: the node declares these; tests check the mapping without rclpy.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -28,7 +35,7 @@ from typing import Any
 
 import yaml
 
-from ..config import Config, RoleConfig, to_mapping
+from ..config import Config, RoleConfig, field_rule, override_config, to_mapping
 from ..failures import ConfigError
 
 __all__ = [
@@ -36,6 +43,7 @@ __all__ = [
     "InputSettings",
     "NodeSettings",
     "ParamSpec",
+    "check_config_values",
     "config_overrides",
     "config_param_specs",
     "yaml_scalar",
@@ -94,9 +102,9 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
 )
 
 _CONFIG_HELP = {
-    "detection.score_threshold": "found only at or above this detector score [0, 1]",
-    "detection.evidence_threshold": "weaker detections still reported as seen [0, 1]",
-    "detection.nms_iou": "class-aware NMS overlap [0, 1]",
+    "detection.score_threshold": "found only at or above this detector score",
+    "detection.evidence_threshold": "weaker detections still reported as seen",
+    "detection.nms_iou": "class-aware NMS overlap",
     "frames.base_frame": "frame poses are also given in (e.g. base_link); empty: camera only",
     "frames.camera_translation": "m: camera optical frame origin in the base frame",
     "frames.camera_rotation": "camera optical frame orientation in the base frame (xyzw)",
@@ -133,8 +141,44 @@ def config_param_specs(config: Config) -> list[ParamSpec]:
             if isinstance(default, list):
                 default = [float(v) for v in default]
             help_text = _CONFIG_HELP.get(key, "see config/default.yaml")
+            rule = _rule(config, key)
+            if rule:
+                help_text = f"{help_text}; {rule}"
             specs.append(ParamSpec(key, default, help_text, live=True))
     return specs
+
+
+def _rule(config: Config, key: str) -> str:
+    """The declared valid range of config key ``section.field`` ("" if none is declared)."""
+    section, _, name = key.partition(".")
+    value = getattr(config, section, None)
+    if not dataclasses.is_dataclass(value) or "." in name:
+        return ""
+    return field_rule(type(value), name)
+
+
+def check_config_values(values: Mapping[str, Any]) -> None:
+    """Refuse config-key parameter values outside their declared ranges (ConfigError).
+
+    ``values``: parameter name → value, as the node holds them with a set's changes;
+    the node's own parameters, ``model_cache`` and the role backends (checked against
+    the registry on configure) are skipped. The config sections are built from them
+    together, so cross-field rules (``pose.min_depth`` < ``pose.max_depth``) hold too.
+    """
+    node_names = {p.name for p in NODE_PARAMS}
+    defaults = Config()
+    items = []
+    for name, value in values.items():
+        section = name.partition(".")[0]
+        if name in node_names or not dataclasses.is_dataclass(getattr(defaults, section, None)):
+            continue
+        if isinstance(getattr(defaults, section), RoleConfig):
+            continue
+        items.append(f"{name}={yaml_scalar(value)}")
+    try:
+        override_config(defaults, items)
+    except ConfigError as exc:
+        raise ConfigError(f"parameter {exc.message.removeprefix('config key ')}") from exc
 
 
 def yaml_scalar(value: Any) -> str:
@@ -234,6 +278,7 @@ class NodeSettings:
             diagnostics_period=float(v["diagnostics_period"]),
         )
         settings.check()
+        check_config_values(v)
         return settings
 
     @property

@@ -20,6 +20,7 @@ from typing import Any
 from ..backends import Role
 from ..config import Config, FramesConfig, override_config
 from ..failures import BackendError, FailureCode, SkillFailure, VlaskillsError
+from ..overrides import check_call_overrides
 from ..perception.boxes import select
 from ..runtime import Perception
 from ..skills.registry import Outcome, run_skill
@@ -106,6 +107,7 @@ class SkillRunner:
         if not key:
             return self.perception
         if key not in self._derived:
+            check_call_overrides(overrides, "overrides")  # a goal never changes paths or frames
             config = override_config(self.perception.config, overrides)
             if frames is not None:
                 config = dataclasses.replace(config, frames=frames)

@@ -17,7 +17,9 @@ Composites: ``sequence`` and ``selector`` (fallback), with ``name``,
 ``children`` and ``memory`` (default true). Leaves: ``find_object``,
 ``ground_query``, ``verify_object``, ``localize_pose``, ``propose_grasp``,
 each with an optional ``name`` and ``overrides`` (config ``key=value`` for
-that leaf only) plus its own fields. An empty ``query`` reads the blackboard's.
+that leaf only, from the per-call list of :mod:`vlaskills.overrides`: thresholds
+and role backends, never model paths or frames) plus its own fields. An empty
+``query`` reads the blackboard's.
 Every error names the file and the key path.
 """
 
@@ -33,6 +35,7 @@ import yaml
 
 from ..config import Config, override_config
 from ..failures import ConfigError
+from ..overrides import check_call_overrides
 from .behaviours import FindObject, GroundQuery, LocalizePose, ProposeGrasp, VerifyObject
 
 __all__ = ["TreeSpec", "build_tree", "load_spec"]
@@ -127,6 +130,7 @@ def _node(node: Any, where: str, source: str, namespace: str) -> py_trees.behavi
     if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
         raise ConfigError(f"{source}: {where}.{kind}.overrides: expected a list of key=value")
     try:
+        check_call_overrides(overrides)  # the per-call list, as MCP `set` and ROS goals
         override_config(Config(), overrides)
     except ConfigError as exc:
         raise ConfigError(f"{source}: {where}.{kind}.overrides: {exc.message}") from exc
