@@ -77,7 +77,7 @@ PAIRS = [
     ("books", "Book", S), ("monitor", "Computer monitor", S),
     ("computer screen", "Computer monitor", S), ("High-Heels!", "High heels", S),
     ("boots", "Boot", S), ("bottles", "bottle", S), ("sandwiches", "sandwich", S),
-    ("the person", "Person", S),
+    ("the person", "Person", S), ("teacup", "cup", S), ("coffee cup", "cup", S),
     # the label is a kind of what the query names
     ("animal", "cat", H), ("animal", "dog", H), ("animal", "Cattle", H), ("animal", "horse", H),
     ("animal", "bird", H), ("animal", "giraffe", H), ("animals", "sheep", H),
@@ -103,7 +103,7 @@ PAIRS = [
     ("man", "person", E), ("woman", "Person", E), ("boy", "person", E), ("poodle", "dog", E),
     ("siamese cat", "cat", E), ("sports car", "car", E), ("limousine", "car", E),
     ("pickup truck", "truck", E), ("fire engine", "truck", E), ("carton", "Box", E),
-    ("teacup", "cup", E), ("water bottle", "bottle", E), ("wine bottle", "Bottle", E),
+    ("water bottle", "bottle", E), ("wine bottle", "Bottle", E),
     ("armchair", "chair", E), ("rocking chair", "chair", E), ("coffee table", "Table", E),
     ("cheeseburger", "sandwich", E), ("high heels", "Footwear", E), ("boot", "Footwear", E),
     ("airliner", "airplane", E), ("canoe", "boat", E), ("parrot", "bird", E), ("eagle", "bird", E),

@@ -20,6 +20,9 @@ from vlaskills.types import Frame
 
 pytestmark = pytest.mark.model
 
+# The tiled second look (zoom) is off: these tests pin what one full-frame pass sees.
+FULL_FRAME = ["zoom.enabled=false"]
+
 
 @pytest.fixture(scope="module")
 def chelsea() -> Frame:
@@ -29,7 +32,7 @@ def chelsea() -> Frame:
 @pytest.fixture(scope="module")
 def ssd(model_store):
     """The Open Images SSD alone (on chelsea: Cat 0.85; on coffee: Coffee cup 0.55, Mug...)."""
-    config = load_config(overrides=["detector.backend=mobilenet_ssd"])
+    config = load_config(overrides=["detector.backend=mobilenet_ssd", *FULL_FRAME])
     return Perception(config, models=model_store)
 
 
@@ -37,12 +40,15 @@ def ssd(model_store):
 def nanodet(model_store):
     """A COCO-80 detector (on the coffee photo: cup 0.53, toilet, dining table, carrot,
     wine glass 0.21, bottle 0.18)."""
-    return Perception(load_config(overrides=["detector.backend=nanodet"]), models=model_store)
+    config = load_config(overrides=["detector.backend=nanodet", *FULL_FRAME])
+    return Perception(config, models=model_store)
 
 
 @pytest.fixture(scope="module")
 def strict_nanodet(model_store):
-    config = load_config(overrides=["detector.backend=nanodet", "detection.score_threshold=0.9"])
+    config = load_config(
+        overrides=["detector.backend=nanodet", "detection.score_threshold=0.9", *FULL_FRAME]
+    )
     return Perception(config, models=model_store)
 
 
@@ -95,7 +101,7 @@ def test_a_more_general_label_is_a_candidate_to_confirm(ssd, model_store, chelse
     _assert_hints_name_only_what_is_in_view(failure, "kitten")
     # a weak candidate below a strict threshold is no reason to relax it
     config = load_config(
-        overrides=["detector.backend=mobilenet_ssd", "detection.score_threshold=0.9"]
+        overrides=["detector.backend=mobilenet_ssd", "detection.score_threshold=0.9", *FULL_FRAME]
     )
     strict = Perception(config, models=model_store)
     failure = _failure(find_object(strict, chelsea, "kitten"), FailureCode.NOT_FOUND)

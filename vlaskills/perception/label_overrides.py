@@ -7,8 +7,8 @@ when it relates a word to a label outside the table. Synsets are named
 
 * :data:`LABEL_SYNSETS`: what a label's boxes contain. Several synsets where a
   detector's class covers things WordNet keeps apart: a COCO "cup" box holds
-  mugs (WordNet: mug and cup are cousins under container), Open Images'
-  "Coffee cup" boxes mugs too, and its "Footwear" boxes shoes.
+  mugs (WordNet: mug and cup are cousins under container), coffee cups and
+  teacups, Open Images' "Coffee cup" boxes mugs too, its "Footwear" shoes.
 * :data:`LABEL_PARENTS`: labels WordNet has no lemma for, as a kind of
   something it has ("sports ball" is a kind of ball).
 * :data:`EXTRA_HYPERNYMS`: edges WordNet lacks that everyday speech assumes
@@ -123,7 +123,9 @@ LABEL_SYNSETS: Mapping[str, tuple[str, ...]] = {
     "surfboard": ("surfboard.n.01",),
     "tennis racket": ("tennis_racket.n.01",),
     "wine glass": ("wineglass.n.01",),
-    "cup": ("cup.n.01", "mug.n.04"),  # a COCO cup box covers mugs
+    # a COCO cup box covers mugs, coffee cups and teacups alike (and the fusion
+    # detector files Open Images' Mug and Coffee cup under it)
+    "cup": ("cup.n.01", "mug.n.04", "coffee_cup.n.01", "teacup.n.02"),
     "fork": ("fork.n.01",),
     "knife": ("knife.n.01",),
     "spoon": ("spoon.n.01",),
