@@ -179,12 +179,22 @@ def _extract_wordnet_lexicon(archive: Path, dest: Path) -> None:
     The table (lexicon.json: every noun lemma's relation to every built-in
     label) is built here, once, so no process parses WordNet to match a query.
     """
-    from .perception.lexicon import TABLE, build_table
+    from .perception.lexicon import TABLE, build_table, review_digest
 
     with tarfile.open(archive) as tar:
         for name in ("index.noun", "data.noun"):
             (dest / name).write_bytes(_tar_member(tar, f"package/dict/{name}"))
     build_table(dest, dest / TABLE)
+    (dest / "review.txt").write_text(review_digest())
+
+
+def _lexicon_review_sha256() -> str:
+    """The pinned hash of the table's review.txt: it follows the table's rules and the
+    label review, so after an edit the cached table reads as stale and a plain
+    ``models pull`` rebuilds it."""
+    from .perception.lexicon import review_digest
+
+    return hashlib.sha256(review_digest().encode()).hexdigest()
 
 
 def _tar_member(tar: tarfile.TarFile, name: str) -> bytes:
@@ -338,6 +348,7 @@ MODELS: dict[str, ModelSpec] = {
                 "index.noun": "799fad7c8084eb0f6f2a32ec737a251c85f51adb8b2603eb02bfebc4ce5ffa3d",
                 "data.noun": "2cad22fe43461ee7ae61a564ae6a518c57445c8597e53542caddb5c26a6a5d94",
                 "lexicon.json": None,
+                "review.txt": _lexicon_review_sha256(),
             },
             extract=_extract_wordnet_lexicon,
         ),
