@@ -84,7 +84,9 @@ def test_a_missing_model_names_the_pull_command(tmp_path: Path):
 def test_models_list_json(model_store: ModelStore):
     proc = subprocess.run([sys.executable, "-m", "vlaskills", "models", "list", "--json"],
                           capture_output=True, text=True, timeout=60)  # fmt: skip
-    rows = {r["name"]: r for r in json.loads(proc.stdout)["models"]}
+    payload = json.loads(proc.stdout)
+    assert payload["ok"] is True and payload["skill"] == "models"  # the DESIGN.md envelope
+    rows = {r["name"]: r for r in payload["result"]["models"]}
     assert proc.returncode == 0 and set(MODELS) <= set(rows)
     assert rows["ssd_mobilenetv2_oidv4"]["source"].startswith("npm:@mediapipe/objectron==")
     assert all(r["status"] == "ready" for r in rows.values())

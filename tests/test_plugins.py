@@ -74,7 +74,9 @@ def test_builtins_are_registered_as_plugins_with_their_provider():
 def test_plugins_json_lists_every_backend_with_model_status():
     proc = vlaskills("plugins", "--json")
     assert proc.returncode == 0
-    rows = {(r["role"], r["name"]): r for r in json.loads(proc.stdout)["backends"]}
+    payload = json.loads(proc.stdout)
+    assert payload["ok"] is True and payload["skill"] == "plugins"  # the DESIGN.md envelope
+    rows = {(r["role"], r["name"]): r for r in payload["result"]["backends"]}
     ssd = rows[("detector", "mobilenet_ssd")]
     assert ssd["models"] == {"ssd_mobilenetv2_oidv4": "ready"} and ssd["selected"]
     assert ssd["package"] == "vlaskills" and ssd["version"]
@@ -84,7 +86,7 @@ def test_plugins_json_lists_every_backend_with_model_status():
 @pytest.mark.model
 def test_third_party_entry_point_plugin_is_listed_and_runs(site: Path, samples: Path):
     proc = vlaskills("plugins", "--json", pythonpath=site)
-    listing = json.loads(proc.stdout)
+    listing = json.loads(proc.stdout)["result"]
     red = next(r for r in listing["backends"] if r["name"] == "red_blob")
     assert (red["role"], red["package"], red["version"]) == ("detector", "acme_vision", "1.2.3")
     # the broken one is reported, and did not take the tool down
@@ -113,7 +115,7 @@ def test_plugins_can_be_blocked_by_name(site: Path):
     proc = vlaskills(
         "plugins", "--json", pythonpath=site, VLASKILLS_DISABLE_PLUGINS="acme,acme_broken"
     )
-    listing = json.loads(proc.stdout)
+    listing = json.loads(proc.stdout)["result"]
     assert not any(r["name"] == "red_blob" for r in listing["backends"])
     assert listing["problems"] == []
 

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from .console import print_outcome
-from .failures import InputError, SkillFailure
+from .failures import FailureCode, InputError, SkillFailure
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
 SKILL_OF = {
@@ -199,7 +199,8 @@ def plugins(args: argparse.Namespace) -> int:
         )
     problems = [{"plugin": p.plugin, "error": p.error} for p in registry.problems]
     if args.json:
-        print(json.dumps({"backends": rows, "problems": problems}))
+        result = {"backends": rows, "problems": problems}
+        print(json.dumps({"ok": True, "skill": "plugins", "result": result}))
         return EXIT_OK
     for row in rows:
         models = ", ".join(f"{n}: {s}" for n, s in row["models"].items()) or "no model files"
@@ -223,9 +224,23 @@ def models(args: argparse.Namespace) -> int:
 
         if len(args.names) != 1 or not args.role:
             raise InputError("usage: vlaskills models check FILE --role ROLE [--json]")
-        report = check_model(args.names[0], args.role)
-        print(json.dumps(report.to_json()) if args.json else format_report(report))
-        return EXIT_OK if report.ok else EXIT_FAILURE
+        checked = check_model(args.names[0], args.role)
+        if not args.json:
+            print(format_report(checked))
+        elif checked.ok:
+            print(json.dumps({"ok": True, "skill": "models", "result": checked.to_json()}))
+        else:
+            listing = "; ".join(str(d) for d in checked.differences[:3])
+            more = len(checked.differences) - 3
+            failure = SkillFailure(
+                FailureCode.VERIFICATION_FAILED,
+                f"{checked.path} does not match {checked.signature}: {listing}"
+                + (f" (and {more} more)" if more > 0 else ""),
+                checked.to_json(),
+                (checked.export_hint,),
+            )
+            print(json.dumps({"ok": False, "skill": "models", "failure": failure.to_json()}))
+        return EXIT_OK if checked.ok else EXIT_FAILURE
     config = load_config(args.config, args.overrides)
     store = ModelStore(default_cache_dir(config.model_cache))
     names = args.names or list(MODELS)
@@ -247,14 +262,25 @@ def models(args: argparse.Namespace) -> int:
         }
         for name in names
     ]
+    missing = [r["name"] for r in rows if r["status"] != "ready"]
+    failed = args.action == "pull" and bool(missing)
     if args.json:
-        print(json.dumps({"cache": str(store.root), "models": rows}))
+        listing = {"cache": str(store.root), "models": rows}
+        if failed:
+            failure = SkillFailure(
+                FailureCode.BACKEND_UNAVAILABLE,
+                f"not ready after the pull: {', '.join(missing)}",
+                listing,
+                tuple(f"run: vlaskills models pull {name} --force" for name in missing),
+            )
+            print(json.dumps({"ok": False, "skill": "models", "failure": failure.to_json()}))
+        else:
+            print(json.dumps({"ok": True, "skill": "models", "result": listing}))
     else:
         for row in rows:
             print(f"{row['name']:<24} {row['status']:<8} {row['source']:<40} {row['description']}")
         print(f"cache: {store.root}")
-    missing = [r["name"] for r in rows if r["status"] != "ready"]
-    return EXIT_FAILURE if args.action == "pull" and missing else EXIT_OK
+    return EXIT_FAILURE if failed else EXIT_OK
 
 
 def bench(args: argparse.Namespace) -> int:

@@ -9,6 +9,12 @@ The report names the closest signature and every difference from it, e.g.::
 
     input 'point_coords' axis 1: expected a dynamic axis ('num_points': ...), found fixed size 5
 
+Several signatures can match a file exactly (a loose one, YOLO's "one NCHW
+input, a rank-3 output", fits MediaPipe's SSD too): the closest is then the most
+specific — fewest outputs the backend would not read, then most fixed sizes and
+names — and a file that another backend's signature fits better does not pass
+as the requested one (the SSD file is not "a YOLO export").
+
 Loading weights is not needed: the check is as fast as parsing the file.
 """
 
@@ -123,12 +129,44 @@ def targets(role_or_backend: str) -> list[Signature]:
     return chosen
 
 
+def specificity(signature: Signature) -> int:
+    """How much a signature pins down: its tensors, their names and fixed sizes."""
+    specs = (*signature.inputs, *signature.outputs)
+    fixed = sum(isinstance(d, int) for spec in specs for d in spec.dims)
+    return len(specs) + sum(bool(spec.names) for spec in specs) + fixed
+
+
+def _rank(signature: Signature, diffs: list[Difference], outputs: list[TensorInfo]) -> tuple:
+    unread = max(0, len(outputs) - len(signature.outputs))  # outputs the backend would ignore
+    return (len(diffs), unread, -specificity(signature))
+
+
 def check_model(path: str | Path, role_or_backend: str) -> CheckReport:
     """Compare the file at ``path`` with the signatures ``role_or_backend`` selects."""
     candidates = targets(role_or_backend)
     inputs, outputs = read_signature(path)
     results = [(s, compare(s, inputs, outputs)) for s in candidates]
-    best, diffs = min(results, key=lambda r: len(r[1]))
+    best, diffs = min(results, key=lambda r: _rank(r[0], r[1], outputs))
+    if not diffs:
+        # an exact match of a loose signature: is the file really another backend's?
+        rank = _rank(best, diffs, outputs)
+        better = [
+            s
+            for s in SIGNATURES.values()
+            if s.backend != best.backend
+            and not (found := compare(s, inputs, outputs))
+            and _rank(s, found, outputs) < rank
+        ]
+        if better:
+            other = min(better, key=lambda s: _rank(s, [], outputs))
+            diffs = [
+                Difference(
+                    "file",
+                    f"{best.key} ({best.description})",
+                    f"the exact signature of {other.key} ({other.description}), which "
+                    f"fits it better; check it with --role {other.key}",
+                )
+            ]
     return CheckReport(
         path=str(path),
         target=role_or_backend,
