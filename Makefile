@@ -34,20 +34,21 @@ $(MODELS): $(INSTALLED) vlaskills/models.py vlaskills/perception/label_overrides
 
 setup: $(MODELS) $(INTERFACES)
 
-$(SAMPLES)/coffee.png: $(INSTALLED)
+$(SAMPLES)/coffee.png: $(INSTALLED) scripts/export_samples.py
 	$(PY) scripts/export_samples.py $(SAMPLES)
 
 demo: setup $(SAMPLES)/coffee.png
 	$(VLASKILLS) plugins
 	$(VLASKILLS) find $(SAMPLES)/coffee.png --query "coffee cup" --annotate build/coffee_found.png
 	$(VLASKILLS) find $(SAMPLES)/coffee.png --query mug --json
-	@echo "# a real RGB-D frame: 6D pose from ground-truth depth (the SSD sees it only weakly)"
-	$(VLASKILLS) find $(SAMPLES)/motorcycle.png --query table --depth $(SAMPLES)/motorcycle_depth.png \
-		--intrinsics $$(cat $(SAMPLES)/motorcycle_intrinsics.txt) --annotate build/motorcycle_found.png \
-		--set detection.score_threshold=0.15
-	@echo "# a miss, as a planner receives it (exit status 1 is expected)"
-	-$(VLASKILLS) find $(SAMPLES)/astronaut.png --query laptop
-	@echo "annotated images: build/coffee_found.png build/motorcycle_found.png"
+	@echo "# a real RGB-D frame (Middlebury 2014, 741x500, ground-truth depth): 6D poses"
+	$(VLASKILLS) find $(SAMPLES)/motorcycle.png --query "the motorcycle" --depth $(SAMPLES)/motorcycle_depth.png \
+		--intrinsics $$(cat $(SAMPLES)/motorcycle_intrinsics.txt) --annotate build/motorcycle_found.png
+	$(VLASKILLS) find $(SAMPLES)/motorcycle.png --query "the yellow bottle" --depth $(SAMPLES)/motorcycle_depth.png \
+		--intrinsics $$(cat $(SAMPLES)/motorcycle_intrinsics.txt) --annotate build/bottle_found.png
+	@echo "# a miss, as a planner receives it (exit status 1 is expected): no detector knows a cardboard box"
+	-$(VLASKILLS) find $(SAMPLES)/motorcycle.png --query "a cardboard box"
+	@echo "annotated images: build/coffee_found.png build/motorcycle_found.png build/bottle_found.png"
 
 test: setup
 	$(PY) -m pytest -q

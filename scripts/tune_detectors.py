@@ -14,15 +14,13 @@ label means — the same mapping the skills use). Recall counts the objects whos
 class some label of the detector set means.
 
 Prints a markdown table (and writes it with --out): per detector set,
-held-out recall and precision, and the median full-frame time at 640x480.
+held-out recall and precision. Timings are `vlaskills bench`'s job.
 """
 
 from __future__ import annotations
 
 import argparse
 import pickle
-import statistics
-import time
 from pathlib import Path
 
 import numpy as np
@@ -119,12 +117,8 @@ def main() -> None:
     perception = Perception(load_config())
     cache = Path(args.cache)
     raw: dict[str, dict[str, Detections]] = {}
-    timing: dict[str, float] = {}
     if cache.is_file():
-        raw, timing = pickle.loads(cache.read_bytes())
-    probe = np.ascontiguousarray(
-        np.asarray(frames["middlebury"].frame.rgb)[:480, :640]
-    )  # a 640x480 frame for timing
+        raw = pickle.loads(cache.read_bytes())
     for member in (m for m in MEMBERS if m not in raw):
         overrides = [f"detector.backend={member}", f"detector.{member}.candidate_threshold={FLOOR}"]
         detector = perception.registry.create(
@@ -132,14 +126,8 @@ def main() -> None:
         )
         detector.load()
         raw[member] = {n: detector.detect(f.frame.rgb) for n, f in frames.items()}
-        times = []
-        for _ in range(7):
-            start = time.perf_counter()
-            detector.detect(probe)
-            times.append((time.perf_counter() - start) * 1000)
-        timing[member] = statistics.median(times[2:])
         cache.parent.mkdir(parents=True, exist_ok=True)
-        cache.write_bytes(pickle.dumps((raw, timing)))
+        cache.write_bytes(pickle.dumps(raw))
     # calibration is monotonic, so each member's own NMS is done once, before any fit
     raw = {
         m: {n: fuse([(m, d)], FusionParams(members=(m,)))[:300] for n, d in per.items()}
@@ -181,7 +169,6 @@ def main() -> None:
                 fixed[0] / fixed[2] if fixed[2] else float("nan"),
                 fixed[0] / fixed[1] if fixed[1] else float("nan"),
                 known,
-                sum(timing[m] for m in members),
                 threshold,
                 calibration,
             )
@@ -189,14 +176,14 @@ def main() -> None:
     lines = [
         "| detector set | held-out recall / precision (fitted threshold) | "
         f"held-out recall / precision (threshold {args.threshold}) | known objects | "
-        "model ms (640x480) | threshold (all frames) | calibration (scale, offset) |",
-        "|---|---|---|---|---|---|---|",
+        "threshold (all frames) | calibration (scale, offset) |",
+        "|---|---|---|---|---|---|",
     ]
-    for name, recall, precision, recall_f, precision_f, known, ms, threshold, cal in rows:
+    for name, recall, precision, recall_f, precision_f, known, threshold, cal in rows:
         fitted = ", ".join(f"{m}: ({a:.2f}, {b:.2f})" for m, (a, b) in cal.items())
         lines.append(
             f"| {name} | {recall:.2f} / {precision:.2f} | {recall_f:.2f} / {precision_f:.2f} | "
-            f"{known} | {ms:.1f} | {threshold:.2f} | {fitted} |"
+            f"{known} | {threshold:.2f} | {fitted} |"
         )
     table = "\n".join(lines)
     print(table)
@@ -213,8 +200,10 @@ def _report(frames, raw, members, accepts) -> None:
         print(name)
         for i in range(len(fused)):
             obj = hit.get(i)
-            print(f"  {fused.labels[i]:>14} {fused.scores[i]:.2f} {fused.data['source'][i]:>22} "
-                  f"{'TP ' + frame.object(obj).label if obj else 'FP'}")
+            print(
+                f"  {fused.labels[i]:>14} {fused.scores[i]:.2f} {fused.data['source'][i]:>22} "
+                f"{'TP ' + frame.object(obj).label if obj else 'FP'}"
+            )
         missed = [frame.object(i).label for i in match.missed if accepts.get(frame.object(i).label)]
         print("  missed known:", missed)
 

@@ -152,6 +152,8 @@ def detect_noun(
             zoomed = detect_tiles(
                 detector, frame.rgb, tiles, zoom.budget_ms, Timings(timings.cancel)
             )
+        # a tile sees part of the scene: only its answer to the query joins the evidence
+        zoomed = zoomed.only(wanted)
         raw = Detections.merge([raw.with_data(zoom=(None,) * len(raw)), zoomed])
         with timings.stage("select"):
             seen, relevant, strong = _select_wanted(raw, wanted, config)
@@ -367,7 +369,7 @@ def _try_hints(
     others = _substitutes(seen, matches, lookup)
     hints = [
         f"confirm: '{label.lower()}' is in view and is more general than '{query}'; "
-        f"verify it is a {query} before using it (verify_object)"
+        f"verify it is '{query}' before using it (verify_object)"
         for label in weak
     ]
     hints += [
@@ -467,10 +469,11 @@ def sense_ambiguity(query: str, detected: Detected) -> SkillFailure | None:
     if len(in_view) < 2:
         return None
     candidates = [{**c, "sense": lookup.senses.get(str(c["label"]))} for c in seen_evidence(strong)]
-    meanings = [group[0].lower() for group in in_view]
+    shown = set(strong.labels)
+    meanings = [next(label for label in group if label in shown).lower() for group in in_view]
     return SkillFailure(
         FailureCode.AMBIGUOUS,
-        f"'{query}' can mean {' or '.join(repr(m) for m in meanings)}, and both are in view; "
+        f"'{query}' can mean {' or '.join(repr(m) for m in meanings)}, and each is in view; "
         "say which",
         {"candidates": candidates, "meanings": [list(g) for g in in_view]},
         tuple(f"clarify: try query '{m}' if '{query}' means {m} (in view)" for m in meanings),
