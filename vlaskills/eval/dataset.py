@@ -95,29 +95,63 @@ def _read_json(path: Path) -> Any:
         raise InputError(f"{path} is not readable JSON: {exc}") from exc
 
 
-def _scene_specs(entries: Sequence[Mapping[str, Any]], where: Path) -> list[SceneSpec]:
+# generous bounds on a 'generate' entry: scenes per entry, seeds, queries per scene
+MAX_SCENES = 10_000
+MAX_SEED = 2**31 - 1
+MAX_QUERIES = 1_000
+
+
+def _count(value: Any, name: str, low: int, high: int) -> int:
+    """An integer in [low, high] (not a bool, a float or a string), else ValueError."""
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ValueError(f"'{name}': expected an integer from {low} to {high}, got {value!r}")
+    return value
+
+
+def _seeds(seeds: Any) -> list[int]:
+    if isinstance(seeds, Mapping):
+        unknown = sorted(set(seeds) - {"start", "count"})
+        if unknown:
+            raise ValueError(f"'seeds.{unknown[0]}': unknown key; expected start, count")
+        if "count" not in seeds:
+            raise ValueError("'seeds': expected {start, count}, 'count' is missing")
+        start = _count(seeds.get("start", 0), "seeds.start", 0, MAX_SEED)
+        count = _count(seeds["count"], "seeds.count", 1, MAX_SCENES)
+        return list(range(start, start + count))
+    if not isinstance(seeds, list) or not seeds:
+        raise ValueError(f"'seeds': expected a non-empty list or {{start, count}}, got {seeds!r}")
+    if len(seeds) > MAX_SCENES:
+        raise ValueError(f"'seeds': at most {MAX_SCENES} seeds, got {len(seeds)}")
+    return [_count(seed, f"seeds[{i}]", 0, MAX_SEED) for i, seed in enumerate(seeds)]
+
+
+def _scene_specs(entries: Any, where: Path) -> list[SceneSpec]:
+    if not isinstance(entries, list):
+        raise InputError(f"{where}: 'generate': expected a list of entries, got {entries!r}")
     specs = []
     for entry in entries:
-        seeds = entry.get("seeds", [0])
-        if isinstance(seeds, Mapping):
-            seeds = range(
-                int(seeds.get("start", 0)), int(seeds.get("start", 0)) + int(seeds["count"])
-            )
-        clutter = entry.get("clutter", "medium")
-        levels = [clutter] if isinstance(clutter, str) else list(clutter)
         try:
+            if not isinstance(entry, Mapping):
+                raise ValueError(f"expected an object, got {entry!r}")
+            seeds = _seeds(entry.get("seeds", [0]))
+            queries = _count(entry.get("queries", 12), "queries", 0, MAX_QUERIES)
+            clutter = entry.get("clutter", "medium")
+            levels = [clutter] if isinstance(clutter, str) else list(clutter)
+            if not levels:
+                raise ValueError("'clutter': expected a level or a non-empty list of levels")
             for i, seed in enumerate(seeds):
                 specs.append(
                     SceneSpec(
                         layout=str(entry.get("layout", "tabletop")),
-                        seed=int(seed),
+                        seed=seed,
                         clutter=str(levels[i % len(levels)]),
                         noise=tuple(entry.get("noise", ("none", "low", "realistic", "heavy"))),
-                        queries=int(entry.get("queries", 12)),
+                        queries=queries,
                     )
                 )
         except (ValueError, TypeError, KeyError) as exc:
-            raise InputError(f"{where}: bad 'generate' entry {dict(entry)}: {exc}") from exc
+            shown = str(dict(entry) if isinstance(entry, Mapping) else entry)[:200]
+            raise InputError(f"{where}: bad 'generate' entry {shown}: {exc}") from exc
     return specs
 
 
@@ -132,14 +166,14 @@ def load_dataset(path: str | Path) -> Dataset:
         raise InputError(f"dataset {path} does not exist", hints=["pass a folder (docs/eval.md)"])
     if not manifest_path.exists():
         if (root / "annotations.json").exists():
-            return Dataset(root.name, root, (root,))
+            return _checked(Dataset(root.name, root, (root,)))
         found = tuple(sorted(p.parent for p in root.rglob("annotations.json")))
         if not found:
             raise InputError(
                 f"{root} holds no dataset.json and no frame folder with annotations.json",
                 hints=["see docs/eval.md for the dataset format"],
             )
-        return Dataset(root.name, root, found)
+        return _checked(Dataset(root.name, root, found))
     manifest = _read_json(manifest_path)
     if not isinstance(manifest, Mapping):
         raise InputError(f"{manifest_path}: expected a JSON object")
@@ -148,13 +182,24 @@ def load_dataset(path: str | Path) -> Dataset:
         dirs = tuple(sorted(p.parent for p in root.rglob("annotations.json")))
     else:
         dirs = tuple(root / str(f) for f in frames)
-    return Dataset(
-        name=str(manifest.get("name", root.name)),
-        root=root,
-        frame_dirs=dirs,
-        scenes=tuple(_scene_specs(manifest.get("generate", []), manifest_path)),
-        thresholds=dict(manifest.get("thresholds", {})),
+    return _checked(
+        Dataset(
+            name=str(manifest.get("name", root.name)),
+            root=root,
+            frame_dirs=dirs,
+            scenes=tuple(_scene_specs(manifest.get("generate", []), manifest_path)),
+            thresholds=dict(manifest.get("thresholds", {})),
+        )
     )
+
+
+def _checked(dataset: Dataset) -> Dataset:
+    """``dataset``, once every frame folder's queries.json reads as valid queries: a bad
+    query fails the run before any model loads, not mid-way (or, worse, scored as a miss)."""
+    for folder in dataset.frame_dirs:
+        if (folder / "queries.json").is_file():
+            _queries(_read_json(folder / "queries.json"), folder / "queries.json")
+    return dataset
 
 
 def _middlebury() -> tuple[np.ndarray, np.ndarray]:
@@ -255,22 +300,51 @@ def _as_tuple(value: Any) -> tuple[Any, ...]:
     return tuple(value) if isinstance(value, (list, tuple)) else (value,)
 
 
+def query_skills() -> tuple[str, ...]:
+    """The skills a query can name: those of the skill table that take a query alone."""
+    import dataclasses
+
+    from ..skills.registry import SKILLS
+
+    names = []
+    for name, spec in SKILLS.items():
+        fields = dataclasses.fields(spec.args)
+        required = {f.name for f in fields if f.default is dataclasses.MISSING}
+        if required == {"query"}:
+            names.append(name)
+    return tuple(names)
+
+
 def _queries(data: Any, where: Path) -> list[QueryCase]:
+    from ..failures import FailureCode
+
     rows = data.get("queries", []) if isinstance(data, Mapping) else data
+    if not isinstance(rows, list):
+        raise InputError(f"{where}: 'queries': expected a list, got {type(rows).__name__}")
+    skills = query_skills()
     cases = []
     for row in rows:
         try:
+            if not isinstance(row, Mapping):
+                raise ValueError(f"expected an object, got {type(row).__name__}")
+            skill = row.get("skill", "find_object")
+            if skill not in skills:
+                raise ValueError(f"'skill': expected one of {', '.join(skills)}, got {skill!r}")
+            failures = tuple(str(f) for f in _as_tuple(row.get("failure")))
+            unknown = [f for f in failures if f not in FailureCode.__members__]
+            if unknown:
+                raise ValueError(f"'failure': unknown failure code {unknown[0]!r}")
             cases.append(
                 QueryCase(
                     query=str(row["query"]),
                     targets=tuple(int(t) for t in _as_tuple(row.get("target"))),
-                    failures=tuple(str(f) for f in _as_tuple(row.get("failure"))),
-                    skill=str(row.get("skill", "find_object")),
+                    failures=failures,
+                    skill=skill,
                     kind=str(row.get("kind", "query")),
                 )
             )
         except (KeyError, ValueError, TypeError) as exc:
-            raise InputError(f"{where}: bad query {row}: {exc}") from exc
+            raise InputError(f"{where}: bad query {str(row)[:200]}: {exc}") from exc
     return cases
 
 
