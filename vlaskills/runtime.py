@@ -61,6 +61,16 @@ class Perception:
             )
         return self._backends[role]
 
+    def backends_in_use(self) -> list[tuple[Role, str]]:
+        """(role, backend name) of every backend the config selects, members of a
+        composite backend (``fusion``) included: what ``capabilities`` lists models for."""
+        used = []
+        for role in Role:
+            used.append((role, self.config.role(role.value).backend))
+            members = getattr(self.backend(role), "members", ())
+            used.extend((role, name) for name, _ in members)
+        return used
+
     def backend_named(self, role: Role | str, name: str) -> Any:
         """A backend other than the configured one, with its default parameters (fallbacks)."""
         from .config import RoleConfig

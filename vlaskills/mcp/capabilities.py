@@ -92,8 +92,8 @@ def _vocabulary(perception: Perception) -> dict[str, Any]:
 
 def _models(perception: Perception) -> list[dict[str, Any]]:
     used: dict[str, str] = {}
-    for role in Role:
-        info = perception.registry.get(role, perception.config.role(role.value).backend)
+    for role, backend in perception.backends_in_use():
+        info = perception.registry.get(role, backend)
         for model in info.models:
             used.setdefault(model, f"{role.value}:{info.name}")
     rows = []

@@ -214,5 +214,5 @@ def register_detectors(register: Any) -> None:
         MobileNetSSD,
         params=MobileNetSSDParams,
         models=("ssd_mobilenetv2_oidv4",),
-        description="SSD MobileNetV2, 24 Open Images classes, CPU (or Caffe VOC MobileNet-SSD)",
+        description="SSD MobileNetV2, 24 Open Images classes, CPU (Apache-2.0; or Caffe VOC)",
     )
