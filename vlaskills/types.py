@@ -15,6 +15,7 @@ caught where it happens rather than three layers later.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -35,6 +36,11 @@ def _expect(condition: bool, what: str, expected: str, got: object) -> None:
         raise ValueError(f"{what}: expected {expected}, got {got}")
 
 
+def _typed(value: object) -> str:
+    """A value and its type for a message, at most 40 characters of it."""
+    return f"{value!r:.40} ({type(value).__name__})"
+
+
 def _describe(array: np.ndarray) -> str:
     return f"{array.dtype} array of shape {array.shape}"
 
@@ -51,6 +57,16 @@ class CameraIntrinsics:
     height: int
 
     def __post_init__(self) -> None:
+        for name in ("fx", "fy", "cx", "cy"):
+            value = getattr(self, name)
+            is_number = isinstance(value, numbers.Real) and not isinstance(value, bool)
+            _expect(is_number, name, "a number of pixels", _typed(value))
+            object.__setattr__(self, name, float(value))
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            is_int = isinstance(value, numbers.Integral) and not isinstance(value, bool)
+            _expect(is_int, name, "a positive integer", _typed(value))
+            object.__setattr__(self, name, int(value))
         for name in ("fx", "fy"):
             value = getattr(self, name)
             _expect(math.isfinite(value) and value > 0, name, "a positive focal length", value)

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import build
+from ..config import GraspConfig, build, field_rule
 from ..failures import ConfigError, FailureCode, InputError, SkillFailure
 from ..perception.query_parser import parse_query
 from ..runtime import Perception
@@ -170,7 +170,10 @@ def _grasp(perception: Perception, frame: Frame, args: GraspArgs, timings: Timin
         return located
     config = perception.config.grasp
     if args.max_opening > 0:
-        config = dataclasses.replace(config, max_opening=args.max_opening)
+        try:  # the config's declared range, and min_opening <= max_opening
+            config = dataclasses.replace(config, max_opening=args.max_opening)
+        except ValueError as exc:
+            raise InputError(f"propose_grasp: max_opening: {exc}") from None
     base = base_transform(perception.config.frames, frame.frame_id)
     with timings.stage("grasp"):
         grasp = propose_grasp(located.pose, config, base)
@@ -230,10 +233,31 @@ SKILLS: dict[str, SkillSpec] = {
 
 def parse_args(spec: SkillSpec, args: Mapping[str, Any]) -> Any:
     """Typed arguments, or InputError naming the bad argument."""
+    if not isinstance(args, Mapping):
+        raise InputError(
+            f"{spec.name}: args: expected a mapping of argument names to values "
+            f"(e.g. {{'query': 'mug'}}), got {_kind(args)}"
+        )
     try:
-        return build(spec.args, dict(args), "", label="argument")
+        parsed = build(spec.args, dict(args), "", label="argument")
     except ConfigError as exc:
         raise InputError(f"{spec.name}: {exc.message}") from exc
+    opening = getattr(parsed, "max_opening", 0.0)
+    if opening != 0.0:  # 0 takes the config's; else the grasp config's declared range
+        rule = field_rule(GraspConfig, "max_opening")
+        try:
+            GraspConfig(max_opening=opening)
+        except ValueError:
+            raise InputError(
+                f"{spec.name}: argument 'max_opening': expected 0 (the config's) or {rule}, "
+                f"got {opening!r}"
+            ) from None
+    return parsed
+
+
+def _kind(value: object) -> str:
+    """A value's type for an "expected X, got Y" message (never the value: it may be huge)."""
+    return "None" if value is None else type(value).__name__
 
 
 def run_skill(
@@ -243,9 +267,29 @@ def run_skill(
     args: Mapping[str, Any],
     timings: Timings | None = None,
 ) -> Outcome:
-    """Run skill ``name``; bad arguments raise InputError, misses return SkillFailure."""
-    if name not in SKILLS:
-        raise InputError(f"unknown skill '{name}'; known: {', '.join(SKILLS)}")
+    """Run skill ``name``; misuse raises InputError, misses return SkillFailure.
+
+    Misuse: an unknown skill; ``perception`` not a :class:`~vlaskills.runtime.Perception`;
+    ``frame`` not a :class:`~vlaskills.types.Frame`; ``args`` not a mapping, or an
+    argument unknown, mistyped or out of range; ``timings`` not a Timings. Each error
+    says what was expected and what came ("expected X, got Y").
+    """
+    if not isinstance(name, str) or name not in SKILLS:
+        shown = repr(name[:80]) if isinstance(name, str) else _kind(name)
+        raise InputError(f"unknown skill {shown}; known: {', '.join(SKILLS)}")
+    if not isinstance(perception, Perception):
+        raise InputError(
+            f"{name}: perception: expected a vlaskills.runtime.Perception, got {_kind(perception)}"
+        )
+    if not isinstance(frame, Frame):
+        raise InputError(
+            f"{name}: frame: expected a vlaskills.types.Frame (Frame(rgb=HxWx3 uint8 array)), "
+            f"got {_kind(frame)}"
+        )
+    if timings is not None and not isinstance(timings, Timings):
+        raise InputError(
+            f"{name}: timings: expected a vlaskills.timing.Timings or None, got {_kind(timings)}"
+        )
     spec = SKILLS[name]
     return spec.run(perception, frame, parse_args(spec, args), timings or Timings())
 
