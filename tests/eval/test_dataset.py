@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from vlaskills.eval.cases import Category
 from vlaskills.eval.dataset import load_dataset, load_frame_dir
 from vlaskills.eval.scenes import SceneSpec, generate_scene
 from vlaskills.eval.writer import write_dataset, write_frame
@@ -62,9 +63,26 @@ def test_the_committed_eval_set_loads():
         for obj in case.objects:
             x1, y1, x2, y2 = obj.bbox
             assert 0 <= x1 < x2 <= case.frame.width and 0 <= y1 < y2 <= case.frame.height
+        # the real frames' queries run the configured detector, never labelled boxes
+        assert not case.feed and case.measure_detection
+        coco = json.loads((folder / "annotations.json").read_text())
+        assert all(set(c) == {"id", "name"} for c in coco["categories"])  # no detector_labels
     middlebury = load_frame_dir(EVAL_SET / "real" / "middlebury")
-    assert middlebury.frame.depth is not None and middlebury.feed == {"boxes"}
+    assert middlebury.frame.depth is not None
     assert 1.0 < float(np.median(middlebury.frame.depth[middlebury.frame.depth > 0])) < 4.0
+
+
+def test_old_detector_labels_are_read_and_ignored(tmp_path):
+    """Which detector labels are a class is the text matcher's call, not the file's."""
+    (tmp_path / "frame.json").write_text('{"rgb": "skimage:coffee"}')
+    coco = {
+        "categories": [{"id": 1, "name": "cup", "detector_labels": ["Mug", "Coffee cup"]}],
+        "annotations": [{"id": 1, "category_id": 1, "bbox": [174, 19, 234, 287]}],
+    }
+    (tmp_path / "annotations.json").write_text(json.dumps(coco))
+    case = load_frame_dir(tmp_path)
+    assert case.categories == (Category("cup"),)
+    assert not hasattr(case.categories[0], "detector_labels")
 
 
 @pytest.mark.parametrize(

@@ -2,7 +2,7 @@
 
 Runs the evaluation `vlaskills eval eval/ --report DIR` runs, in-process, and checks
 every threshold in eval/dataset.json, the targets of issue 7, and that the report's
-plots are real images. About 30-60 s on 2 cores.
+plots are real images. About 80-120 s on 2 cores.
 """
 
 import json
@@ -54,6 +54,15 @@ def test_every_part_was_measured(summary):
     kinds = result["queries"]["by_kind"]
     assert {"colour", "relation", "superlative", "absent", "grasp"} <= set(kinds)
     assert result["detection"]["frames"] == 4  # the real-image cases
+    detection = result["detection"]
+    assert detection["objects"] == 26 and 0 < detection["known_objects"] <= 26
+    # recall per class, over every labelled class of the real frames
+    assert set(detection["by_class"]) >= {"cup", "person", "cat", "motorcycle", "box", "bottle"}
+    assert all(c["recall"] is not None for c in detection["by_class"].values())
+    # query accuracy per real frame; middlebury's queries run the detector too
+    by_frame = result["queries"]["by_frame"]
+    assert set(by_frame) == {"real-coffee", "real-astronaut", "real-chelsea", "real-middlebury"}
+    assert by_frame["real-middlebury"]["count"] == 26
     assert result["grasp"]["checked"] > 0
     assert result["latency_ms"]["find_object"]["n"] > 100
 

@@ -21,14 +21,15 @@ FEEDS = ("boxes", "masks")  # ground truth that can replace the detector / the s
 
 @dataclass(frozen=True)
 class Category:
-    """An object class of the dataset.
+    """An object class of the dataset, by name.
 
-    detector_labels: the configured detector's labels that count as this class when
-    scoring detection (empty: ask the text matcher which labels the name means).
+    Which detector labels count as this class is not part of the dataset: the
+    text matcher decides (its non-weak matches of the name on the detector's
+    vocabulary), the same mapping the skills use. Older annotation files may
+    still carry a "detector_labels" field per category; it is read and ignored.
     """
 
     name: str
-    detector_labels: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -373,10 +373,8 @@ def load_frame_dir(folder: str | Path) -> EvalFrame:
     except ValueError as exc:
         raise InputError(f"{folder}: {exc}") from exc
     coco = _read_json(folder / "annotations.json")
-    categories = tuple(
-        Category(str(c["name"]), tuple(c.get("detector_labels", ())))
-        for c in coco.get("categories", [])
-    )
+    # an older file's "detector_labels" is ignored: the text matcher maps names to labels
+    categories = tuple(Category(str(c["name"])) for c in coco.get("categories", []))
     queries = _read_json(folder / "queries.json") if (folder / "queries.json").exists() else []
     feed = frozenset(meta.get("feed", ()))
     try:

@@ -19,7 +19,7 @@ import numpy as np
 
 from .metrics import OUTCOMES
 from .noise import NOISE_PRESETS
-from .runner import EvalRun, PoseRecord, QueryRecord, noise_of
+from .runner import EvalRun, ObjectDetection, PoseRecord, QueryRecord, noise_of
 
 __all__ = [
     "GROUNDING_KINDS",
@@ -95,29 +95,59 @@ def _in_scope(r: PoseRecord) -> bool:
     return low <= r.distance_m <= high and r.occlusion <= POSE_MAX_OCCLUSION
 
 
+def _recall(objects: Sequence[ObjectDetection]) -> float | None:
+    return round(sum(o.detected for o in objects) / len(objects), 4) if objects else None
+
+
 def _detection(run: EvalRun) -> dict[str, Any]:
     tp = sum(d.true_positives for d in run.detections)
     fp = sum(d.false_positives for d in run.detections)
     missed = sum(d.missed for d in run.detections)
     missed_known = sum(d.missed_in_vocabulary for d in run.detections)
+    objects = [o for d in run.detections for o in d.objects]
+    by_class: dict[str, Any] = {}
+    for name in sorted({o.label for o in objects}):
+        group = [o for o in objects if o.label == name]
+        labels = sorted({label for o in group for label in o.labels})
+        by_class[name] = {
+            "objects": len(group),
+            "detected": sum(o.detected for o in group),
+            "recall": _recall(group),
+            "known": bool(labels),  # some detector label is this class
+            "labels": labels,
+        }
     return {
         "iou": 0.5,
         "score_threshold": run.score_threshold,
         "frames": len(run.detections),
+        "objects": tp + missed,
+        "known_objects": tp + missed_known,
         "true_positives": tp,
         "false_positives": fp,
         "missed": missed,
         "precision": round(tp / (tp + fp), 4) if tp + fp else None,
         "recall": round(tp / (tp + missed), 4) if tp + missed else None,
+        # over the objects whose class some detector label is (the text matcher's
+        # non-weak matches of the class name on the detector's vocabulary)
         "recall_in_vocabulary": round(tp / (tp + missed_known), 4) if tp + missed_known else None,
+        "by_class": by_class,
         "by_frame": {
             d.frame: {
+                "objects": d.true_positives + d.missed,
+                "known_objects": d.true_positives + d.missed_in_vocabulary,
                 "true_positives": d.true_positives,
                 "false_positives": d.false_positives,
                 "missed": d.missed,
+                "recall": _recall(d.objects),
+                "recall_in_vocabulary": _recall([o for o in d.objects if o.known]),
                 "detections": [
                     {"label": label, "score": score, "bbox": list(box), "object": obj}
                     for label, score, box, obj in d.detections
+                ],
+                "missed_objects": [
+                    {"object": o.object_id, "label": o.label, "known": o.known}
+                    for o in d.objects
+                    if not o.detected
                 ],
             }
             for d in run.detections
@@ -166,6 +196,11 @@ def summarise(
             "by_kind": _grouped(run.queries, lambda r: r.kind),
             "by_source": _grouped(run.queries, lambda r: r.tags.get("source", "")),
             "by_noise": _grouped(generated, noise_of),
+            # frames read from files (not generated), one group each
+            "by_frame": _grouped(
+                [q for q in run.queries if q.tags.get("source") != "generated"],
+                lambda r: r.frame,
+            ),
         },
         "grounding": {**_outcomes(grounding), "kinds": list(GROUNDING_KINDS)},
         "detection": _detection(run),
@@ -210,7 +245,10 @@ def lookup(summary: Mapping[str, Any], path: str) -> Any:
 def check_thresholds(
     summary: Mapping[str, Any], thresholds: Mapping[str, Mapping[str, float]]
 ) -> list[dict[str, Any]]:
-    """One check per threshold: {"metric", "value", "max"|"min", "passed"} (absent fails)."""
+    """One check per threshold: {"metric", "value", "max"|"min", "passed"} (absent fails).
+
+    A bound may carry a "note" (why it sits where it does); it is copied into the check.
+    """
     checks = []
     for path, bound in sorted(thresholds.items()):
         value = lookup(summary, path)
@@ -242,17 +280,39 @@ def to_markdown(summary: Mapping[str, Any]) -> str:
     rows += [(f"kind: {k}", v) for k, v in q["by_kind"].items()]
     rows += [(f"source: {k}", v) for k, v in q["by_source"].items()]
     rows += [(f"noise: {k}", v) for k, v in q["by_noise"].items()]
+    rows += [(f"frame: {k}", v) for k, v in q.get("by_frame", {}).items()]
     for name, group in rows:
         counts = " | ".join(str(group["outcomes"][o]) for o in OUTCOMES)
         lines.append(f"| {name} | {group['count']} | {_fmt(group['accuracy'])} | {counts} |")
     d = summary["detection"]
     lines += ["", f"## Detection (IoU {d['iou']}, score >= {d['score_threshold']})", ""]
-    lines += ["| frames | TP | FP | missed | precision | recall | recall (in vocabulary) |"]
-    lines += ["|---|---|---|---|---|---|---|"]
+    lines += [
+        "| frames | objects | known classes | TP | FP | missed | precision | recall "
+        "| recall (known classes) |"
+    ]
+    lines += ["|---" * 9 + "|"]
     lines.append(
-        f"| {d['frames']} | {d['true_positives']} | {d['false_positives']} | {d['missed']} | "
-        f"{_fmt(d['precision'])} | {_fmt(d['recall'])} | {_fmt(d['recall_in_vocabulary'])} |"
+        f"| {d['frames']} | {d['objects']} | {d['known_objects']} | {d['true_positives']} | "
+        f"{d['false_positives']} | {d['missed']} | {_fmt(d['precision'])} | "
+        f"{_fmt(d['recall'])} | {_fmt(d['recall_in_vocabulary'])} |"
     )
+    if d["by_class"]:
+        lines += ["", "| class | objects | detected | recall | detector labels |"]
+        lines += ["|---|---|---|---|---|"]
+        for name, c in d["by_class"].items():
+            labels = ", ".join(c["labels"]) or "none (unknown class)"
+            lines.append(
+                f"| {name} | {c['objects']} | {c['detected']} | {_fmt(c['recall'])} | {labels} |"
+            )
+    if d["by_frame"]:
+        lines += ["", "| frame | objects | known | TP | FP | recall | recall (known) |"]
+        lines += ["|---" * 7 + "|"]
+        for name, f in d["by_frame"].items():
+            lines.append(
+                f"| {name} | {f['objects']} | {f['known_objects']} | {f['true_positives']} | "
+                f"{f['false_positives']} | {_fmt(f['recall'])} | "
+                f"{_fmt(f['recall_in_vocabulary'])} |"
+            )
     p = summary["pose"]
     low, high = p["range_m"]
     lines += ["", f"## Pose ({low}-{high} m, occlusion <= {p['max_occlusion']}; median / p90)", ""]
@@ -291,11 +351,14 @@ def to_markdown(summary: Mapping[str, Any]) -> str:
                 f"| {name} | {stats['n']} | {_fmt(stats['median'])} | {_fmt(stats.get('p95'))} |"
             )
     if "checks" in summary:
-        lines += ["", "## Threshold checks", "", "| metric | value | bound | passed |"]
-        lines += ["|---|---|---|---|"]
+        lines += ["", "## Threshold checks", "", "| metric | value | bound | passed | note |"]
+        lines += ["|---|---|---|---|---|"]
         for c in summary["checks"]:
             bound = " ".join(f"{k} {c[k]}" for k in ("min", "max") if k in c)
-            lines.append(f"| {c['metric']} | {_fmt(c['value'])} | {bound} | {c['passed']} |")
+            note = str(c.get("note", "")).replace("|", "/")
+            lines.append(
+                f"| {c['metric']} | {_fmt(c['value'])} | {bound} | {c['passed']} | {note} |"
+            )
     return "\n".join(lines) + "\n"
 
 

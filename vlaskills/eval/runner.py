@@ -3,7 +3,9 @@
 Per frame (an :class:`~.cases.EvalFrame`):
 
 - detection (``measure_detection``): the configured detector's boxes at the score
-  threshold, after class-aware NMS, matched to the labels at IoU 0.5;
+  threshold, after class-aware NMS, matched to the labels at IoU 0.5; the labels
+  that count as an object's class are the text matcher's non-weak matches of its
+  class name on the detector's vocabulary (:func:`class_labels`);
 - pose: :func:`~vlaskills.perception.geometry.estimate_pose` on each posed object's
   labelled mask (the pose stage alone), compared with the true visible-surface
   centroid and the true centre, plus the shape-aware centre of :mod:`.centre`;
@@ -18,7 +20,7 @@ from __future__ import annotations
 
 import tempfile
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -47,7 +49,16 @@ from .metrics import (
     truth_for_box,
 )
 
-__all__ = ["DetectionRecord", "EvalRun", "PoseRecord", "QueryRecord", "noise_of", "run_eval"]
+__all__ = [
+    "DetectionRecord",
+    "EvalRun",
+    "ObjectDetection",
+    "PoseRecord",
+    "QueryRecord",
+    "class_labels",
+    "noise_of",
+    "run_eval",
+]
 
 Tags = Mapping[str, str | float]
 
@@ -95,6 +106,24 @@ class PoseRecord:
 
 
 @dataclass(frozen=True)
+class ObjectDetection:
+    """One labelled object in a detection frame: was it found, and which labels are its class.
+
+    labels: the detector labels that count as its class (empty: a class the detector
+    does not know), from :func:`class_labels`.
+    """
+
+    object_id: int
+    label: str
+    detected: bool
+    labels: tuple[str, ...]
+
+    @property
+    def known(self) -> bool:
+        return bool(self.labels)
+
+
+@dataclass(frozen=True)
 class DetectionRecord:
     frame: str
     true_positives: int
@@ -105,6 +134,7 @@ class DetectionRecord:
         tuple[str, float, tuple[float, ...], int | None], ...
     ]  # label, score, box, id
     tags: Tags
+    objects: tuple[ObjectDetection, ...] = ()  # every labelled object of the frame
 
 
 @dataclass
@@ -163,6 +193,26 @@ def _pose_record(case: EvalFrame, obj: ObjectTruth, perception: Perception) -> P
     )
 
 
+def class_labels(
+    names: Iterable[str], vocabulary: Sequence[str] | None, perception: Perception
+) -> dict[str, frozenset[str]]:
+    """Class name → the detector labels that count as it: the text matcher's non-weak matches.
+
+    A weak (more general) label, "vehicle" for a motorcycle, is not the class; a
+    class with no label is one the detector does not know. An open-vocabulary
+    detector (``vocabulary`` None) is prompted with the names, so each is its own label.
+    """
+    names = sorted(set(names))
+    if vocabulary is None:
+        return {name: frozenset({name}) for name in names}
+    matcher = perception.text_matcher
+    matcher.load()
+    return {
+        name: frozenset(m.label for m in matcher.match(name, vocabulary) if not m.is_weak)
+        for name in names
+    }
+
+
 def _detections(case: EvalFrame, perception: Perception) -> DetectionRecord:
     detector = perception.detector
     detector.load()
@@ -171,19 +221,11 @@ def _detections(case: EvalFrame, perception: Perception) -> DetectionRecord:
     raw = detector.detect(case.frame.rgb, prompts=None if vocabulary is not None else names)
     settings = perception.config.detection
     found = select(raw, settings.score_threshold, settings.nms_iou, settings.max_detections)
-    accepts: dict[str, set[str]] = {}
-    for name in {o.label for o in case.objects}:
-        listed = set(case.category(name).detector_labels)
-        if vocabulary is None:
-            accepts[name] = {name}
-        elif listed:
-            accepts[name] = listed & set(vocabulary)
-        else:
-            perception.text_matcher.load()
-            matches = perception.text_matcher.match(name, vocabulary)
-            accepts[name] = {m.label for m in matches if not m.is_weak}  # weak: not the class
-    match = match_detections(found.xyxy, found.scores, found.labels, case.objects, accepts)
+    accepts = class_labels((o.label for o in case.objects), vocabulary, perception)
+    classes = {name: set(labels) for name, labels in accepts.items()}
+    match = match_detections(found.xyxy, found.scores, found.labels, case.objects, classes)
     matched = dict(match.true_positives)
+    hit = set(matched.values())
     missed_known = sum(1 for i in match.missed if accepts.get(case.object(i).label))
     return DetectionRecord(
         frame=case.name,
@@ -201,6 +243,10 @@ def _detections(case: EvalFrame, perception: Perception) -> DetectionRecord:
             for i in range(len(found))
         ),
         tags=case.tags,
+        objects=tuple(
+            ObjectDetection(o.id, o.label, o.id in hit, tuple(sorted(accepts[o.label])))
+            for o in case.objects
+        ),
     )
 
 

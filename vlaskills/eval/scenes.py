@@ -61,9 +61,9 @@ PALETTE: dict[str, tuple[float, float, float]] = {
     "brown": (0.45, 0.28, 0.12),
 }
 CATEGORIES = (
-    Category("cup", ("Mug", "Coffee cup")),
-    Category("bottle", ("Bottle",)),
-    Category("box", ("Box",)),
+    Category("cup"),
+    Category("bottle"),
+    Category("box"),
     Category("apple"),
 )
 # objects per scene and the gap between footprints (metres) per clutter level

@@ -79,7 +79,7 @@ def write_frame(case: EvalFrame, folder: str | Path) -> Path:
         "info": {"description": f"vlaskills eval frame {case.name}", "version": FORMAT_VERSION},
         "images": [{"id": 1, "file_name": "rgb.png", "width": frame.width, "height": frame.height}],
         "categories": [
-            {"id": category_ids[c.name], "name": c.name, "detector_labels": list(c.detector_labels)}
+            {"id": category_ids[c.name], "name": c.name}
             for c in dict((c.name, c) for c in categories).values()
         ],
         "annotations": annotations,
