@@ -226,8 +226,17 @@ def _extra_edges(wn: WordNet) -> tuple[tuple[int, int], ...]:
     return _extra_edges_of(wn)
 
 
-def relate(wn: WordNet, lemma: str, label: str, spec: LabelSpec) -> LabelRelation | None:
-    """The strongest relation of the word ``lemma`` (a lemma key) to ``label``, or None."""
+def relate(
+    wn: WordNet,
+    lemma: str,
+    label: str,
+    spec: LabelSpec,
+    senses: list[tuple[int, int, bool, bool]] | None = None,
+) -> LabelRelation | None:
+    """The strongest relation of the word ``lemma`` (a lemma key) to ``label``, or None.
+
+    ``senses``: :func:`word_senses` of ``lemma``, when the caller has them already.
+    """
     if not spec.known:
         return None
     forced = overrides.pair_override(lemma, label)
@@ -236,7 +245,7 @@ def relate(wn: WordNet, lemma: str, label: str, spec: LabelSpec) -> LabelRelatio
     label_up = _label_ancestors(wn, spec)
     targets = set(spec.synsets) | set(spec.parents)
     best: LabelRelation | None = None
-    for rank, offset, may_match, evidence in word_senses(wn, lemma):
+    for rank, offset, may_match, evidence in senses or word_senses(wn, lemma):
         found = None
         if not may_match and not evidence:
             continue
@@ -284,29 +293,44 @@ def build_table(wordnet_folder: Path, target: Path, labels: Sequence[str] | None
     wn = WordNet(wordnet_folder, overrides.DROPPED_HYPERNYMS)
     keys = list(dict.fromkeys(overrides.label_key(x) for x in (labels or overrides.BUILTIN_LABELS)))
     specs = [label_spec(wn, k) for k in keys]
-    # invert the label side: which labels sit at or above each synset, and at what distance
-    label_up = [_label_ancestors(wn, s) for s in specs]
+    # Invert the label side, so each lemma is related only to the labels it can reach:
+    # at_or_above[a]: labels with a at or above them (same, hyponym);
+    # near[a]: labels within RELATED_SIDE below a deep enough a (related);
+    # named[t]: labels whose synset or parent is t (hypernym, when t is above the word).
+    at_or_above: dict[int, set[int]] = {}
+    near: dict[int, set[int]] = {}
+    named: dict[int, set[int]] = {}
+    for i, spec in enumerate(specs):
+        for a, n in _label_ancestors(wn, spec).items():
+            at_or_above.setdefault(a, set()).add(i)
+            if n <= RELATED_SIDE and wn.depth(a) >= RELATED_MIN_DEPTH:
+                near.setdefault(a, set()).add(i)
+        for t in spec.synsets + spec.parents:
+            named.setdefault(t, set()).add(i)
+    forced: dict[str, set[int]] = {}
+    for lemma, key in overrides.PAIR_OVERRIDES:
+        if key in keys:
+            forced.setdefault(lemma, set()).add(keys.index(key))
     words: dict[str, str] = {}
     known: list[str] = []
-    forced = {lemma for lemma, _ in overrides.PAIR_OVERRIDES}
     lemmas = list(wn.index) + [p for p in IRREGULAR_PLURALS if p not in wn.index]
     for lemma in lemmas:
         source = lemma if lemma in wn.index else IRREGULAR_PLURALS[lemma]
-        entries = []
         senses = word_senses(wn, source)
-        if senses or source in forced:
-            offsets = set()
-            for _, offset, _, _ in senses:
-                offsets |= set(_ancestors_with_edges(wn, offset))
-            for i, (key, spec) in enumerate(zip(keys, specs, strict=True)):
-                # cheap rejection: no shared ancestor at all means unrelated
-                if not offsets & label_up[i].keys() and not offsets & set(spec.synsets):
-                    if overrides.pair_override(source, key) is None:
-                        continue
-                found = relate(wn, source, key, spec)
-                if found is not None:
-                    code = _CODE[found.relation]
-                    entries.append(f"{i}:{code}:{found.sense}:{found.steps}")
+        reach = set(forced.get(source, ()))
+        for _, offset, may_match, evidence in senses:
+            if may_match:
+                reach |= at_or_above.get(offset, set())
+            if evidence:
+                for a, n in _ancestors_with_edges(wn, offset).items():
+                    reach |= named.get(a, set())
+                    if n <= RELATED_SIDE:
+                        reach |= near.get(a, set())
+        entries = []
+        for i in sorted(reach):
+            found = relate(wn, source, keys[i], specs[i], senses)
+            if found is not None:
+                entries.append(f"{i}:{_CODE[found.relation]}:{found.sense}:{found.steps}")
         if entries:
             words[lemma] = " ".join(entries)
         else:
