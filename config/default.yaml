@@ -10,10 +10,11 @@ detector:
     # member → [scale, offset] on the logit of its score (Platt scaling), fitted on the
     # labelled real frames by scripts/tune_detectors.py: one threshold, one meaning
     calibration:
-      nanodet: [1.68, -0.52]
-      mobilenet_ssd: [1.74, -0.29]
+      nanodet: [1.35, -0.70]
+      mobilenet_ssd: [1.63, -0.24]
     member_nms_iou: 0.5
     fusion_iou: 0.55              # same label, different members, this much overlap: one object
+    agnostic_iou: 0.8             # two labels on one box: the weaker is dropped
   nanodet:
     model: nanodet_coco
     candidate_threshold: 0.1      # decode floor (raw score, before calibration)

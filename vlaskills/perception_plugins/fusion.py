@@ -21,6 +21,10 @@ Why each step:
   rear half "Bicycle"). A detection seen by one member only, lying mostly
   (``CONFUSION_OVERLAP`` of its area) inside a better-scored detection of a
   label that member lacks, is that confusion and is dropped.
+- **One box, one name**: two labels on (nearly) the same box cannot both be
+  right. A detection whose box overlaps a better-scored one of another label by
+  ``agnostic_iou`` is dropped (NanoDet's "person" 0.52 on the box where the
+  SSD's "cat" scores 0.94), so a query for it does not return the other object.
 - **Provenance**: every fused detection keeps ``data["source"]`` (the members
   that saw it, comma-separated) and ``data["member_scores"]``, so a miss can
   say what each member saw.
@@ -65,6 +69,7 @@ class FusionParams:
     calibration: Mapping[str, Any] = field(default_factory=dict)
     member_nms_iou: float = 0.5  # one box per object within a member, before fusing
     fusion_iou: float = 0.55  # boxes of one label from different members overlapping this much fuse
+    agnostic_iou: float = 0.8  # a weaker box of another label overlapping this much is dropped
 
     def __post_init__(self) -> None:
         if not self.members:
@@ -82,7 +87,7 @@ class FusionParams:
                 raise ValueError(
                     f"calibration.{name}: expected [scale > 0, offset] (finite), got {pair!r}"
                 )
-        for key in ("member_nms_iou", "fusion_iou"):
+        for key in ("member_nms_iou", "fusion_iou", "agnostic_iou"):
             value = getattr(self, key)
             if not 0.0 < value <= 1.0:
                 raise ValueError(f"{key}: expected an IoU in (0, 1], got {value}")
@@ -185,6 +190,7 @@ def fuse(
     if len(merged) == 0:
         return merged
     fused = _fuse_boxes(merged, params.fusion_iou)
+    fused = fused[nms(fused.xyxy, fused.scores, params.agnostic_iou)]  # one name per box
     return fused if vocabularies is None else _drop_confusions(fused, vocabularies)
 
 
