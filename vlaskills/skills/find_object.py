@@ -489,6 +489,7 @@ def miss_failure(query: str, detected: Detected, config: Config) -> SkillFailure
     different object.
     """
     matches, relevant, seen = detected.matches, detected.relevant, detected.seen
+    what = parse_query(query).phrase  # "the spoon" → "spoon": "no spoon in view"
     label_evidence = _label_evidence(matches)
     meant = {m.label for m in matches if not m.is_weak}
     relevant = relevant[np.array([label in meant for label in relevant.labels], dtype=bool)]
@@ -508,12 +509,12 @@ def miss_failure(query: str, detected: Detected, config: Config) -> SkillFailure
             },
             hints=(
                 "move closer or improve the view of the object",
-                f"recover: relax the threshold to see this {query}: "
+                f"recover: relax the threshold to see this {what}: "
                 f"--set detection.score_threshold={relaxed:.2f}",
             ),
         )
     substitutes = _substitute_evidence(seen, matches, detected.lookup)
-    message = f"no {query} in view; saw: {_seen_summary(seen)}"
+    message = f"no {what} in view; saw: {_seen_summary(seen)}"
     if weak:
         message += f"; {weak[0]['label']} is more general and needs confirmation"
     return SkillFailure(
