@@ -160,3 +160,15 @@ def test_a_table_from_another_review_is_refused(folder: Path, tmp_path: Path) ->
         shutil.copy(folder / name, tmp_path / name)
     with pytest.raises(ModelMissingError, match="pull wordnet_lexicon --force"):
         Lexicon(tmp_path).load()
+
+
+def test_a_stale_table_is_rebuilt_by_a_plain_pull(folder: Path, tmp_path: Path) -> None:
+    """review.txt's pinned hash follows the rules and the review: an old table is not ready."""
+    from vlaskills.models import ModelStatus
+
+    copy = tmp_path / "wordnet_lexicon"
+    shutil.copytree(folder, copy)
+    store = ModelStore(tmp_path)
+    assert store.status("wordnet_lexicon") is ModelStatus.READY
+    (copy / "review.txt").write_text("0" * 16)  # what an edit of label_overrides.py amounts to
+    assert store.status("wordnet_lexicon") is ModelStatus.CORRUPT  # so `models pull` rebuilds
