@@ -9,6 +9,7 @@ allow-list: thresholds and role backends, never model paths, ``frames.*`` or
 
 from __future__ import annotations
 
+import array
 import json
 import math
 import os
@@ -127,10 +128,13 @@ def test_ros_set_parameters_check_refuses_out_of_range_config_values():
         ("detection.nms_iou", math.nan),
         ("pose.max_points", 0),
         ("frames.camera_rotation", [0.0, 0.0, 0.0, 0.0]),
+        ("frames.camera_rotation", array.array("d", [0.0, 0.0, 0.0, 0.0])),  # as rclpy gives
         ("grasp.max_opening", -1.0),
     ]:
         with pytest.raises(ConfigError, match=rf"parameter '{name}'"):
             NodeSettings.from_values({**values, name: value})
+    # rclpy's double arrays are checked too (they used to crash the callback: yaml.dump)
+    NodeSettings.from_values({**values, "frames.camera_rotation": array.array("d", [0, 0, 0, 1])})
 
 
 def test_ros_parameter_descriptions_state_the_declared_range():
@@ -177,7 +181,7 @@ def test_the_per_call_list_accepts_thresholds_and_role_backends(item):
     override_config(Config(), [item])
 
 
-@pytest.mark.parametrize("item", NOT_PER_CALL[:3] + ["frames.base_frame=world"])
+@pytest.mark.parametrize("item", [*NOT_PER_CALL[:3], "frames.base_frame=world"])
 def test_mcp_set_uses_the_per_call_list(item):
     from vlaskills.mcp.tools import ArgumentError, build_tools, check_arguments
 

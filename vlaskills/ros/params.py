@@ -27,6 +27,7 @@ Pure Python: the node declares these; tests check the mapping without rclpy.
 
 from __future__ import annotations
 
+import array
 import dataclasses
 import math
 from collections.abc import Mapping
@@ -174,7 +175,10 @@ def check_config_values(values: Mapping[str, Any]) -> None:
             continue
         if isinstance(getattr(defaults, section), RoleConfig):
             continue
-        items.append(f"{name}={yaml_scalar(value)}")
+        try:
+            items.append(f"{name}={yaml_scalar(value)}")
+        except yaml.YAMLError as exc:  # a set callback must answer, never raise
+            raise ConfigError(f"parameter '{name}': not a config value: {exc}") from None
     try:
         override_config(defaults, items)
     except ConfigError as exc:
@@ -182,9 +186,13 @@ def check_config_values(values: Mapping[str, Any]) -> None:
 
 
 def yaml_scalar(value: Any) -> str:
-    """A parameter value as the right-hand side of a ``key=value`` config override."""
-    if isinstance(value, (list, tuple)):
-        value = list(value)
+    """A parameter value as the right-hand side of a ``key=value`` config override.
+
+    Array parameters arrive from rclpy as ``array.array`` (double/integer arrays) or
+    lists: they become YAML lists of plain numbers.
+    """
+    if isinstance(value, (list, tuple, array.array)):
+        value = [v.item() if hasattr(v, "item") else v for v in value]
     return str(yaml.safe_dump(value, default_flow_style=True)).strip().removesuffix("...").strip()
 
 
