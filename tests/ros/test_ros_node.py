@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from tests.ros.rosutil import BASE_FRAME, wait_until
+from tests.ros.test_ros_middlebury import MOTORCYCLE_ANNOTATION, hand_box_at, iou
 from vlaskills.bench import sample_frame
 from vlaskills.jsonio import envelope
 from vlaskills.skills.registry import run_skill
@@ -48,15 +49,30 @@ def offline_envelope(offline, skill: str, args: dict, result) -> dict:
     return payload
 
 
+# What the default (fused NanoDet + SSD) detector answers on the 640x480 Middlebury frame
+# at the node's threshold 0.15: the motorcycle (0.83, IoU ~0.8 with the hand label).
+# Every case of the offline comparison answers from that full-frame pass: a miss starts
+# the zoom pass, whose crops depend on its time budget, so its evidence is not
+# reproducible between two processes.
+MOTORCYCLE_BOX = hand_box_at(MOTORCYCLE_ANNOTATION, 640, 480)  # the hand label, 640x480
 CASES = [
-    ("find_object", {"query": "table"}, True),
-    ("localize_pose", {"query": "car"}, True),
-    ("ground_query", {"query": "the largest table"}, True),
-    ("verify_object", {"description": "red table"}, True),
-    ("verify_object", {"description": "gray person"}, False),
-    ("propose_grasp", {"query": "footwear", "max_opening": 0.2}, True),
-    ("propose_grasp", {"query": "table"}, False),
+    ("find_object", {"query": "motorcycle"}, True),
+    ("localize_pose", {"query": "motorcycle"}, True),
+    ("ground_query", {"query": "the largest object"}, True),
+    ("verify_object", {"description": "motorcycle"}, True),  # re-detected on the crop
+    # the hand label says red, but the colour verifier reads the box (garage floor and
+    # wall around the bike) as gray 0.41 against red 0.16: an honest VERIFICATION_FAILED
+    ("verify_object", {"description": "red motorcycle"}, False),
+    # the box holds a motorcycle: re-detecting 'table' on the crop fails (0.00 vs 0.83)
+    ("verify_object", {"description": "red table", "box": MOTORCYCLE_BOX.tolist()}, False),
+    ("propose_grasp", {"query": "motorcycle", "max_opening": 1.0}, True),
+    ("propose_grasp", {"query": "motorcycle"}, False),  # 86 cm across, the gripper opens 8.5
 ]
+FAILURES = {
+    ("verify_object", "red motorcycle"): "VERIFICATION_FAILED",
+    ("verify_object", "red table"): "VERIFICATION_FAILED",
+    ("propose_grasp", "motorcycle"): "GRASP_INFEASIBLE",
+}
 
 
 @pytest.mark.parametrize(("skill", "args", "ok"), CASES, ids=[f"{c[0]}-{c[2]}" for c in CASES])
@@ -72,7 +88,9 @@ def test_action_equals_the_offline_result(ros_client, offline, skill, args, ok):
     assert set(stages) & {"decode", "select", "segment", "pose", "verify", "grasp"}, stages
     assert result.header.frame_id == "camera_color_optical_frame"
     if not ok:
-        assert result.failure.code == payload["failure"]["code"] and result.failure.hints
+        what = args.get("description") or args.get("query")
+        assert result.failure.code == payload["failure"]["code"] == FAILURES[(skill, what)]
+        assert result.failure.hints
         return
     assert result.failure.code == ""
     target = payload["result"]["target"]
@@ -92,8 +110,12 @@ def test_action_equals_the_offline_result(ros_client, offline, skill, args, ok):
     if skill == "propose_grasp":
         assert result.grasp.strategy == payload["result"]["grasp"]["strategy"]
         assert result.has_grasp_in_base
+    assert result.target.label == "motorcycle"
+    assert iou(np.asarray(result.target.bbox), MOTORCYCLE_BOX) >= 0.7
     if skill == "verify_object":
-        assert result.verification.passed and result.verification.prompts[0] == "red table"
+        v = result.verification
+        assert v.passed and v.description == "motorcycle" and v.verifier == "fusion re-detection"
+        assert v.prompts[0] == "motorcycle (re-detected)" and v.scores[0] >= 0.5
 
 
 def test_not_found_comes_with_evidence(ros_client):
@@ -104,7 +126,7 @@ def test_not_found_comes_with_evidence(ros_client):
     failure = result.failure
     assert failure.code == "NOT_FOUND" and "laptop" in failure.message
     labels = {c.label for c in failure.candidates}
-    assert {"Table", "Person"} <= labels
+    assert "motorcycle" in labels and "laptop" not in labels
     assert all(c.bbox[2] > c.bbox[0] and 0 < c.score <= 1 for c in failure.candidates)
     assert any("try query" in h for h in failure.hints)
     evidence = json.loads(failure.evidence_json)
@@ -112,12 +134,14 @@ def test_not_found_comes_with_evidence(ros_client):
 
 
 def test_per_goal_overrides_and_bad_arguments(ros_client):
+    # the motorcycle scores 0.83: below a per-goal threshold of 0.9
     goal = ros_client.goal(
-        "find_object", query="table", overrides=["detection.score_threshold=0.5"]
+        "find_object", query="motorcycle", overrides=["detection.score_threshold=0.9"]
     )
     status, result, _ = ros_client.run_goal("find_object", goal)
     assert status == ABORTED and result.failure.code == "LOW_CONFIDENCE"
-    goal = ros_client.goal("find_object", query="table", overrides=["detection.no_such_key=1"])
+    assert "motorcycle" in result.failure.message and "0.90" in result.failure.message
+    goal = ros_client.goal("find_object", query="motorcycle", overrides=["detection.no_such_key=1"])
     status, result, _ = ros_client.run_goal("find_object", goal)
     assert result.failure.code == "INVALID_INPUT" and "no_such_key" in result.failure.message
     goal = ros_client.goal("verify_object", description="red table", box=[5.0, 5.0, 1.0, 1.0])
@@ -138,7 +162,7 @@ def test_cancel_stops_the_skill_at_the_next_stage(ros_client):
 
 
 def test_fresh_frame_waits_for_a_newer_frame(ros_client):
-    goal = ros_client.goal("find_object", query="table", fresh_frame=True, timeout=5.0)
+    goal = ros_client.goal("find_object", query="motorcycle", fresh_frame=True, timeout=5.0)
     sent = time.time()
     status, result, _ = ros_client.run_goal("find_object", goal)
     assert status == SUCCEEDED  # ("waiting_for_frame" feedback may precede the goal response)
@@ -155,19 +179,21 @@ def test_continuous_detections_and_a_live_target_query(ros_client):
     poses = ros_client.subscribe(PoseStamped, "/vision/object_pose")
     markers = ros_client.subscribe(MarkerArray, "/vision/markers")
     wait_until(lambda: len(detections) >= 3, 10, "continuous detections")
-    labels = {d.results[0].hypothesis.class_id for d in detections.snapshot()[-1].detections}
-    assert {"Table", "Person"} <= labels  # no target query: everything above the threshold
-    results = ros_client.set_parameters("vlaskills_node", target_query="table")
+    # no target query: everything above the threshold (0.15), the motorcycle among them
+    latest = detections.snapshot()[-1].detections
+    assert "motorcycle" in {d.results[0].hypothesis.class_id for d in latest}
+    assert all(d.results[0].hypothesis.score >= 0.15 for d in latest)
+    results = ros_client.set_parameters("vlaskills_node", target_query="motorcycle")
     assert all(r.successful for r in results)
     try:
         pose = wait_until(lambda: poses.snapshot(), 15, "the target's pose")[-1]
         assert pose.header.frame_id == "camera_color_optical_frame"
-        assert 1.5 < pose.pose.position.z < 3.5
+        assert 2.2 < pose.pose.position.z < 2.7  # ground truth: the bike at 2.2-2.6 m
         latest = wait_until(
             lambda: [
                 m
                 for m in detections.snapshot()
-                if m.detections and m.detections[0].results[0].hypothesis.class_id == "Table"
+                if m.detections and m.detections[0].results[0].hypothesis.class_id == "motorcycle"
             ],
             10,
             "target detections",

@@ -1,0 +1,96 @@
+"""``vlaskills bench`` building blocks: the Middlebury frame, staged timing, the report.
+
+Structure only: a benchmark's numbers are reported by ``vlaskills bench``, never asserted.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vlaskills.bench import (
+    MIDDLEBURY_CALIBRATION,
+    _measure_staged,
+    _members,
+    format_middlebury,
+    middlebury_bench,
+    middlebury_frame,
+    sample_frame,
+)
+from vlaskills.timing import Timings
+
+
+def test_native_middlebury_frame_and_the_640x480_sample():
+    native = middlebury_frame()
+    f, cx, cy, doffs, baseline_mm = MIDDLEBURY_CALIBRATION
+    assert native.rgb.shape == (500, 741, 3) and native.depth.shape == (500, 741)
+    k = native.intrinsics
+    assert (k.fx, k.fy, k.cx, k.cy, k.width, k.height) == (f, f, cx, cy, 741, 500)
+    from skimage import data
+
+    disparity = data.stereo_motorcycle()[2]
+    known = np.isfinite(disparity)
+    assert np.all(native.depth[~known] == 0)
+    expected = f * baseline_mm / (disparity[known] + doffs) / 1000
+    assert np.allclose(native.depth[known], expected, rtol=1e-6)
+
+    small, source = sample_frame()
+    assert "Middlebury" in source
+    assert small.rgb.shape == (480, 640, 3) and small.depth.shape == (480, 640)
+    assert small.intrinsics.fx == pytest.approx(f * 640 / 741)
+    assert small.intrinsics.fy == pytest.approx(f * 480 / 500)
+
+
+def test_measure_staged_collects_every_stage_of_every_run():
+    calls = []
+
+    def run(timings: Timings) -> int:
+        calls.append(1)
+        with timings.stage("model"):
+            pass
+        if len(calls) % 2:
+            with timings.stage("zoom"):
+                pass
+        return len(calls)
+
+    summary, stages, samples, last = _measure_staged(run, repeat=4, warmup=1)
+    assert summary["runs"] == 4 and len(samples) == 4 and last == 5
+    assert set(stages) == {"model", "zoom"} and len(stages["zoom"]) == 4
+    assert stages["zoom"][0] == 0.0 or stages["zoom"][1] == 0.0  # absent from a run: 0
+
+
+def test_members_of_a_fusion_and_of_a_staged_detector():
+    class Staged:
+        def forward(self, tensor):
+            return tensor
+
+    class Fused:
+        members = (("a", Staged()), ("b", object()))
+
+    assert [n for n, _ in _members(Fused(), "fusion")] == ["a"]
+    staged = Staged()
+    assert _members(staged, "nanodet") == [("nanodet", staged)]
+    assert _members(object(), "open_vocab") == []
+
+
+@pytest.mark.model
+@pytest.mark.slow
+def test_middlebury_bench_report(perception):
+    report = middlebury_bench(perception, repeat=1, detectors=("mobilenet_ssd",))
+    assert report["native_size"] == [741, 500] and report["detector_size"] == [640, 480]
+    alone = report["detectors"]["mobilenet_ssd"]
+    assert {"preprocess", "model", "decode", "detect"} <= set(alone)
+    configured = report["configured_detect"]
+    assert configured["backend"] == "fusion"
+    assert {"model", "model.nanodet", "model.mobilenet_ssd"} <= set(configured["stages"])
+    find = report["find"]
+    assert find["members"] == ["nanodet", "mobilenet_ssd"]
+    for key in ("rgb", "rgbd"):
+        assert find[key]["outcome"] == "found"
+        assert find[key]["target"]["label"] == "motorcycle"
+        assert find[key]["find_vs_model"] > 0 and find[key]["find_vs_model_in_run"] > 0
+    assert "pose" in find["rgbd"]["stages"] and "pose" not in find["rgb"]["stages"]
+    miss = report["zoom_miss"]
+    assert miss["zoom"] is not None and miss["zoom"]["median_ms"] > 0  # the second look ran
+    text = "\n".join(format_middlebury(report))
+    assert "find / model" in text and "zoom pass" in text and "mobilenet_ssd model" in text
