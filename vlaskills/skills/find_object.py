@@ -321,15 +321,26 @@ def with_pose_of(found: FoundObject, pose: Pose6D) -> FoundObject:
 
 
 def seen_evidence(seen: Detections, limit: int = 8) -> list[dict[str, object]]:
-    """What the detector saw, for a failure's evidence (best first)."""
-    return [
-        {
+    """What the detector saw, for a failure's evidence (best first).
+
+    With a fused detector each entry also says what each member scored it
+    (``seen_by``), and a detection from the zoom pass says so (``zoomed``).
+    """
+    by_member = seen.data.get("member_scores")
+    zoom = seen.data.get("zoom")
+    out: list[dict[str, object]] = []
+    for i in range(min(len(seen), limit)):
+        entry: dict[str, object] = {
             "label": seen.labels[i],
             "score": round(float(seen.scores[i]), 3),
             "bbox": [round(float(v), 1) for v in seen.xyxy[i]],
         }
-        for i in range(min(len(seen), limit))
-    ]
+        if by_member is not None and by_member[i]:
+            entry["seen_by"] = dict(by_member[i])
+        if zoom is not None and zoom[i] is not None:
+            entry["zoomed"] = True
+        out.append(entry)
+    return out
 
 
 def _seen_summary(seen: Detections) -> str:
