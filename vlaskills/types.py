@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -247,7 +247,7 @@ class Detections:
             data={k: tuple(v[i] for i in idx) for k, v in self.data.items()},
         )
 
-    def only(self, labels: Sequence[str] | None) -> Detections:
+    def only(self, labels: Collection[str] | None) -> Detections:
         """The detections whose label is in ``labels`` (all of them for None)."""
         if labels is None:
             return self
@@ -259,7 +259,8 @@ class Detections:
 
     def with_data(self, **data: Sequence[Any]) -> Detections:
         """The same detections with extra per-detection fields (length N each)."""
-        return Detections(self.xyxy, self.scores, self.labels, self.masks, {**self.data, **data})
+        extra = {key: tuple(values) for key, values in data.items()}
+        return Detections(self.xyxy, self.scores, self.labels, self.masks, {**self.data, **extra})
 
 
 @dataclass(frozen=True)

@@ -85,6 +85,7 @@ def load_tfjs_graph(model_json: Path) -> TfjsGraph:
             shape = tuple(int(d) for d in w["shape"])
             count = int(np.prod(shape)) if shape else 1
             quant = w.get("quantization")
+            value: np.ndarray
             if quant:
                 stored = np.dtype(_QUANTISED[quant["dtype"]])
                 raw = np.frombuffer(blob, stored, count, offset)
@@ -227,7 +228,7 @@ def _fold_strided_slice(node: TfjsNode, x: Any, begin: Any, end: Any, strides: A
     masks = {k: _attr_scalar(node, k, 0) for k in ("begin_mask", "end_mask", "shrink_axis_mask")}
     if _attr_scalar(node, "ellipsis_mask", 0) or _attr_scalar(node, "new_axis_mask", 0):
         raise ConversionError(f"StridedSlice '{node.name}': ellipsis/new-axis masks")
-    slices = []
+    slices: list[int | slice] = []
     for i, (b, e, s) in enumerate(zip(begin, end, strides, strict=True)):
         if masks["shrink_axis_mask"] >> i & 1:
             slices.append(int(b))
@@ -319,7 +320,7 @@ def _activation(b: _Builder, node: TfjsNode, op: str, x: str) -> str:
     if op == "Relu6":
         return b.emit(
             "Clip",
-            [x, b.const(np.float32(0), "zero"), b.const(np.float32(6), "six")],
+            [x, b.const(np.array(0, np.float32), "zero"), b.const(np.array(6, np.float32), "six")],
             "relu6",
         )
     if op == "LeakyRelu":

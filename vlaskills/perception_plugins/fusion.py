@@ -118,7 +118,7 @@ class FusedDetector:
     ) -> None:
         self.params = params
         self.members: list[tuple[str, Detector]] = [(n, sibling(n)) for n in params.members]
-        vocabularies = []
+        vocabularies: list[str] = []
         for name, member in self.members:
             if member.vocabulary is None:
                 raise ValueError(

@@ -65,8 +65,7 @@ def validate_query(query: str) -> SkillFailure | None:
         name = "a NUL" if control == "\0" else f"the control character U+{ord(control):04X}"
         return SkillFailure(
             FailureCode.INVALID_INPUT,
-            f"the query contains {name} at position {query.index(control)}; "
-            "a query is plain words",
+            f"the query contains {name} at position {query.index(control)}; a query is plain words",
             hints=("pass the object's name without control characters, e.g. 'coffee cup'",),
         )
     if parse_query(query).implicit_noun:
@@ -74,9 +73,7 @@ def validate_query(query: str) -> SkillFailure | None:
             FailureCode.INVALID_INPUT,
             "the query names no object; say what to look for",
             evidence={"query": query if len(query) <= 80 else query[:77] + "..."},
-            hints=(
-                "name the object, e.g. 'the red cup'; say 'any object' for whatever is there",
-            ),
+            hints=("name the object, e.g. 'the red cup'; say 'any object' for whatever is there",),
         )
     return None
 
