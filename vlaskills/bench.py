@@ -442,36 +442,40 @@ def format_report(report: dict[str, Any]) -> str:
 
 def _cell(row: Mapping[str, Any] | None) -> str:
     if not row:
-        return "      -         -"
+        return f"{'-':>10}{'-':>10}"
     return f"{row['median_ms']:>10.2f}{row.get('p95_ms', float('nan')):>10.2f}"
 
 
 def format_middlebury(m: Mapping[str, Any]) -> list[str]:
     w, h = m["detector_size"]
     nw, nh = m["native_size"]
-    lines = [f"{m['frame']}", f"  detectors alone at {w}x{h}{'median ms':>14}{'p95 ms':>10}"]
+    width = 44  # the label column
+
+    def line(label: str, row: Mapping[str, Any] | None, tail: str = "") -> str:
+        return f"{label:<{width}}{_cell(row)}{tail}"
+
+    lines = [f"{m['frame']}", f"{'':<{width}}{'median ms':>10}{'p95 ms':>10}"]
+    lines.append(f"  each detector alone, {w}x{h}:")
     for name, row in m["detectors"].items():
         if "error" in row:
             lines.append(f"    {name}: not measured ({row['error']})")
             continue
         for stage in ("model", "detect"):
             if stage in row:
-                lines.append(f"    {name + ' ' + stage:<30}{_cell(row[stage])}")
+                lines.append(line(f"    {name} {stage}", row[stage]))
     c = m["configured_detect"]
-    lines.append(f"  {c['backend']} detect at {w}x{h}{'':<13}{_cell(c['detect'])}")
+    lines.append(line(f"  {c['backend']} detect, {w}x{h}", c["detect"]))
     for stage, row in c["stages"].items():
         if stage.startswith("model"):
-            lines.append(f"    in the run: {stage:<18}{_cell(row)}")
+            lines.append(line(f"    in the run: {stage}", row))
     f = m["find"]
-    lines.append(
-        f"  find '{f['query']}', box masks, {nw}x{nh}; bare forward passes "
-        f"({' + '.join(f['members'])}){_cell(f['forward_sum'])}"
-    )
-    for key, label in (("rgb", "RGB only"), ("rgbd", "RGB-D (pose)")):
+    lines.append(f"  find '{f['query']}', box masks, {nw}x{nh}:")
+    lines.append(line(f"    forward passes, {' + '.join(f['members'])}", f["forward_sum"]))
+    for key, label in (("rgb", "RGB only"), ("rgbd", "RGB-D (with pose)")):
         row = f[key]
+        lines.append(line(f"    find, {label}", row["find"], f"  → {row['outcome']}"))
         ratio = row.get("find_vs_model")
         in_run = row.get("find_vs_model_in_run")
-        lines.append(f"    {label:<28}{_cell(row['find'])}  → {row['outcome']}")
         if ratio is not None:
             lines.append(
                 f"      find / model {ratio:.3f} (target ≤ {f['find_vs_model_target']:.2f}); "
@@ -481,11 +485,11 @@ def format_middlebury(m: Mapping[str, Any]) -> list[str]:
     z = m["zoom_miss"]
     cfg = z["zoom_config"]
     lines.append(
-        f"  zoom on a miss '{z['query']}' (grid {cfg['grid']}, budget {cfg['budget_ms']:.0f} ms)"
-        f" → {z['outcome']}"
+        f"  a full-frame miss, '{z['query']}' (zoom grid {cfg['grid']}, "
+        f"budget {cfg['budget_ms']:.0f} ms) → {z['outcome']}:"
     )
-    lines.append(f"    zoom pass{'':<21}{_cell(z['zoom'])}")
-    lines.append(f"    whole find{'':<20}{_cell(z['find'])}")
+    lines.append(line("    zoom pass", z["zoom"]))
+    lines.append(line("    whole find", z["find"]))
     if "find_without_zoom" in z:
-        lines.append(f"    whole find, zoom off{'':<10}{_cell(z['find_without_zoom'])}")
+        lines.append(line("    whole find, zoom off", z["find_without_zoom"]))
     return lines
