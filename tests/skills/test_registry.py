@@ -7,6 +7,7 @@ from vlaskills import Detections, hookimpl
 from vlaskills.config import load_config
 from vlaskills.failures import FailureCode, InputError, SkillFailure
 from vlaskills.jsonio import envelope
+from vlaskills.perception.boxes import box_iou
 from vlaskills.plugins import Registry
 from vlaskills.runtime import Perception
 from vlaskills.skills.localize_pose import Localization
@@ -15,6 +16,15 @@ from vlaskills.tree import FindObject, run_tree
 from vlaskills.types import Frame
 
 pytestmark = pytest.mark.model
+
+# Hand labels (eval/real, xyxy): the red cup on skimage's coffee (600x400), and the
+# motorcycle (label 6) of the native 741x500 Middlebury frame scaled to the 640x480 fixture.
+COFFEE_CUP = (174, 19, 408, 306)
+MOTORCYCLE = (93 * 640 / 741, 15 * 480 / 500, 683 * 640 / 741, 450 * 480 / 500)
+
+
+def overlap(a, b) -> float:
+    return float(box_iou(np.array([a]), np.array([b]))[0, 0])
 
 
 def test_every_skill_has_a_schema_with_descriptions():
@@ -56,7 +66,8 @@ def test_bad_arguments_name_the_argument(perception, coffee, name, args, message
 
 def test_outcomes_on_real_frames_serialise(perception, coffee, motorcycle, model_store):
     verified = run_skill("verify_object", perception, coffee, {"description": "red cup"})
-    assert isinstance(verified, VerifiedObject) and verified.target.label == "Coffee cup"
+    assert isinstance(verified, VerifiedObject) and verified.target.label == "cup"
+    assert verified.verification.passed and overlap(verified.target.bbox, COFFEE_CUP) >= 0.5
     boxed = run_skill(
         "verify_object", perception, coffee, {"description": "red cup", "box": [178, 18, 418, 305]}
     )
@@ -65,10 +76,11 @@ def test_outcomes_on_real_frames_serialise(perception, coffee, motorcycle, model
         load_config(overrides=["detection.score_threshold=0.15", "grasp.max_opening=1.0"]),
         models=model_store,
     )
-    located = run_skill("localize_pose", relaxed, motorcycle, {"query": "table"})
-    assert isinstance(located, Localization) and located.pose.position[2] > 1
-    plan = run_skill("propose_grasp", relaxed, motorcycle, {"query": "table"})
-    assert isinstance(plan, GraspPlan)
+    located = run_skill("localize_pose", relaxed, motorcycle, {"query": "motorcycle"})
+    assert isinstance(located, Localization) and located.target.label == "motorcycle"
+    assert overlap(located.target.bbox, MOTORCYCLE) >= 0.7 and located.pose.position[2] > 1
+    plan = run_skill("propose_grasp", relaxed, motorcycle, {"query": "motorcycle"})
+    assert isinstance(plan, GraspPlan) and plan.localization.target.label == "motorcycle"
     for outcome, skill in (
         (verified, "verify_object"),
         (located, "localize_pose"),
@@ -89,9 +101,10 @@ def test_base_frame_poses_when_a_transform_is_configured(model_store, motorcycle
         ]
     )
     located = run_skill(
-        "localize_pose", Perception(config, models=model_store), motorcycle, {"query": "table"}
+        "localize_pose", Perception(config, models=model_store), motorcycle, {"query": "motorcycle"}
     )
     assert isinstance(located, Localization) and located.pose_in_base is not None
+    assert located.target.label == "motorcycle"
     cam, base = located.pose.position, located.pose_in_base.position
     assert located.pose_in_base.frame_id == "base_link"
     np.testing.assert_allclose(base, (cam[2], -cam[0], 1.0 - cam[1]), atol=1e-6)
@@ -106,16 +119,17 @@ def test_localize_needs_depth_and_intrinsics(perception, motorcycle, frame_kind,
         frame = Frame(rgb=motorcycle.rgb, intrinsics=motorcycle.intrinsics)
     else:
         frame = Frame(rgb=motorcycle.rgb, depth=motorcycle.depth)
-    failure = run_skill("localize_pose", perception, frame, {"query": "table"})
+    failure = run_skill("localize_pose", perception, frame, {"query": "motorcycle"})
     assert isinstance(failure, SkillFailure) and failure.code is code
 
 
 def test_an_object_beyond_max_depth_is_out_of_range(model_store, motorcycle):
+    # the motorcycle stands about 2.4 m from the camera
     config = load_config(overrides=["detection.score_threshold=0.15", "pose.max_depth=2.0"])
     failure = run_skill(
-        "localize_pose", Perception(config, models=model_store), motorcycle, {"query": "table"}
+        "localize_pose", Perception(config, models=model_store), motorcycle, {"query": "motorcycle"}
     )
-    assert isinstance(failure, SkillFailure) and failure.code is FailureCode.OUT_OF_RANGE
+    assert isinstance(failure, SkillFailure) and failure.code is FailureCode.OUT_OF_RANGE, failure
 
 
 class Exploding:
