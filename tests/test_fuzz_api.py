@@ -1,0 +1,265 @@
+"""Property-based fuzzing of the Python API (issue 11): ``run_skill`` on real photos with
+generated skills, arguments, queries, boxes and per-call overrides.
+
+The contract, for every generated call:
+
+- it returns a result (FindResult, Localization, VerifiedObject, GraspPlan) or a
+  structured SkillFailure, or raises the project's InputError / ConfigError: never
+  another exception (TypeError, AttributeError, a bare ValueError ...);
+- never BACKEND_ERROR (an "internal error"): generated input is bad input or good
+  input, and neither is a bug's answer; a catch-all does not count as a fix;
+- the outcome renders as the DESIGN.md JSON envelope (``json.dumps``; envelopes that
+  hold NaN or infinities are counted in the totals).
+
+About 120 cases in under a minute on two cores: each is a well-formed call with zero to
+two mutations (a nasty text, a value of another type, a bad box or opening, an unknown
+or a missing argument) and, in a third of them, per-call overrides (thresholds and role
+backends, in and out of range). ``VLASKILLS_FUZZ_SCALE=10`` runs ten times more;
+``VLASKILLS_FUZZ_SEED`` fixes the seed (the run prints it with the totals).
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import math
+import os
+import time
+from typing import Any
+
+import pytest
+
+pytest.importorskip("hypothesis")
+
+from hypothesis import HealthCheck, given, seed, settings
+from hypothesis import strategies as st
+
+from vlaskills.config import Config, override_config, to_mapping
+from vlaskills.failures import ConfigError, FailureCode, InputError, SkillFailure
+from vlaskills.jsonio import envelope
+from vlaskills.overrides import PER_CALL_PREFIXES
+from vlaskills.skills.registry import SKILLS, run_skill
+
+pytestmark = [pytest.mark.slow, pytest.mark.model]
+
+SCALE = max(1, int(os.environ.get("VLASKILLS_FUZZ_SCALE", "1")))
+SEED = int(os.environ.get("VLASKILLS_FUZZ_SEED", str(int(time.time()) % 100_000)))
+EXAMPLES = 120 * SCALE
+
+TOTALS: collections.Counter[str] = collections.Counter()
+
+# --- strategies --------------------------------------------------------------------------
+
+WORDS = [
+    "cup", "mug", "the red cup", "coffee cup", "blue giraffe", "table", "the largest table",
+    "motorcycle", "bicycle", "a cat", "the", "any", "red", "the cup left of the saucer",
+    "spoon on the plate", "ceramic mug", "footwear", "person", "box", "the motorcycle",
+    "the red motorcycle", "motorbike",
+]  # fmt: skip
+NASTY = [
+    "", " ", "\x00", "\x01\x02\x03", "cup\x00mug", "🍵", "ｃｕｐ", "cup\n" * 3, "'; DROP TABLE",
+    "%s%s%n", "../../etc/passwd", "x" * 301, "cup " * 100, "\u202ered cup",
+]  # fmt: skip
+floats = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([0.0, -0.0, 1.0, -1.0, 0.5, 1e-300, 1e300, 1e308, -1e308, 2.0]),
+)
+scalars = st.one_of(
+    st.none(), st.booleans(), st.integers(-(10**20), 10**20), floats, st.text(max_size=40)
+)
+texts = st.one_of(
+    st.sampled_from(WORDS),
+    st.sampled_from(NASTY),
+    st.text(max_size=60),
+    st.builds(lambda a, b: f"{a} {b}", st.sampled_from(WORDS), st.text(max_size=20)),
+)
+boxes = st.one_of(
+    st.lists(floats, min_size=0, max_size=6),
+    st.tuples(
+        st.floats(-50, 700), st.floats(-50, 600), st.floats(-50, 700), st.floats(-50, 600)
+    ).map(list),
+    st.sampled_from([[178, 18, 418, 305], [0, 0, 10, 10], [0, 0, 1e300, 1e300], [5, 5, 1, 1]]),
+)
+values = st.one_of(
+    scalars,
+    texts,
+    boxes,
+    st.lists(scalars, max_size=3),
+    st.dictionaries(st.text(max_size=8), scalars, max_size=2),
+)
+
+
+def _config_keys() -> list[str]:
+    out = []
+
+    def walk(data: Any, prefix: str) -> None:
+        for key, value in data.items():
+            if isinstance(value, dict):
+                walk(value, f"{prefix}{key}.")
+            else:
+                out.append(f"{prefix}{key}")
+
+    walk(to_mapping(Config()), "")
+    return [k for k in out if k.startswith(PER_CALL_PREFIXES)]
+
+
+PER_CALL_KEYS = _config_keys()
+BACKENDS = {
+    "segmenter": ["box", "depth", "grabcut", "u2netp", "bogus"],
+    "verifier": ["color", "bogus"],
+    "detector": ["fusion", "mobilenet_ssd", "bogus"],
+}
+GOOD_VALUES = {
+    "detection.score_threshold": ["0.1", "0.3", "0.9"],
+    "detection.nms_iou": ["0.3", "1"],
+    "detection.max_detections": ["1", "5"],
+    "pose.max_points": ["1", "500"],
+    "pose.min_points": ["1", "5000"],
+    "segmentation.fallback": ["grabcut", "depth"],
+    "grasp.max_opening": ["0.01", "0.2"],
+}
+bad_values = st.one_of(
+    st.sampled_from(["0", "-1", ".nan", ".inf", "2.0", "1e9", "[1, 2]", "x", "", "{a: 1}"]),
+    floats.map(repr),
+    st.integers(-5, 100_000).map(str),
+)
+
+
+@st.composite
+def override(draw: Any) -> str:
+    if draw(st.integers(0, 3)) == 0:
+        role = draw(st.sampled_from(sorted(BACKENDS)))
+        return f"{role}.backend={draw(st.sampled_from(BACKENDS[role]))}"
+    key = draw(st.sampled_from(PER_CALL_KEYS))
+    good = GOOD_VALUES.get(key)
+    if good and draw(st.integers(0, 2)):
+        return f"{key}={draw(st.sampled_from(good))}"
+    return f"{key}={draw(bad_values)}"
+
+
+overrides = st.one_of(st.just([]), st.just([]), st.lists(override(), min_size=1, max_size=2))
+
+
+def _template(name: str, draw: Any) -> dict[str, Any]:
+    """A well-formed call of ``name`` (the starting point of a mutation)."""
+    word = draw(st.sampled_from(WORDS))
+    if SKILLS[name].needs_depth and draw(st.booleans()):
+        word = draw(st.sampled_from(["motorcycle", "the motorcycle", "motorbike"]))  # in view
+    if name == "verify_object":
+        args: dict[str, Any] = {"description": word}
+        if draw(st.booleans()):
+            args["box"] = draw(st.sampled_from([[178, 18, 418, 305], [100, 100, 300, 300]]))
+        return args
+    if name == "propose_grasp" and draw(st.booleans()):
+        return {"query": word, "max_opening": draw(st.sampled_from([0.0, 0.05, 1.0]))}
+    return {"query": word}
+
+
+@st.composite
+def calls(draw: Any) -> tuple[str, dict[str, Any]]:
+    """A skill call: well-formed, or well-formed but for one or two mutations."""
+    if draw(st.integers(0, 9)) == 0:
+        name = draw(st.sampled_from(["os.system", "", "find", "FIND_OBJECT"]))
+    else:
+        name = draw(st.sampled_from(sorted(SKILLS)))
+    args = _template(name if name in SKILLS else "find_object", draw)
+    for _ in range(draw(st.sampled_from([0, 0, 1, 1, 2]))):
+        action = draw(st.sampled_from(["text", "value", "box", "opening", "extra", "drop"]))
+        if action == "text":
+            args[draw(st.sampled_from(["query", "description"]))] = draw(texts)
+        elif action == "value":
+            args[draw(st.sampled_from(sorted(args) or ["query"]))] = draw(values)
+        elif action == "box":
+            args["box"] = draw(boxes)
+        elif action == "opening":
+            args["max_opening"] = draw(st.one_of(floats, scalars))
+        elif action == "extra":
+            args[draw(st.text(max_size=12))] = draw(values)
+        elif args:
+            args.pop(draw(st.sampled_from(sorted(args))))
+    return name, args
+
+
+# --- the property ------------------------------------------------------------------------
+
+_derived: dict[tuple[str, ...], Any] = {}
+
+
+def _perception_for(perception: Any, items: list[str]) -> Any:
+    key = tuple(items)
+    if key not in _derived:
+        _derived[key] = perception.derive(override_config(perception.config, items))
+    return _derived[key]
+
+
+def _record(kind: str) -> None:
+    TOTALS["cases"] += 1
+    TOTALS[kind] += 1
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _print_totals(request: pytest.FixtureRequest):
+    start = time.perf_counter()
+    yield
+    elapsed = time.perf_counter() - start
+    reporter = request.config.pluginmanager.get_plugin("terminalreporter")
+    shown = ", ".join(f"{k}: {v}" for k, v in sorted(TOTALS.items()) if k != "cases")
+    line = (
+        f"fuzz (Python API): {TOTALS['cases']} cases in {elapsed:.1f} s, seed {SEED}, "
+        f"scale {SCALE}; {shown}"
+    )
+    capture = request.config.pluginmanager.get_plugin("capturemanager")
+    if reporter is None or capture is None:  # pragma: no cover
+        print(line)
+        return
+    with capture.global_and_fixture_disabled():  # shown without -s
+        reporter.write_line("")
+        reporter.write_line(line)
+
+
+@seed(SEED)
+@settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=False,
+    database=None,
+    suppress_health_check=[
+        HealthCheck.too_slow,
+        HealthCheck.function_scoped_fixture,
+        HealthCheck.data_too_large,
+        HealthCheck.filter_too_much,
+    ],
+)
+@given(call=calls(), items=overrides, pick=st.integers(0, 3))
+def test_run_skill_answers_structurally_on_generated_input(
+    perception, coffee, motorcycle, call, items, pick
+):
+    name, args = call
+    # the RGB-D Middlebury frame mostly for the 3D skills; the coffee photo has no depth
+    needs_depth = name in SKILLS and SKILLS[name].needs_depth
+    frame = motorcycle if (pick > 0 if needs_depth else pick == 0) else coffee
+    try:
+        runtime = _perception_for(perception, items)
+        outcome = run_skill(name, runtime, frame, args)
+    except (InputError, ConfigError) as exc:
+        assert exc.code is FailureCode.INVALID_INPUT, exc
+        assert exc.message and len(exc.message) < 2_000, "long values are never echoed"
+        _record(f"raised {type(exc).__name__}")
+        return
+    if isinstance(outcome, SkillFailure):
+        assert outcome.code is not FailureCode.BACKEND_ERROR, (name, args, items, outcome)
+        assert outcome.message and len(outcome.message) < 2_000
+        _record(f"failure {outcome.code.value}")
+    else:
+        _record(f"ok {name}")
+    payload = envelope(name, outcome)
+    text = json.dumps(payload, default=_plain)
+    assert json.loads(text)["ok"] is (not isinstance(outcome, SkillFailure))
+    if "NaN" in text or "Infinity" in text:  # the MCP face maps these to null; noted here
+        TOTALS["envelopes holding NaN/inf"] += 1
+
+
+def _plain(value: Any) -> Any:
+    """numpy scalars as plain numbers; anything else in an envelope is a contract breach."""
+    number = float(value)
+    return number if math.isfinite(number) else None
