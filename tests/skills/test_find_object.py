@@ -25,9 +25,10 @@ def test_coffee_cup_is_found_segmented_and_timed(perception, coffee):
     timings = Timings()
     result = _found(find_object(perception, coffee, "coffee cup", timings=timings))
     target = result.target
-    assert target.label == "Coffee cup"
+    assert target.label == "cup"
     assert box_iou(np.array([target.bbox]), np.array([COFFEE_CUP]))[0, 0] >= 0.5
-    assert result.label_matches[0].method == "exact"
+    # WordNet: "coffee cup" is the same object as the detector's "cup" (an answer, not weak)
+    assert (result.label_matches[0].label, result.label_matches[0].method) == ("cup", "synonym")
     # the learned mask covers the cup but not the whole box (the box holds saucer and table)
     x1, y1, x2, y2 = target.bbox
     box_area = (x2 - x1) * (y2 - y1)
@@ -41,25 +42,38 @@ def test_coffee_cup_is_found_segmented_and_timed(perception, coffee):
 
 def test_mug_finds_the_cup_through_the_text_matcher(perception, coffee):
     result = _found(find_object(perception, coffee, "mug"))
-    assert {m.label for m in result.label_matches} >= {"Mug", "Coffee cup"}
-    assert result.target.label in {"Mug", "Coffee cup"}
+    # the harmonised vocabulary has one "cup" (Open Images Mug and Coffee cup map to it)
+    assert [(m.label, m.method) for m in result.label_matches] == [("cup", "synonym")]
+    assert result.target.label == "cup"
     assert box_iou(np.array([result.target.bbox]), np.array([COFFEE_CUP]))[0, 0] >= 0.5
 
 
 def test_person_is_found_and_laptop_is_not_found_with_evidence(perception, astronaut):
-    assert _found(find_object(perception, astronaut, "person")).target.label == "Person"
+    assert _found(find_object(perception, astronaut, "person")).target.label == "person"
     failure = find_object(perception, astronaut, "laptop")
     assert isinstance(failure, SkillFailure) and failure.code is FailureCode.NOT_FOUND
     seen = [c["label"] for c in failure.evidence["candidates"]]
-    assert "Person" in seen and "Person" in failure.message
-    assert any("person" in hint for hint in failure.hints)
+    assert seen[0] == "person" and "laptop" not in seen
+    assert failure.message.startswith("no laptop in view; saw: person")
+    assert any("try query 'person'" in hint for hint in failure.hints)
+    # a hint names only labels in view
+    for hint in failure.hints:
+        if "try query" in hint:
+            assert hint.rsplit("try query ", 1)[1].strip("'") in seen
 
 
 def test_unknown_word_is_not_found_with_the_vocabulary_as_hint(perception, coffee):
-    failure = find_object(perception, coffee, "giraffe")
+    # "giraffe" is a COCO label of the fused detector now; a xylophone is in neither set
+    failure = find_object(perception, coffee, "xylophone")
     assert isinstance(failure, SkillFailure) and failure.code is FailureCode.NOT_FOUND
-    assert "Mug" in failure.evidence["vocabulary"]
-    assert any("coffee cup" in hint for hint in failure.hints)
+    assert "no label for 'xylophone'" in failure.message
+    vocabulary = failure.evidence["vocabulary"]
+    assert "cup" in vocabulary and "giraffe" in vocabulary and "xylophone" not in vocabulary
+    seen = {c["label"] for c in failure.evidence["candidates"]}
+    assert any("try query 'cup'" in hint for hint in failure.hints)
+    for hint in failure.hints:  # substitutes are only what is in view
+        if "try query" in hint:
+            assert hint.rsplit("try query ", 1)[1].strip("'") in seen
 
 
 def test_weak_detection_is_low_confidence_not_absent(model_store, coffee):
@@ -68,7 +82,9 @@ def test_weak_detection_is_low_confidence_not_absent(model_store, coffee):
     )
     failure = find_object(strict, coffee, "coffee cup")
     assert isinstance(failure, SkillFailure) and failure.code is FailureCode.LOW_CONFIDENCE
-    assert failure.evidence["candidates"][0]["label"] == "Coffee cup"
+    candidate = failure.evidence["candidates"][0]
+    assert candidate["label"] == "cup" and candidate["score"] < 0.9
+    assert box_iou(np.array([candidate["bbox"]]), np.array([COFFEE_CUP]))[0, 0] >= 0.5
     assert any("score_threshold" in hint for hint in failure.hints)
 
 
@@ -83,7 +99,8 @@ def test_pose_on_the_real_rgbd_frame_matches_an_independent_lift(model_store, mo
         load_config(overrides=["detection.score_threshold=0.15", "segmenter.backend=depth"]),
         models=model_store,
     )
-    result = _found(find_object(relaxed, motorcycle, "table"))
+    result = _found(find_object(relaxed, motorcycle, "motorcycle"))
+    assert result.target.label == "motorcycle"
     pose = result.target.pose
     assert pose is not None and pose.frame_id == motorcycle.frame_id
     # lift the same mask independently: plain pinhole maths on the valid depths
