@@ -265,17 +265,17 @@ def models(args: argparse.Namespace) -> int:
     missing = [r["name"] for r in rows if r["status"] != "ready"]
     failed = args.action == "pull" and bool(missing)
     if args.json:
-        listing = {"cache": str(store.root), "models": rows}
+        catalogue: dict[str, Any] = {"cache": str(store.root), "models": rows}
         if failed:
             failure = SkillFailure(
                 FailureCode.BACKEND_UNAVAILABLE,
                 f"not ready after the pull: {', '.join(missing)}",
-                listing,
+                catalogue,
                 tuple(f"run: vlaskills models pull {name} --force" for name in missing),
             )
             print(json.dumps({"ok": False, "skill": "models", "failure": failure.to_json()}))
         else:
-            print(json.dumps({"ok": True, "skill": "models", "result": listing}))
+            print(json.dumps({"ok": True, "skill": "models", "result": catalogue}))
     else:
         for row in rows:
             print(f"{row['name']:<24} {row['status']:<8} {row['source']:<40} {row['description']}")

@@ -239,7 +239,7 @@ def parse_args(spec: SkillSpec, args: Mapping[str, Any]) -> Any:
             f"(e.g. {{'query': 'mug'}}), got {_kind(args)}"
         )
     try:
-        parsed = build(spec.args, dict(args), "", label="argument")
+        parsed: Any = build(spec.args, dict(args), "", label="argument")
     except ConfigError as exc:
         raise InputError(f"{spec.name}: {exc.message}") from exc
     opening = getattr(parsed, "max_opening", 0.0)
