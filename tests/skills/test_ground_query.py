@@ -104,7 +104,9 @@ def test_ordinal_from_the_right(boxes_perception, middlebury):
 
 def test_red_cup_grounds_and_verifies_blue_cup_does_not(perception, coffee):
     found = find_object(perception, coffee, "the red cup")
-    assert isinstance(found, FindResult) and found.target.label == "Coffee cup"
+    assert isinstance(found, FindResult) and found.target.label == "cup"
+    x1, y1, x2, y2 = found.target.bbox  # on the hand-labelled cup (174, 19, 408, 306)
+    assert x1 < 291 < x2 and y1 < 162 < y2 and x2 - x1 < 300
     assert found.grounding is not None and found.grounding.steps == ("colour red: kept 1 of 1",)
     verdict = verify_object(perception, coffee, found.target, "red cup")
     assert isinstance(verdict, Verification) and verdict.passed and verdict.margin > 0.1
