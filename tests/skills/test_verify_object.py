@@ -20,6 +20,8 @@ pytestmark = pytest.mark.model
 COFFEE_CUP = [178, 18, 418, 305]
 CHELSEA_CAT = [3, 1, 423, 300]
 CORNER = [0, 0, 10, 10]  # wooden table top: no object at all
+# hand label 10 of the native 741x500 Middlebury frame (a bicycle), scaled to 640x480
+MIDDLEBURY_BICYCLE = [0, 108 * 0.96, 138 * 640 / 741, 229 * 0.96]
 
 
 @pytest.fixture(scope="module")
@@ -37,8 +39,9 @@ def _verify(perception, frame, description, box=None):
 @pytest.mark.parametrize(
     ("description", "box", "code"),
     [
-        ("blue giraffe", CORNER, FailureCode.VERIFICATION_FAILED),  # passed with margin 0
-        ("giraffe", CORNER, FailureCode.BACKEND_UNAVAILABLE),  # no label means it
+        ("blue xylophone", CORNER, FailureCode.VERIFICATION_FAILED),  # blue fails, 0 margin
+        ("xylophone", CORNER, FailureCode.BACKEND_UNAVAILABLE),  # no label means it
+        ("giraffe", CORNER, FailureCode.VERIFICATION_FAILED),  # a COCO label: none re-detected
         ("cup", CORNER, FailureCode.VERIFICATION_FAILED),  # re-detection sees no cup there
         ("blue cup", COFFEE_CUP, FailureCode.VERIFICATION_FAILED),  # the colour check fails
         ("blue cup", None, FailureCode.VERIFICATION_FAILED),
@@ -54,8 +57,9 @@ def test_a_description_not_checked_in_full_never_passes(perception, coffee, desc
 
 
 def test_unchecked_words_are_named_and_what_held_is_evidence(perception, coffee):
-    giraffe = _verify(perception, coffee, "blue giraffe", CORNER)
-    assert any("giraffe" in word for word in giraffe.evidence["unchecked"])
+    xylophone = _verify(perception, coffee, "blue xylophone", CORNER)
+    assert any("xylophone" in word for word in xylophone.evidence["unchecked"])
+    assert [c["words"] for c in xylophone.evidence["checks"]] == ["blue"]
     ceramic = _verify(perception, coffee, "ceramic cup")
     assert "'ceramic'" in ceramic.message and "'cup' held" in ceramic.message
     assert [c["words"] for c in ceramic.evidence["checks"]] == ["cup"]
@@ -74,16 +78,19 @@ def test_red_cup_passes_both_checks_with_their_scores(perception, coffee):
         assert [c.words for c in v.checks] == ["red", "cup"]
         colour, category = v.checks
         assert colour.verifier == "color" and colour.against == "orange cup"
-        assert category.verifier == "mobilenet_ssd re-detection"
+        assert category.verifier == "fusion re-detection"
         scores = dict(v.scores)
         assert scores["red cup"] > scores["blue cup"]
-        assert scores["Coffee cup (re-detected)"] > 0.5  # measured 0.56 (found), 0.68 (box)
+        assert scores["cup (re-detected)"] > 0.5  # measured 0.59 (found), 0.68 (box)
+        assert category.against != "cup" and scores["cup (re-detected)"] == max(
+            p for label, p in v.scores if label.endswith("(re-detected)")
+        )
 
 
 @pytest.mark.parametrize(
     ("frame", "box", "description", "passed"),
     [
-        ("coffee", COFFEE_CUP, "mug", True),  # Mug and Coffee cup both mean it
+        ("coffee", COFFEE_CUP, "mug", True),  # Open Images Mug is the harmonised "cup"
         ("coffee", COFFEE_CUP, "the coffee cup", True),
         ("coffee", COFFEE_CUP, "cat", False),
         ("chelsea", CHELSEA_CAT, "cat", True),
@@ -104,21 +111,33 @@ def test_the_noun_is_checked_by_re_detection_on_the_crop(
         return
     assert outcome.code is FailureCode.VERIFICATION_FAILED
     check = outcome.evidence["checks"][0]
-    assert check["passed"] is False and check["against"] in ("Coffee cup", "Cat")
+    assert (
+        check["passed"] is False and check["against"] == {"coffee": "cup", "chelsea": "cat"}[frame]
+    )
     assert not any(check["against"].lower() in hint for hint in outcome.hints)  # another object
 
 
 def test_a_relaxed_find_of_another_object_fails_verification(model_store, motorcycle):
-    """Middlebury: at 0.15 the SSD calls the motorcycle a Table (0.20); a second look on the
-    crop sees Bicycle and Vehicle, not a table: the old verifier passed it on its label."""
+    """Middlebury: at 0.1 the fused detector calls part of the bicycle by the wall a person
+    (0.11); a second look on the crop sees a bicycle, not a person: the old verifier passed
+    it on its label. The bicycle itself, found the same way, is confirmed."""
     relaxed = Perception(
-        load_config(overrides=["detection.score_threshold=0.15"]), models=model_store
+        load_config(
+            overrides=["detection.score_threshold=0.1", "detection.evidence_threshold=0.05"]
+        ),
+        models=model_store,
     )
-    found = find_object(relaxed, motorcycle, "table")
-    assert found.target.label == "Table" and found.target.score < 0.35
-    verdict = verify_object(relaxed, motorcycle, found.target, "table")
+    found = find_object(relaxed, motorcycle, "person")
+    assert found.target.label == "person" and found.target.score < 0.3
+    x1, y1, x2, y2 = found.target.bbox
+    bx1, by1, bx2, by2 = MIDDLEBURY_BICYCLE
+    assert bx1 <= (x1 + x2) / 2 <= bx2 and by1 <= (y1 + y2) / 2 <= by2  # on the bicycle
+    verdict = verify_object(relaxed, motorcycle, found.target, "person")
     assert isinstance(verdict, SkillFailure) and verdict.code is FailureCode.VERIFICATION_FAILED
-    assert verdict.evidence["checks"][0]["against"] in ("Bicycle", "Vehicle")
+    assert verdict.evidence["checks"][0]["against"] == "bicycle"
+    bicycle = find_object(relaxed, motorcycle, "bicycle")
+    assert bicycle.target.label == "bicycle"
+    assert isinstance(verify_object(relaxed, motorcycle, bicycle.target, "bicycle"), Verification)
 
 
 def test_a_merely_similar_label_does_not_confirm_a_noun(perception, chelsea):
@@ -146,7 +165,7 @@ def test_alternatives_equal_to_the_description_are_invalid_not_a_crash(perceptio
 def test_one_score_has_no_alternative(perception, chelsea):
     outcome = _verify(perception, chelsea, "the cat")
     v = outcome.verification
-    assert v.scores == (("Cat (re-detected)", v.scores[0][1]),) and v.best_alternative is None
+    assert v.scores == (("cat (re-detected)", v.scores[0][1]),) and v.best_alternative is None
 
 
 @pytest.mark.parametrize(
