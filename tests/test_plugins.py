@@ -78,8 +78,15 @@ def test_plugins_json_lists_every_backend_with_model_status():
     assert payload["ok"] is True and payload["skill"] == "plugins"  # the DESIGN.md envelope
     rows = {(r["role"], r["name"]): r for r in payload["result"]["backends"]}
     ssd = rows[("detector", "mobilenet_ssd")]
-    assert ssd["models"] == {"ssd_mobilenetv2_oidv4": "ready"} and ssd["selected"]
+    assert ssd["models"] == {"ssd_mobilenetv2_oidv4": "ready"} and not ssd["selected"]
     assert ssd["package"] == "vlaskills" and ssd["version"]
+    nanodet = rows[("detector", "nanodet")]
+    assert nanodet["models"] == {"nanodet_coco": "ready"} and not nanodet["selected"]
+    # the default is the fusion of those two; it is the one selected detector
+    assert rows[("detector", "fusion")]["selected"]
+    assert [r["name"] for r in rows.values() if r["role"] == "detector" and r["selected"]] == [
+        "fusion"
+    ]
     assert rows[("segmenter", "box")]["models"] == {}
 
 
