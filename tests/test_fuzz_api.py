@@ -1,5 +1,6 @@
-"""Property-based fuzzing of the Python API (issue 11): ``run_skill`` on real photos with
-generated skills, arguments, queries, boxes and per-call overrides.
+"""Property-based fuzzing of the Python API and the MCP service in-process (issue 11):
+``run_skill`` and ``SkillService.call`` on real photos with generated skills, arguments,
+queries, boxes and per-call overrides (MCP ``set``).
 
 The contract, for every generated call:
 
@@ -11,11 +12,15 @@ The contract, for every generated call:
 - the outcome renders as the DESIGN.md JSON envelope (``json.dumps``; envelopes that
   hold NaN or infinities are counted in the totals).
 
-About 120 cases in under a minute on two cores: each is a well-formed call with zero to
-two mutations (a nasty text, a value of another type, a bad box or opening, an unknown
-or a missing argument) and, in a third of them, per-call overrides (thresholds and role
-backends, in and out of range). ``VLASKILLS_FUZZ_SCALE=10`` runs ten times more;
-``VLASKILLS_FUZZ_SEED`` fixes the seed (the run prints it with the totals).
+About 100 API cases and 40 MCP calls in under a minute on two cores: each is a
+well-formed call with zero to two mutations (a nasty text, a value of another type, a
+bad box or opening, an unknown or a missing argument) and, in a third of them,
+per-call overrides (thresholds and role backends, in and out of range; for MCP also
+keys outside the per-call list). An MCP call answers a payload (never BACKEND_ERROR)
+or an INVALID_INPUT error (-32602 at the protocol edge).
+
+``VLASKILLS_FUZZ_SCALE=10`` runs ten times more; ``VLASKILLS_FUZZ_SEED`` fixes the seed
+(the run prints it with the totals).
 """
 
 from __future__ import annotations
@@ -44,7 +49,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.model]
 
 SCALE = max(1, int(os.environ.get("VLASKILLS_FUZZ_SCALE", "1")))
 SEED = int(os.environ.get("VLASKILLS_FUZZ_SEED", str(int(time.time()) % 100_000)))
-EXAMPLES = 120 * SCALE
+EXAMPLES = 100 * SCALE
 
 TOTALS: collections.Counter[str] = collections.Counter()
 
@@ -205,7 +210,7 @@ def _print_totals(request: pytest.FixtureRequest):
     reporter = request.config.pluginmanager.get_plugin("terminalreporter")
     shown = ", ".join(f"{k}: {v}" for k, v in sorted(TOTALS.items()) if k != "cases")
     line = (
-        f"fuzz (Python API): {TOTALS['cases']} cases in {elapsed:.1f} s, seed {SEED}, "
+        f"fuzz (Python API, MCP service): {TOTALS['cases']} cases in {elapsed:.1f} s, seed {SEED}, "
         f"scale {SCALE}; {shown}"
     )
     capture = request.config.pluginmanager.get_plugin("capturemanager")
@@ -263,3 +268,67 @@ def _plain(value: Any) -> Any:
     """numpy scalars as plain numbers; anything else in an envelope is a contract breach."""
     number = float(value)
     return number if math.isfinite(number) else None
+
+
+# --- the MCP service in-process: `set` and arguments as a planner might send them ------
+
+MCP_EXAMPLES = 40 * SCALE
+
+
+@st.composite
+def mcp_calls(draw: Any) -> tuple[str, dict[str, Any]]:
+    name, args = draw(calls())
+    if draw(st.booleans()):
+        args["set"] = draw(
+            st.one_of(
+                st.lists(override(), min_size=1, max_size=3),
+                st.lists(st.sampled_from(NOT_PER_CALL), min_size=1, max_size=2),
+                values,
+            )
+        )
+    return name, args
+
+
+NOT_PER_CALL = [
+    "detector.mobilenet_ssd.model=/etc/passwd",
+    "detector.fusion.threads=100000",
+    "model_cache=/tmp",
+    "frames.camera_rotation=[0, 0, 0, 0]",
+    "frames.base_frame=world",
+    "zoom.grid=100",
+    "detection",
+    "=1",
+]
+
+
+@seed(SEED)
+@settings(
+    max_examples=MCP_EXAMPLES,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+@given(call=mcp_calls())
+def test_mcp_service_answers_structurally_on_generated_calls(perception, samples, call):
+    from vlaskills.mcp.service import SkillService, ToolCallError
+
+    name, args = call
+    service = _services.setdefault("coffee", SkillService(perception, image_root=samples))
+    args = {**args, "image": str(samples / "coffee.png")}
+    try:
+        payload = service.call(name, service.check(name, args))
+    except ToolCallError as exc:
+        assert exc.code is FailureCode.INVALID_INPUT, exc.message
+        assert len(exc.message) < 2_000, "long values are never echoed"
+        _record("mcp error -32602")
+        return
+    assert payload["ok"] is ("result" in payload)
+    if not payload["ok"]:
+        assert payload["failure"]["code"] != "BACKEND_ERROR", (name, args, payload)
+        _record(f"mcp failure {payload['failure']['code']}")
+    else:
+        _record(f"mcp ok {name}")
+    json.dumps(payload, allow_nan=False)  # the MCP face maps NaN to null
+
+
+_services: dict[str, Any] = {}
