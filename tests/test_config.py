@@ -1,15 +1,66 @@
+import dataclasses
+
 import pytest
 
-from vlaskills.config import Config, load_config
+from vlaskills.backends import Role
+from vlaskills.config import Config, RoleConfig, load_config
 from vlaskills.failures import ConfigError
+from vlaskills.plugins import Registry
 from vlaskills.runtime import Perception
 
 
 def test_default_config_loads_and_matches_dataclass_defaults():
-    config = load_config()
-    assert config.detector.backend == "mobilenet_ssd"
-    assert config.detection == Config().detection
-    assert config.pose == Config().pose
+    """config/default.yaml and ``Config()`` agree on every section and on every role's
+    backend (the fused NanoDet + SSD detector, u2netp, minilm, color)."""
+    config, defaults = load_config(), Config()
+    assert config.detector.backend == "fusion"
+    assert config.segmenter.backend == "u2netp"
+    for f in dataclasses.fields(Config):
+        loaded, default = getattr(config, f.name), getattr(defaults, f.name)
+        if isinstance(default, RoleConfig):
+            assert loaded.backend == default.backend, f.name
+        else:
+            assert loaded == default, f.name
+    assert config.detection.score_threshold == 0.3
+
+
+def test_default_yaml_backend_sections_are_valid_and_complete():
+    """Every per-backend section of default.yaml names a registered backend of its role,
+    builds its params dataclass, and the selected backend's section is not empty."""
+    config, registry = load_config(), Registry.discover()
+    for role in Role:
+        section = config.role(role.value)
+        registry.params_for(role, section)  # every section builds (unknown keys, types)
+        for name in section.params:
+            assert registry.get(role, name).name == name
+    fusion = registry.params_for(Role.DETECTOR, config.detector)
+    assert fusion.members == ("nanodet", "mobilenet_ssd")
+    assert set(fusion.calibration) == set(fusion.members)  # every member Platt-calibrated
+
+
+# the per-backend sections of default.yaml whose values differ from the backend's own
+# params dataclass defaults, so that Perception(Config()) (no YAML) detects differently
+# from the CLI's default: uncalibrated fusion scores, another candidate floor
+DEFAULT_YAML_ONLY = (
+    "product gap (reported): FusionParams.calibration defaults to {} and the members' "
+    "candidate_threshold to 0.15, while default.yaml has the fitted calibration and 0.1"
+)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=DEFAULT_YAML_ONLY)
+def test_default_yaml_backend_params_equal_the_params_dataclass_defaults():
+    """``Perception(Config())`` must run the same backends as ``Perception(load_config())``:
+    each backend section of default.yaml builds the same params as an empty section."""
+    config, registry = load_config(), Registry.discover()
+    differ = []
+    for role in Role:
+        section = config.role(role.value)
+        for name, values in section.params.items():
+            from_yaml = registry.params_for(role, RoleConfig(name, {name: values}))
+            bare = registry.params_for(role, RoleConfig(name))
+            if from_yaml != bare:
+                differ.append(f"{role.value}.{name}: {from_yaml} != {bare}")
+    assert not differ, differ
 
 
 def test_overrides_are_typed_yaml_scalars():
@@ -22,7 +73,13 @@ def test_overrides_are_typed_yaml_scalars():
     )
     assert config.detection.score_threshold == 0.5
     assert config.pose.min_points == 10
-    assert config.detector.selected_params["providers"] == ["CUDAExecutionProvider"]
+    # a fusion member's section: the member reads it when the fusion builds it
+    assert config.detector.backend == "fusion"
+    assert config.detector.params["mobilenet_ssd"]["providers"] == ["CUDAExecutionProvider"]
+    ssd = RoleConfig("mobilenet_ssd", config.detector.params)
+    params = Registry.discover().params_for(Role.DETECTOR, ssd)
+    assert params.providers == ("CUDAExecutionProvider",)
+    assert config.detector.params["nanodet"]["providers"] == ["CPUExecutionProvider"]
 
 
 @pytest.mark.parametrize(

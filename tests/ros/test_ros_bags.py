@@ -116,15 +116,16 @@ def test_replay_equals_the_offline_result_on_every_frame(tmp_path, storage, offl
 
     bag = tmp_path / "bag"
     frames = write_bag(bag, storage)
-    results = list(replay(bag, offline, "localize_pose", {"query": "table"}))
+    # the object the default (fused) detector finds on the Middlebury frame
+    args = {"query": "the motorcycle"}
+    results = list(replay(bag, offline, "localize_pose", args))
     assert [r.index for r in results] == [0, 1]
     for replayed, frame in zip(results, frames, strict=True):
         assert replayed.camera.stamp_ns * 1e-9 == frame.stamp
-        expected = envelope(
-            "localize_pose", run_skill("localize_pose", offline, frame, {"query": "table"})
-        )
+        expected = envelope("localize_pose", run_skill("localize_pose", offline, frame, args))
         got = envelope("localize_pose", replayed.outcome)
         assert got["ok"] and got == expected
+        assert got["result"]["target"]["label"] == "motorcycle"
         assert got["result"]["pose"]["frame_id"] == FRAME_ID
         assert "pose_in_base" in got["result"]  # the config's base frame
 
@@ -155,8 +156,10 @@ def test_replay_command_json(tmp_path, capsys, model_store):
     assert HANDLERS["replay"](args) == 0
     payload = json.loads(capsys.readouterr().out)
     assert payload["ok"] and payload["skill"] == "detect" and payload["summary"]["frames"] == 2
-    labels = {d["label"] for d in payload["frames"][0]["detections"]}
-    assert {"Table", "Person"} <= labels
+    for frame in payload["frames"]:
+        labels = {d["label"] for d in frame["detections"]}
+        assert "motorcycle" in labels  # the fused detector's harmonised, lower-case labels
+        assert all(label == label.lower() for label in labels), labels
 
     args = replay_args("replay", str(bag), "--query", "laptop", "--json", "--set", threshold)
     assert HANDLERS["replay"](args) == 1
@@ -242,5 +245,8 @@ def test_the_node_records_its_inputs_and_outputs_for_replay(tmp_path, ros_client
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert counts["/rec/color/image_raw"] >= 3 and counts["/rec/color/camera_info"] >= 3
     assert counts["/rec/detections"] >= 3
-    replayed = list(replay(bag, offline, "find_object", {"query": "table"}, max_frames=2))
-    assert [envelope("find_object", r.outcome)["ok"] for r in replayed] == [True, True]
+    args = {"query": "the motorcycle"}
+    replayed = list(replay(bag, offline, "find_object", args, max_frames=2))
+    payloads = [envelope("find_object", r.outcome) for r in replayed]
+    assert [p["ok"] for p in payloads] == [True, True], payloads[0]
+    assert {p["result"]["target"]["label"] for p in payloads} == {"motorcycle"}

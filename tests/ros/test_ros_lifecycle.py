@@ -14,8 +14,10 @@ NODE = "vlaskills_node"
 SUCCEEDED, ABORTED = 4, 6
 
 
-def find_table(client):
-    status, result, _ = client.run_goal("find_object", client.goal("find_object", query="table"))
+def find_motorcycle(client):
+    """The object the default (fused) detector finds on the Middlebury frame."""
+    goal = client.goal("find_object", query="the motorcycle")
+    status, result, _ = client.run_goal("find_object", goal)
     return status, result
 
 
@@ -33,7 +35,7 @@ def test_deactivate_then_activate(ros_client):
     detections.clear()
     time.sleep(1.5)
     assert len(detections) == 0  # no subscriptions, no continuous mode, no publishing
-    status, result = find_table(ros_client)
+    status, result = find_motorcycle(ros_client)
     assert status == ABORTED and result.failure.code == "BACKEND_UNAVAILABLE"
     assert "activate" in result.failure.hints[0]
 
@@ -50,8 +52,8 @@ def test_deactivate_then_activate(ros_client):
     assert ros_client.transition(NODE, Transition.TRANSITION_ACTIVATE)
     assert ros_client.lifecycle_state(NODE) == "active"
     wait_until(lambda: len(detections), 15, "detections after activate")
-    status, result = find_table(ros_client)
-    assert status == SUCCEEDED and result.target.label == "Table"
+    status, result = find_motorcycle(ros_client)
+    assert status == SUCCEEDED and result.target.label == "motorcycle"
 
 
 def test_cleanup_and_a_configure_that_fails_then_succeeds(ros_client):
@@ -64,14 +66,15 @@ def test_cleanup_and_a_configure_that_fails_then_succeeds(ros_client):
     assert results[0].successful  # applied on configure, which reports it
     assert not ros_client.transition(NODE, Transition.TRANSITION_CONFIGURE)
     assert ros_client.lifecycle_state(NODE) == "unconfigured"
-    ros_client.set_parameters(NODE, **{"detector.backend": "mobilenet_ssd"})
+    # back to the default, so the node serves the next tests as before
+    ros_client.set_parameters(NODE, **{"detector.backend": "fusion"})
     assert ros_client.transition(NODE, Transition.TRANSITION_CONFIGURE)
     assert ros_client.transition(NODE, Transition.TRANSITION_ACTIVATE)
     assert ros_client.lifecycle_state(NODE) == "active"
 
     def found():
-        status, result = find_table(ros_client)
+        status, result = find_motorcycle(ros_client)
         return status == SUCCEEDED and result
 
     result = wait_until(found, 20, "a result after reconfiguring", poll=0.5)
-    assert result.target.label == "Table"
+    assert result.target.label == "motorcycle"  # the fusion's harmonised, lower-case label

@@ -88,7 +88,13 @@ def test_ros_params_yaml_lists_every_parameter_with_its_default():
     data = yaml.safe_load((ROOT / "config" / "ros_params.yaml").read_text())
     params = flat(data["vlaskills_node"]["ros__parameters"])
     specs = [*NODE_PARAMS, *config_param_specs(Config())]
-    assert set(params) == {s.name for s in specs}
+    names = {s.name for s in specs}
+    problems = [f"missing: {n}" for n in sorted(names - set(params))]
+    problems += [f"not a parameter: {n}" for n in sorted(set(params) - names)]
     for spec in specs:
         default = [] if spec.string_array else spec.default
-        assert params[spec.name] == default, spec.name
+        if spec.name in params and params[spec.name] != default:
+            problems.append(f"{spec.name}: {params[spec.name]!r}, the default is {default!r}")
+    # a user's --params-file config/ros_params.yaml must run the default config
+    assert not problems, "config/ros_params.yaml is stale:\n" + "\n".join(problems)
+    assert params["detector.backend"] == load_config().detector.backend
