@@ -75,20 +75,55 @@ def test_grasp_tree_verifies_a_plain_query_with_the_default_verifiers(model_stor
     assert 0.15 < grasp.pose.position[2] < 0.3 and grasp.width <= 0.085
 
 
+def astronaut_against_a_wall() -> Frame:
+    """scikit-image's astronaut photo with a flat depth map 1 m away (fx = fy = 600 px):
+    enough for the tree to localize and grasp whatever its verify leaf lets through."""
+    from skimage import data
+
+    rgb = data.astronaut()
+    height, width = rgb.shape[:2]
+    depth = np.full((height, width), 1.0, np.float32)
+    k = CameraIntrinsics(600.0, 600.0, width / 2, height / 2, width=width, height=height)
+    return Frame(rgb=rgb, depth=depth, intrinsics=k)
+
+
+HELMET = (280, 340, 512, 512)  # the astronaut's helmet, lower right (xyxy, by eye)
+
+
 @pytest.mark.model
-def test_grasp_tree_relaxed_retry_never_ends_on_another_object(model_store, motorcycle):
-    """Middlebury: the strict find of "table" fails, the relaxed one (0.15) takes the
-    motorcycle's Table 0.20; re-detecting on its crop sees Bicycle/Vehicle, so the
-    tree stops at verify instead of grasping the motorcycle as a table."""
+def test_grasp_tree_relaxed_retry_never_ends_on_another_object(model_store):
+    """Astronaut: the strict find of "chair" fails (LOW_CONFIDENCE), the relaxed one (0.15)
+    takes the fused detector's chair 0.16 on the helmet; re-detecting on its crop sees a
+    person, not a chair, so the tree stops at verify instead of grasping the helmet."""
     perception = Perception(load_config(overrides=["grasp.max_opening=1.0"]), models=model_store)
-    outcome = run_tree(load_spec(TREES / "grasp_object.yaml"), perception, motorcycle, "table")
+    frame = astronaut_against_a_wall()
+    outcome = run_tree(load_spec(TREES / "grasp_object.yaml"), perception, frame, "chair")
     feedback = dict(outcome.feedback)
     assert feedback["find"].startswith("LOW_CONFIDENCE")  # the strict attempt failed ...
-    assert feedback["find relaxed"].startswith("found Table")  # ... and the retry took it
+    assert feedback["find relaxed"].startswith("found chair")  # ... and the retry took it
     assert outcome.status == "FAILURE" and "grasp" not in outcome.outputs
     assert outcome.failure.code is FailureCode.VERIFICATION_FAILED
     assert outcome.failure.evidence["leaf"] == "verify"
-    assert outcome.failure.evidence["checks"][0]["against"] in ("Bicycle", "Vehicle")
+    x1, y1, x2, y2 = outcome.failure.evidence["target"]["bbox"]
+    assert HELMET[0] <= (x1 + x2) / 2 <= HELMET[2] and HELMET[1] <= (y1 + y2) / 2 <= HELMET[3]
+    assert outcome.failure.evidence["checks"][0]["against"] == "person"
+
+
+@pytest.mark.model
+@pytest.mark.xfail(
+    strict=True,
+    reason="reported: the grasp_object tree grasps the astronaut's space-shuttle model as "
+    "'bottle': find relaxed takes bottle 0.17 on it and fusion re-detection on the crop "
+    "confirms 'bottle' at 0.16 with no alternative (margin 0.16 >= min_margin 0.10), a score "
+    "below the find's own threshold 0.3",
+)
+def test_grasp_tree_does_not_grasp_the_shuttle_model_as_a_bottle(model_store):
+    perception = Perception(load_config(overrides=["grasp.max_opening=1.0"]), models=model_store)
+    frame = astronaut_against_a_wall()
+    outcome = run_tree(load_spec(TREES / "grasp_object.yaml"), perception, frame, "bottle")
+    assert dict(outcome.feedback)["find relaxed"].startswith("found bottle")
+    assert outcome.status == "FAILURE" and "grasp" not in outcome.outputs, outcome.outputs
+    assert outcome.failure.code is FailureCode.VERIFICATION_FAILED
 
 
 @pytest.mark.model
@@ -152,4 +187,6 @@ def test_tree_cli_run_and_show(tmp_path):
     assert result["status"] == "SUCCESS"
     assert outputs["grasp"]["strategy"] in ("side", "top_down")
     assert "pose" in outputs["localization"]
-    assert outputs["localization"]["target"]["label"] == "Coffee cup"
+    assert outputs["localization"]["target"]["label"] == "cup"
+    x1, y1, x2, y2 = outputs["localization"]["target"]["bbox"]
+    assert x1 < 297 < x2 and y1 < 160 < y2  # the cup, not the saucer or the table
