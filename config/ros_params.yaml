@@ -43,7 +43,7 @@ vlaskills_node:
     diagnostics_period: 1.0  # s between /diagnostics messages
     # --- the vlaskills config (defaults: config/default.yaml) ---
     detector:
-      backend: mobilenet_ssd  # detector backend
+      backend: fusion  # detector backend
     segmenter:
       backend: u2netp  # segmenter backend
     text_matcher:
@@ -51,10 +51,15 @@ vlaskills_node:
     verifier:
       backend: color  # verifier backend
     detection:
-      score_threshold: 0.35  # live; found only at or above this detector score [0, 1]
+      score_threshold: 0.3  # live; found only at or above this (calibrated) detector score [0, 1]
       evidence_threshold: 0.15  # live; weaker detections still reported as seen [0, 1]
       nms_iou: 0.45  # live; class-aware NMS overlap [0, 1]
       max_detections: 20  # live; see config/default.yaml
+    zoom:
+      enabled: true  # live; see config/default.yaml
+      grid: 2  # live; see config/default.yaml
+      overlap: 0.2  # live; see config/default.yaml
+      budget_ms: 300.0  # live; see config/default.yaml
     segmentation:
       min_mask_fraction: 0.05  # live; see config/default.yaml
       fallback: box  # live; see config/default.yaml

@@ -38,16 +38,6 @@ def test_default_yaml_backend_sections_are_valid_and_complete():
     assert set(fusion.calibration) == set(fusion.members)  # every member Platt-calibrated
 
 
-# the per-backend sections of default.yaml whose values differ from the backend's own
-# params dataclass defaults, so that Perception(Config()) (no YAML) detects differently
-# from the CLI's default: uncalibrated fusion scores, another candidate floor
-DEFAULT_YAML_ONLY = (
-    "product gap (reported): FusionParams.calibration defaults to {} and the members' "
-    "candidate_threshold to 0.15, while default.yaml has the fitted calibration and 0.1"
-)
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=DEFAULT_YAML_ONLY)
 def test_default_yaml_backend_params_equal_the_params_dataclass_defaults():
     """``Perception(Config())`` must run the same backends as ``Perception(load_config())``:
     each backend section of default.yaml builds the same params as an empty section."""

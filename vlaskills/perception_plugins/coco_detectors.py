@@ -56,7 +56,7 @@ CENTERNET_TOP_K = 100  # as the graph's own decode
 
 @dataclass(frozen=True)
 class CocoDetectorParams:
-    candidate_threshold: float = 0.15  # scores below this are never reported, even as evidence
+    candidate_threshold: float = 0.1  # raw scores below this are never reported, even as evidence
     providers: tuple[str, ...] = ("CPUExecutionProvider",)
     threads: int = 0  # 0: onnxruntime decides
 

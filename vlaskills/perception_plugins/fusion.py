@@ -49,6 +49,12 @@ from ..types import Detections
 __all__ = ["CONFUSION_OVERLAP", "HARMONISED_LABELS", "FusedDetector", "FusionParams", "fuse"]
 
 CONFUSION_OVERLAP = 0.5  # of a lone member's box inside a detection it has no word for
+# Platt fits on the labelled real frames (scripts/tune_detectors.py, docs/detectors.md);
+# config/default.yaml carries the same values
+FITTED_CALIBRATION: Mapping[str, tuple[float, float]] = {
+    "nanodet": (1.35, -0.70),
+    "mobilenet_ssd": (1.63, -0.24),
+}
 
 # A member's label → the fused label, for labels that name the same class. Labels not
 # listed are lower-cased and kept as they are (they name a class of their own).
@@ -66,7 +72,7 @@ class FusionParams:
     # members, by detector backend name; each reads its own section (detector.<name>)
     members: tuple[str, ...] = ("nanodet", "mobilenet_ssd")
     # member → (scale, offset) on the logit of its score; absent members: (1, 0)
-    calibration: Mapping[str, Any] = field(default_factory=dict)
+    calibration: Mapping[str, Any] = field(default_factory=lambda: dict(FITTED_CALIBRATION))
     member_nms_iou: float = 0.5  # one box per object within a member, before fusing
     fusion_iou: float = 0.55  # boxes of one label from different members overlapping this much fuse
     agnostic_iou: float = 0.8  # a weaker box of another label overlapping this much is dropped
@@ -87,6 +93,8 @@ class FusionParams:
                 raise ValueError(
                     f"calibration.{name}: expected [scale > 0, offset] (finite), got {pair!r}"
                 )
+        calibration = {name: (float(a), float(b)) for name, (a, b) in self.calibration.items()}
+        object.__setattr__(self, "calibration", calibration)
         for key in ("member_nms_iou", "fusion_iou", "agnostic_iou"):
             value = getattr(self, key)
             if not 0.0 < value <= 1.0:
