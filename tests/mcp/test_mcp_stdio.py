@@ -16,6 +16,9 @@ from vlaskills.mcp.trees import TreeBook
 
 pytestmark = pytest.mark.model
 
+# hand label 6 (the motorcycle) of the native 741x500 Middlebury frame, scaled to 640x480
+MOTORCYCLE = [93 * 640 / 741, 15 * 480 / 500, 683 * 640 / 741, 450 * 480 / 500]
+
 INVALID_PARAMS = -32602
 
 
@@ -38,7 +41,7 @@ def test_stdio_lists_generated_tools_and_finds_the_coffee_cup(samples: Path):
             assert found.is_error is False and payload["ok"] is True
             assert json.loads(found.content[0].text) == payload  # text for text-only hosts
             target = payload["result"]["target"]
-            assert target["label"] == "Coffee cup" and iou(target["bbox"], COFFEE_CUP) >= 0.5
+            assert target["label"] == "cup" and iou(target["bbox"], COFFEE_CUP) >= 0.5
             assert {"bbox", "score", "label", "query", "mask_area", "mask_centroid"} <= set(target)
             assert payload["frame"]["id"] == f"file:{samples / 'coffee.png'}"
             assert payload["frame"]["stamp"] > 0 and "model" in payload["timing_ms"]
@@ -49,13 +52,15 @@ def test_stdio_lists_generated_tools_and_finds_the_coffee_cup(samples: Path):
             failure = missing.structured_content["failure"]
             assert missing.is_error is False and missing.structured_content["ok"] is False
             assert failure["code"] == "NOT_FOUND" and failure["hints"]
-            assert "Person" in [c["label"] for c in failure["evidence"]["candidates"]]
+            seen = [c["label"] for c in failure["evidence"]["candidates"]]
+            assert seen[0] == "person" and "laptop" not in seen
 
             caps = (await client.call_tool("capabilities", {})).structured_content
-            assert (
-                caps["vocabulary"]["open"] is False and "Coffee cup" in caps["vocabulary"]["labels"]
-            )
-            assert caps["backends"]["detector"]["selected"] == "mobilenet_ssd"
+            labels = caps["vocabulary"]["labels"]
+            assert caps["vocabulary"]["open"] is False and "cup" in labels
+            assert "Coffee cup" not in labels and "Mug" not in labels  # harmonised: one cup
+            assert caps["backends"]["detector"]["selected"] == "fusion"
+            assert {"nanodet_coco", "ssd_mobilenetv2_oidv4"} <= {m["name"] for m in caps["models"]}
             assert caps["latency"]["find_object"]["median_ms"] > 0
             assert {m["license"] for m in caps["models"]} and "NOT_FOUND" in caps["failure_codes"]
             resource = await client.read_resource("vlaskills://capabilities")
@@ -110,17 +115,18 @@ def test_stdio_localize_without_depth_is_a_failure_not_an_error(samples: Path):
             rgbd = await client.call_tool(
                 "localize_pose",
                 {
-                    "query": "table",
+                    "query": "motorcycle",
                     "image": str(samples / "motorcycle.png"),
                     "depth": str(samples / "motorcycle_depth.png"),
                     "intrinsics": [
                         float(v) for v in (samples / "intrinsics.txt").read_text().split(",")
                     ],
-                    "set": ["detection.score_threshold=0.15"],
                 },
             )
             payload = rgbd.structured_content
             assert payload["ok"] is True, payload
+            target = payload["result"]["target"]
+            assert target["label"] == "motorcycle" and iou(target["bbox"], MOTORCYCLE) >= 0.7
             assert 1.0 < payload["result"]["pose"]["position"][2] < 5.0
             assert payload["frame"]["depth"] is True
 
@@ -172,13 +178,12 @@ def test_run_tree_runs_a_spec_by_name_in_the_server(samples: Path):
                 "run_tree",
                 {
                     "tree": "find_and_localize",
-                    "query": "table",
+                    "query": "motorcycle",
                     "image": str(samples / "motorcycle.png"),
                     "depth": str(samples / "motorcycle_depth.png"),
                     "intrinsics": [
                         float(v) for v in (samples / "intrinsics.txt").read_text().split(",")
                     ],
-                    "set": ["detection.score_threshold=0.15"],
                 },
             )
             payload = reply.structured_content
@@ -186,7 +191,9 @@ def test_run_tree_runs_a_spec_by_name_in_the_server(samples: Path):
             assert payload["result"]["status"] == "SUCCESS"
             outputs = payload["result"]["outputs"]
             assert 1.0 < outputs["localization"]["pose"]["position"][2] < 5.0
-            assert payload["result"]["candidates"][0]["label"] == "Table"
+            assert payload["result"]["candidates"][0]["label"] == "motorcycle"
+            target = outputs["localization"]["target"]
+            assert target["label"] == "motorcycle" and iou(target["bbox"], MOTORCYCLE) >= 0.7
             with pytest.raises(MCPError, match="expected one of"):
                 await client.call_tool("run_tree", {"tree": "/etc/passwd", "query": "cup"})
 
