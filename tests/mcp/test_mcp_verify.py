@@ -26,8 +26,9 @@ def _call(service: SkillService, samples: Path, **arguments) -> dict:
 @pytest.mark.parametrize(
     ("description", "box", "code"),
     [
-        ("blue giraffe", [0, 0, 10, 10], "VERIFICATION_FAILED"),  # passed, margin 0, before
-        ("giraffe", [0, 0, 10, 10], "BACKEND_UNAVAILABLE"),
+        ("blue xylophone", [0, 0, 10, 10], "VERIFICATION_FAILED"),  # passed, margin 0, before
+        ("xylophone", [0, 0, 10, 10], "BACKEND_UNAVAILABLE"),  # no label means it
+        ("giraffe", [0, 0, 10, 10], "VERIFICATION_FAILED"),  # a COCO label, not re-detected
         ("cup", [0, 0, 10, 10], "VERIFICATION_FAILED"),
         ("blue cup", COFFEE_CUP, "VERIFICATION_FAILED"),
         ("ceramic cup", COFFEE_CUP, "BACKEND_UNAVAILABLE"),
@@ -44,8 +45,13 @@ def test_a_box_that_holds_what_it_says_passes_with_evidence(service, samples):
     assert payload["ok"] is True
     verification = payload["result"]["verification"]
     assert verification["passed"] is True
-    assert verification["verifier"] == "color + mobilenet_ssd re-detection"
-    assert verification["scores"]["Coffee cup (re-detected)"] > 0.5
+    assert verification["verifier"] == "color + fusion re-detection"
+    scores = verification["scores"]
+    assert scores["cup (re-detected)"] > 0.5
+    assert scores["cup (re-detected)"] == max(
+        p for label, p in scores.items() if label.endswith("(re-detected)")
+    )
+    assert scores["red cup"] > scores["blue cup"]
 
 
 @pytest.mark.parametrize(
