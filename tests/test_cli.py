@@ -16,6 +16,8 @@ import pytest
 pytestmark = pytest.mark.model
 
 COFFEE_CUP = [178, 18, 418, 305]
+# hand label 6 (the motorcycle) of the native 741x500 Middlebury frame, scaled to 640x480
+MOTORCYCLE = [93 * 640 / 741, 15 * 480 / 500, 683 * 640 / 741, 450 * 480 / 500]
 
 
 def run(
@@ -58,7 +60,7 @@ def test_find_coffee_cup_json_contract(samples: Path, tmp_path: Path):
     assert code == 0 and payload["ok"] is True and payload["skill"] == "find_object"
     target = payload["result"]["target"]
     assert set(target) >= {"bbox", "score", "label", "query", "mask_area", "mask_centroid"}
-    assert target["label"] == "Coffee cup" and iou(target["bbox"], COFFEE_CUP) >= 0.5
+    assert target["label"] == "cup" and iou(target["bbox"], COFFEE_CUP) >= 0.5
     assert {"model", "segment"} <= set(payload["timing_ms"])
     drawn = cv2.imread(str(out))
     original = cv2.imread(str(samples / "coffee.png"))
@@ -69,7 +71,9 @@ def test_find_mug_uses_the_text_matcher(samples: Path):
     code, payload, _ = run("find", str(samples / "coffee.png"), "--query", "mug", "--json")
     assert code == 0
     assert iou(payload["result"]["target"]["bbox"], COFFEE_CUP) >= 0.5
-    assert "Mug" in [m["label"] for m in payload["result"]["label_matches"]]
+    # WordNet: a mug is a cup, the harmonised label of Open Images Mug and COCO cup
+    matches = [(m["label"], m["method"]) for m in payload["result"]["label_matches"]]
+    assert matches == [("cup", "synonym")] and payload["result"]["target"]["label"] == "cup"
 
 
 def test_not_found_exits_1_with_evidence_and_hints(samples: Path):
@@ -77,8 +81,12 @@ def test_not_found_exits_1_with_evidence_and_hints(samples: Path):
     assert code == 1 and payload["ok"] is False
     failure = payload["failure"]
     assert failure["code"] == "NOT_FOUND"
-    assert "Person" in [c["label"] for c in failure["evidence"]["candidates"]]
-    assert failure["hints"]
+    seen = [c["label"] for c in failure["evidence"]["candidates"]]
+    assert seen[0] == "person" and "laptop" not in seen
+    assert failure["hints"] and any("try query 'person'" in hint for hint in failure["hints"])
+    for hint in failure["hints"]:  # a suggested query is something in view
+        if "try query" in hint:
+            assert hint.rsplit("try query ", 1)[1].strip("'") in seen
 
 
 def test_human_output_for_person(samples: Path):
@@ -96,7 +104,7 @@ def test_human_output_for_person(samples: Path):
         text=True,
         timeout=120,
     )
-    assert proc.returncode == 0 and proc.stdout.startswith("found Person")
+    assert proc.returncode == 0 and proc.stdout.startswith("found person")
 
 
 @pytest.mark.parametrize("depth_file", ["motorcycle_depth.png", "motorcycle_depth.npy"])
@@ -105,16 +113,16 @@ def test_localize_on_the_real_rgbd_frame(samples: Path, depth_file: str):
         "localize",
         str(samples / "motorcycle.png"),
         "--query",
-        "table",
+        "motorcycle",
         "--depth",
         str(samples / depth_file),
         "--intrinsics",
         (samples / "intrinsics.txt").read_text(),
-        "--set",
-        "detection.score_threshold=0.15",
         "--json",
     )
     assert code == 0, payload
+    target = payload["result"]["target"]
+    assert target["label"] == "motorcycle" and iou(target["bbox"], MOTORCYCLE) >= 0.7
     pose = payload["result"]["target"]["pose"]
     assert 1.0 < pose["position"][2] < 5.0
     assert np.isclose(np.linalg.norm(pose["orientation"]), 1.0, atol=1e-3)
@@ -295,7 +303,9 @@ def test_corrupt_model_is_reported_with_the_fix(samples: Path, tmp_path: Path, m
     import shutil
 
     cache = tmp_path / "cache"
-    shutil.copytree(model_store.folder("ssd_mobilenetv2_oidv4"), cache / "ssd_mobilenetv2_oidv4")
+    # the default detector fuses NanoDet and the SSD: both in the cache, the SSD corrupt
+    for name in ("nanodet_coco", "ssd_mobilenetv2_oidv4"):
+        shutil.copytree(model_store.folder(name), cache / name)
     onnx = cache / "ssd_mobilenetv2_oidv4" / "ssd_mobilenetv2_oidv4.onnx"
     data = bytearray(onnx.read_bytes())
     data[len(data) // 2] ^= 0xFF
@@ -317,16 +327,21 @@ def test_corrupt_model_is_reported_with_the_fix(samples: Path, tmp_path: Path, m
 def test_verify_passes_only_what_it_checked(samples: Path):
     image = str(samples / "coffee.png")
     # a 10x10 box of table top: this passed as "detector label", probability 1, margin 0
-    code, payload, _ = run("verify", image, "--query", "blue giraffe", "--box=0,0,10,10", "--json")
+    # ('giraffe' is a COCO label of the fused detector now: 'xylophone' is in no label set)
+    code, payload, _ = run(
+        "verify", image, "--query", "blue xylophone", "--box=0,0,10,10", "--json"
+    )
     assert code == 1 and payload["ok"] is False
     assert payload["failure"]["code"] in ("VERIFICATION_FAILED", "BACKEND_UNAVAILABLE")
-    assert any("giraffe" in w for w in payload["failure"]["evidence"]["unchecked"])
+    assert any("xylophone" in w for w in payload["failure"]["evidence"]["unchecked"])
+    code, payload, _ = run("verify", image, "--query", "giraffe", "--box=0,0,10,10", "--json")
+    assert code == 1 and payload["failure"]["code"] == "VERIFICATION_FAILED"
     code, payload, _ = run("verify", image, "--query", "blue cup", "--json")
     assert code == 1 and payload["failure"]["code"] == "VERIFICATION_FAILED"
     code, payload, _ = run("verify", image, "--query", "red cup", "--json")
     assert code == 0 and payload["result"]["verification"]["passed"] is True
     scores = payload["result"]["verification"]["scores"]
-    assert scores["red cup"] > scores["blue cup"] and "Coffee cup (re-detected)" in scores
+    assert scores["red cup"] > scores["blue cup"] and scores["cup (re-detected)"] > 0.5
     code, payload, _ = run("verify", image, "--query", "mug", "--box=178,18,418,305", "--json")
     assert code == 0 and payload["result"]["verification"]["passed"] is True
 
@@ -343,7 +358,7 @@ def test_verify_prints_a_result_with_one_score(tmp_path: Path):
         timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.startswith("verified 'the cat' on Cat") and "re-detection" in proc.stdout
+    assert proc.stdout.startswith("verified 'the cat' on cat") and "re-detection" in proc.stdout
 
 
 def _special_files(tmp: Path) -> dict[str, Path]:
