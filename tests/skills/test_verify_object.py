@@ -7,6 +7,7 @@ from vlaskills.failures import FailureCode, InputError, SkillFailure
 from vlaskills.runtime import Perception
 from vlaskills.skills.find_object import find_object
 from vlaskills.skills.registry import VerifiedObject, object_in_box, run_skill
+from vlaskills.skills.results import FindResult
 from vlaskills.skills.verify_object import (
     CONFIRMING_METHODS,
     Verification,
@@ -22,6 +23,8 @@ CHELSEA_CAT = [3, 1, 423, 300]
 CORNER = [0, 0, 10, 10]  # wooden table top: no object at all
 # hand label 10 of the native 741x500 Middlebury frame (a bicycle), scaled to 640x480
 MIDDLEBURY_BICYCLE = [0, 108 * 0.96, 138 * 640 / 741, 229 * 0.96]
+# hand label 5 (the yellow bottle on the shelf), scaled the same way
+MIDDLEBURY_YELLOW_BOTTLE = [402 * 640 / 741, 52 * 0.96, 419 * 640 / 741, 92 * 0.96]
 
 
 @pytest.fixture(scope="module")
@@ -138,6 +141,23 @@ def test_a_relaxed_find_of_another_object_fails_verification(model_store, motorc
     bicycle = find_object(relaxed, motorcycle, "bicycle")
     assert bicycle.target.label == "bicycle"
     assert isinstance(verify_object(relaxed, motorcycle, bicycle.target, "bicycle"), Verification)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="reported: fusion re-detection on the crop of Middlebury's yellow bottle (hand "
+    "label 5, about 17x35 px) sees no bottle at all ('bottle' 0.00), so the object "
+    "find_object returned at the default threshold (bottle 0.31) is never verified",
+)
+def test_the_yellow_bottle_found_at_the_default_threshold_is_verified(model_store, motorcycle):
+    perception = Perception(load_config(), models=model_store)
+    found = find_object(perception, motorcycle, "the yellow bottle")
+    assert isinstance(found, FindResult) and found.target.label == "bottle", found
+    x1, y1, x2, y2 = found.target.bbox
+    assert MIDDLEBURY_YELLOW_BOTTLE[0] <= (x1 + x2) / 2 <= MIDDLEBURY_YELLOW_BOTTLE[2]
+    assert MIDDLEBURY_YELLOW_BOTTLE[1] <= (y1 + y2) / 2 <= MIDDLEBURY_YELLOW_BOTTLE[3]
+    verdict = verify_object(perception, motorcycle, found.target, "yellow bottle")
+    assert isinstance(verdict, Verification), verdict.message
 
 
 def test_a_merely_similar_label_does_not_confirm_a_noun(perception, chelsea):
