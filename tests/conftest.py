@@ -56,6 +56,14 @@ def motorcycle() -> Frame:
 
 
 @pytest.fixture(scope="session")
+def middlebury() -> Frame:
+    """Middlebury 2014 motorcycle at its native 741x500, as a camera delivers it."""
+    from vlaskills.bench import middlebury_frame
+
+    return middlebury_frame()
+
+
+@pytest.fixture(scope="session")
 def samples(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The real sample frames written to files, as a user would pass them to the CLI."""
     import cv2

@@ -106,17 +106,11 @@ def test_grasp_tree_relaxed_retry_never_ends_on_another_object(model_store):
     assert outcome.failure.evidence["leaf"] == "verify"
     x1, y1, x2, y2 = outcome.failure.evidence["target"]["bbox"]
     assert HELMET[0] <= (x1 + x2) / 2 <= HELMET[2] and HELMET[1] <= (y1 + y2) / 2 <= HELMET[3]
-    assert outcome.failure.evidence["checks"][0]["against"] == "person"
+    noun = outcome.failure.evidence["checks"][0]
+    assert noun["words"] == "chair" and not noun["passed"]
 
 
 @pytest.mark.model
-@pytest.mark.xfail(
-    strict=True,
-    reason="reported: the grasp_object tree grasps the astronaut's space-shuttle model as "
-    "'bottle': find relaxed takes bottle 0.17 on it and fusion re-detection on the crop "
-    "confirms 'bottle' at 0.16 with no alternative (margin 0.16 >= min_margin 0.10), a score "
-    "below the find's own threshold 0.3",
-)
 def test_grasp_tree_does_not_grasp_the_shuttle_model_as_a_bottle(model_store):
     perception = Perception(load_config(overrides=["grasp.max_opening=1.0"]), models=model_store)
     frame = astronaut_against_a_wall()

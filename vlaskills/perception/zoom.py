@@ -84,15 +84,17 @@ def plan_tiles(
 
 
 def candidate_crops(xyxy: np.ndarray, width: int, height: int) -> list[Tile]:
-    """Square crops centred on candidate boxes (best first), clipped to the frame."""
+    """Crops centred on candidate boxes (best first): squares of ``CONTEXT`` times the
+    box's larger side, at least ``MIN_CROP_PX``, each side clipped to the frame (so a
+    large object's crop is the frame's full width or height, never less than the box)."""
     crops: list[Tile] = []
     for x1, y1, x2, y2 in np.asarray(xyxy, np.float32)[:MAX_CANDIDATE_CROPS]:
         side = max(CONTEXT * max(x2 - x1, y2 - y1), MIN_CROP_PX)
-        side = min(side, width, height)
+        side_w, side_h = min(side, width), min(side, height)
         cx, cy = (x1 + x2) / 2, (y1 + y2) / 2
-        x0 = int(round(min(max(cx - side / 2, 0), width - side)))
-        y0 = int(round(min(max(cy - side / 2, 0), height - side)))
-        crops.append(Tile(x0, y0, int(round(x0 + side)), int(round(y0 + side))))
+        x0 = int(round(min(max(cx - side_w / 2, 0), width - side_w)))
+        y0 = int(round(min(max(cy - side_h / 2, 0), height - side_h)))
+        crops.append(Tile(x0, y0, int(round(x0 + side_w)), int(round(y0 + side_h))))
     return crops
 
 

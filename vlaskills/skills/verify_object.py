@@ -4,12 +4,15 @@ A description passes only when every word of it was checked and held; a
 verifier never passes a word it did not check. The words are split by the
 query grammar, and each part goes to what can check it:
 
-- the **category** (the noun: "mug", "cat") is checked by re-detecting on the
-  crop of the object's box with ``CONTEXT_MARGIN`` around it, contrastively over
-  a closed-set detector's labels: the best detection overlapping the object
-  (IoU at least ``MIN_OVERLAP``) of a label the noun *means* (an exact,
-  synonym or hyponym text match; a more general label or a merely similar
-  wording does not confirm it) must beat the best one of any other label by
+- the **category** (the noun: "mug", "cat") is checked by re-detecting on a
+  crop around the object's box — the zoom pass's "look closer" crop (the box
+  and its surroundings, at least ``MIN_CROP_PX`` so a small object is seen
+  near the detector's own scale) — contrastively over a closed-set detector's
+  labels: the best detection overlapping the object (IoU at least
+  ``MIN_OVERLAP``) of a label the noun *means* (an exact, synonym or hyponym
+  text match; a more general label or a merely similar wording does not
+  confirm it) must reach ``detection.score_threshold`` (what finding it would
+  take) and beat the best one of any other label by
   ``verification.min_margin``;
 - **colours** ("red") go to the configured verifier, contrasted with every
   other palette colour ("red cup" against "orange cup", "blue cup", ...);
@@ -36,13 +39,13 @@ from ..failures import FailureCode, SkillFailure, VlaskillsError
 from ..perception.boxes import box_iou, select
 from ..perception.colour_terms import BASIC_COLOURS, COLOUR_WORDS, colour_words
 from ..perception.query_parser import ParsedQuery, parse_query
+from ..perception.zoom import candidate_crops
 from ..runtime import Perception
 from ..types import Frame, TextMatch
 from .find_object import MAX_QUERY_CHARS, FoundObject
 
 __all__ = [
     "CONFIRMING_METHODS",
-    "CONTEXT_MARGIN",
     "MIN_OVERLAP",
     "Check",
     "Verification",
@@ -53,9 +56,6 @@ __all__ = [
     "verify_object",
 ]
 
-# Re-detection crop: the box grown by this fraction of its width/height on each side, so
-# the detector sees the object's outline and some surroundings (as in a full frame).
-CONTEXT_MARGIN = 0.25
 # A re-detection is of the object when its box has at least this IoU with the object's
 # box. Measured on scikit-image's coffee, chelsea and astronaut photos and the
 # Middlebury frame: re-detections of the same object overlap 0.85-1.0; neighbours and
@@ -378,12 +378,10 @@ def _category_check(
     if not meant:
         near = ", ".join(f"{m.label} ({m.method})" for m in matches)
         return f"'{noun}' (no label of {name} means it" + (f"; only {near}" if near else "") + ")"
-    x1, y1, x2, y2 = box
-    pad_x, pad_y = CONTEXT_MARGIN * (x2 - x1), CONTEXT_MARGIN * (y2 - y1)
-    cx1, cy1 = int(max(0.0, np.floor(x1 - pad_x))), int(max(0.0, np.floor(y1 - pad_y)))
-    cx2 = int(min(float(frame.width), np.ceil(x2 + pad_x)))
-    cy2 = int(min(float(frame.height), np.ceil(y2 + pad_y)))
-    crop = np.ascontiguousarray(frame.rgb[cy1:cy2, cx1:cx2])
+    # the crop a second look would take: a tiny box is not upscaled into a blur
+    (tile,) = candidate_crops(np.array([box], np.float32), frame.width, frame.height)
+    cx1, cy1 = tile.x0, tile.y0
+    crop = np.ascontiguousarray(frame.rgb[tile.y0 : tile.y1, tile.x0 : tile.x1])
     config = perception.config.detection
     raw = detector.detect(crop)
     seen = select(raw, config.evidence_threshold, config.nms_iou, config.max_detections)
@@ -400,7 +398,8 @@ def _category_check(
     return Check(
         words=noun,
         verifier=f"{name} re-detection",
-        passed=mine[1] > 0 and margin >= perception.config.verification.min_margin,
+        passed=mine[1] >= config.score_threshold
+        and margin >= perception.config.verification.min_margin,
         probability=mine[1],
         margin=margin,
         scores=tuple((f"{label} (re-detected)", round(s, 4)) for label, s in ranked[:5]),
@@ -500,6 +499,7 @@ def _failed(
     unchecked: list[str],
 ) -> SkillFailure:
     need = perception.config.verification.min_margin
+    floor = perception.config.detection.score_threshold
     parts = []
     hints: list[str] = []
     for c in failed:
@@ -513,7 +513,12 @@ def _failed(
             hints.append(f"try query '{c.against}'")
     return SkillFailure(
         FailureCode.VERIFICATION_FAILED,
-        f"'{text}' not confirmed: {'; '.join(parts)} (needs a margin of {need:.2f})",
+        f"'{text}' not confirmed: {'; '.join(parts)} (needs a margin of {need:.2f}"
+        + (
+            f"; a re-detection needs {floor:.2f})"
+            if any(c.verifier.endswith("re-detection") for c in failed)
+            else ")"
+        ),
         evidence=_evidence(perception, target, checks, unchecked),
         hints=(*hints, "look from another angle or under better light"),
     )
