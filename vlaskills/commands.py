@@ -179,10 +179,13 @@ def plugins(args: argparse.Namespace) -> int:
     from .config import load_config
     from .models import ModelStore, default_cache_dir
     from .plugins import Registry
+    from .runtime import Perception
 
     registry = Registry.discover()
     config = load_config(args.config, args.overrides)
     store = ModelStore(default_cache_dir(config.model_cache))
+    # members of a selected composite (the fusion's detectors) are in use too
+    in_use = set(Perception(config, registry, store).backends_in_use())
     rows: list[dict[str, Any]] = []
     for info in sorted(registry.backends.values(), key=lambda i: (i.role, i.name)):
         statuses = {name: store.status(name).value for name in info.models}
@@ -194,7 +197,11 @@ def plugins(args: argparse.Namespace) -> int:
                 "version": info.version,
                 "description": info.description,
                 "models": statuses,
+                "licenses": {
+                    name: store.specs[name].license for name in info.models if name in store.specs
+                },
                 "selected": config.role(info.role.value).backend == info.name,
+                "in_use": (info.role, info.name) in in_use,
             }
         )
     problems = [{"plugin": p.plugin, "error": p.error} for p in registry.problems]
@@ -204,14 +211,14 @@ def plugins(args: argparse.Namespace) -> int:
         return EXIT_OK
     for row in rows:
         models = ", ".join(f"{n}: {s}" for n, s in row["models"].items()) or "no model files"
-        mark = "*" if row["selected"] else " "
+        mark = "*" if row["selected"] else "+" if row["in_use"] else " "
         print(
             f"{mark} {row['role']:<12} {row['name']:<14} {row['package']} {row['version']:<8} "
             f"[{models}]  {row['description']}"
         )
     for problem in problems:
         print(f"! plugin {problem['plugin']} failed: {problem['error']}")
-    print("(* = selected by the config)")
+    print("(* = selected by the config, + = a member of a selected backend)")
     return EXIT_OK
 
 
