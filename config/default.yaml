@@ -17,17 +17,17 @@ detector:
     agnostic_iou: 0.8             # two labels on one box: the weaker is dropped
   nanodet:
     model: nanodet_coco
-    candidate_threshold: 0.1      # decode floor (raw score, before calibration)
+    candidate_threshold: 0.2      # decode floor, raw score (calibrated ≈ 0.07; 0.1 sent 400 boxes to fusion)
     providers: [CPUExecutionProvider]
     threads: 0                    # 0: onnxruntime decides
   centernet:
     model: centernet_coco
-    candidate_threshold: 0.1
+    candidate_threshold: 0.2
     providers: [CPUExecutionProvider]
     threads: 0
   mobilenet_ssd:
     model: ssd_mobilenetv2_oidv4
-    candidate_threshold: 0.1
+    candidate_threshold: 0.15
     providers: [CPUExecutionProvider]
     threads: 0
 segmenter:

@@ -56,7 +56,8 @@ CENTERNET_TOP_K = 100  # as the graph's own decode
 
 @dataclass(frozen=True)
 class CocoDetectorParams:
-    candidate_threshold: float = 0.1  # raw scores below this are never reported, even as evidence
+    # raw scores below this are never reported, even as evidence (0.2 raw ≈ 0.07 calibrated)
+    candidate_threshold: float = 0.2
     providers: tuple[str, ...] = ("CPUExecutionProvider",)
     threads: int = 0  # 0: onnxruntime decides
 

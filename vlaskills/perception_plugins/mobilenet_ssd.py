@@ -97,7 +97,7 @@ class MobileNetSSDParams:
     model: str = "ssd_mobilenetv2_oidv4"  # model-registry name of the default model
     prototxt: str = ""  # path to MobileNetSSD_deploy.prototxt (classic Caffe model)
     caffemodel: str = ""  # path to MobileNetSSD_deploy.caffemodel
-    candidate_threshold: float = 0.1  # raw scores below this are never reported, even as evidence
+    candidate_threshold: float = 0.15  # raw scores below this are never reported, even as evidence
     providers: tuple[str, ...] = ("CPUExecutionProvider",)
     threads: int = 0  # 0: onnxruntime decides
 
