@@ -118,8 +118,9 @@ def test_substitutes_are_ordered_by_meaning_not_score(nanodet, coffee):
     failure = _failure(find_object(nanodet, coffee, "bowl"), FailureCode.NOT_FOUND)
     substitutes = [h for h in failure.hints if h.startswith("substitute:")]
     names = [re.findall(r"'([^']+)'", h)[0] for h in substitutes]
-    # bottle (2 steps from bowl), cup (3), wine glass (4): cup scores highest, bottle is closest
-    assert names == ["bottle", "cup", "wine glass"]
+    # cup (3 steps from bowl) and wine glass (4) are related; toilet is not, and it
+    # outscores the wine glass (0.32 against 0.21): the order is by meaning, not by score
+    assert names == ["cup", "wine glass", "toilet"]
     assert all("a different object than 'bowl'" in h for h in substitutes)
     assert not any("threshold" in h for h in failure.hints)
     _assert_hints_name_only_what_is_in_view(failure, "bowl")
