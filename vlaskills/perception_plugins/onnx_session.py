@@ -149,6 +149,9 @@ def create_session(
     options.log_severity_level = 3  # warnings from graph optimisers are noise to users
     if threads > 0:
         options.intra_op_num_threads = threads
+    # Worker threads that spin after a run steal the cores from the next session's run:
+    # with two detectors in turn (the fusion) both ran 2x slower (fused 78 → 41 ms here)
+    options.add_session_config_entry("session.intra_op.allow_spinning", "0")
     levels = ort.GraphOptimizationLevel
     options.graph_optimization_level = {
         "disable": levels.ORT_DISABLE_ALL, "basic": levels.ORT_ENABLE_BASIC,
