@@ -19,14 +19,8 @@ from ..perception.relations import apply_relation, pick_ordinal, pick_position, 
 from ..runtime import Perception
 from ..timing import Timings
 from ..types import Frame
-from .find_object import (
-    ambiguous_failure,
-    detect_noun,
-    is_tie,
-    locate,
-    miss_failure,
-    validate_query,
-)
+from ._detection import detect_noun, locate, validate_query
+from ._misses import ambiguous_failure, is_tie, miss_failure
 from .results import FindResult, FoundObject, Grounding
 from .verify_object import score_description
 

@@ -23,7 +23,8 @@ from ..perception.query_parser import parse_query
 from ..runtime import Perception
 from ..timing import Timings
 from ..types import Detections, Frame
-from .find_object import find_object, locate
+from ._detection import locate
+from .find_object import find_object
 from .ground_query import ground_query
 from .localize_pose import Localization, base_transform, localize_pose
 from .propose_grasp import Grasp, propose_grasp

@@ -42,7 +42,8 @@ from ..perception.query_parser import ParsedQuery, parse_query
 from ..perception.zoom import candidate_crops
 from ..runtime import Perception
 from ..types import Frame, TextMatch
-from .find_object import MAX_QUERY_CHARS, FoundObject
+from ._detection import MAX_QUERY_CHARS
+from .results import FoundObject
 
 __all__ = [
     "CONFIRMING_METHODS",

@@ -1,0 +1,239 @@
+"""The detection pass every query skill shares: validate, detect, keep what the noun means,
+zoom on a miss, segment and place the kept objects.
+
+Private to the skills (FindObject, GroundQuery, VerifyObject's re-detection use it);
+the faces call the skill table, never this module.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..config import DetectionConfig
+from ..failures import FailureCode, SkillFailure
+from ..perception.boxes import nms, select
+from ..perception.geometry import estimate_pose
+from ..perception.masks import box_masks
+from ..perception.query_parser import parse_query
+from ..perception.zoom import candidate_crops, detect_tiles, plan_tiles
+from ..runtime import Perception
+from ..timing import Timings
+from ..types import Detections, Frame, Pose6D, TextMatch
+from ._misses import no_label_failure
+from .results import FoundObject
+
+if TYPE_CHECKING:
+    from ..perception_plugins.text_matcher import LabelLookup
+
+__all__ = ["MAX_QUERY_CHARS", "Detected", "detect_noun", "locate", "validate_query"]
+
+MAX_QUERY_CHARS = 300
+
+
+def validate_query(query: str) -> SkillFailure | None:
+    """INVALID_INPUT for a query no skill can act on, else None.
+
+    Refused: a non-string or empty query, more than ``MAX_QUERY_CHARS``
+    characters, a control character (a NUL is refused, never truncated at), and
+    a query that names no object ("the", "the red one", punctuation): it must
+    not be read as "any object". "any object" / "the largest object" name one.
+    """
+    if not isinstance(query, str) or not query.strip():
+        return SkillFailure(
+            FailureCode.INVALID_INPUT,
+            "the query is empty; say what to look for",
+            hints=("pass a query such as 'coffee cup'",),
+        )
+    if len(query) > MAX_QUERY_CHARS:
+        return SkillFailure(
+            FailureCode.INVALID_INPUT,
+            f"the query has {len(query)} characters; at most {MAX_QUERY_CHARS} are accepted",
+            hints=("describe the object in a few words",),
+        )
+    # C0/C1 control characters and DEL; tab, newline and carriage return read as spaces
+    control = next(
+        (c for c in query if (c < " " and c not in "\t\n\r") or "\x7f" <= c < "\xa0"), None
+    )
+    if control is not None:
+        name = "a NUL" if control == "\0" else f"the control character U+{ord(control):04X}"
+        return SkillFailure(
+            FailureCode.INVALID_INPUT,
+            f"the query contains {name} at position {query.index(control)}; a query is plain words",
+            hints=("pass the object's name without control characters, e.g. 'coffee cup'",),
+        )
+    if parse_query(query).implicit_noun:
+        return SkillFailure(
+            FailureCode.INVALID_INPUT,
+            "the query names no object; say what to look for",
+            evidence={"query": query if len(query) <= 80 else query[:77] + "..."},
+            hints=("name the object, e.g. 'the red cup'; say 'any object' for whatever is there",),
+        )
+    return None
+
+
+@dataclass(frozen=True, eq=False)
+class Detected:
+    """What one detector pass holds for a noun phrase."""
+
+    noun: str
+    raw: Detections  # every candidate the detector returned (reused for reference nouns)
+    seen: Detections  # any label, above the evidence threshold, after NMS
+    matches: tuple[TextMatch, ...]  # the labels the noun may mean
+    relevant: Detections  # matching labels above the evidence threshold
+    strong: Detections  # matching labels above the score threshold, one box per object
+    # the text matcher's full answer (weak, related, ambiguous), when it gives one
+    lookup: LabelLookup | None = None
+
+
+def detect_noun(
+    perception: Perception,
+    frame: Frame,
+    noun: str,
+    timings: Timings,
+    raw: Detections | None = None,
+    position: str | None = None,
+) -> Detected | SkillFailure:
+    """Detect (or reuse ``raw``) and keep the detections whose label ``noun`` means.
+
+    ``noun`` "object" means any label; a weak (more general) label is evidence,
+    never a match. When the full-frame pass has no match, a tiled second look
+    (config ``zoom``) runs first on the tiles nearest ``position`` ("left", ...).
+    Returns NOT_FOUND when no label of a closed-set detector means the noun.
+    """
+    config = perception.config.detection
+    detector = perception.detector
+    with timings.stage("load"):
+        detector.load()
+    vocabulary = detector.vocabulary
+    matches: tuple[TextMatch, ...] = ()
+    lookup: LabelLookup | None = None
+    zoomable = raw is None  # a reference noun reuses the target's pass, zoom included
+    if vocabulary is None:  # open vocabulary: the detector reads the noun itself
+        raw = detector.detect(frame.rgb, prompts=[noun], timings=timings)
+        wanted = set(raw.labels)
+    else:
+        if raw is None:
+            raw = detector.detect(frame.rgb, timings=timings)
+        with timings.stage("text_match"):
+            if noun == "object":
+                matches = tuple(TextMatch(noun, v, 1.0, "any") for v in vocabulary)
+            else:
+                perception.text_matcher.load()
+                lookup = _label_lookup(perception, noun, vocabulary)
+                if lookup is not None:
+                    matches = lookup.matches + lookup.weak  # what match() returns
+                else:
+                    matches = perception.text_matcher.match(noun, vocabulary)
+        wanted = {m.label for m in matches if not m.is_weak}
+    with timings.stage("select"):
+        seen, relevant, strong = _select_wanted(raw, wanted, config)
+        if vocabulary is not None and all(m.is_weak for m in matches):
+            # only more general labels (or none): the detector has no label for the noun
+            return no_label_failure(noun, vocabulary, seen, lookup, matches)
+    zoom = perception.config.zoom
+    if zoomable and zoom.enabled and len(strong) == 0 and wanted:
+        # small objects: a tiled second look, merged with the full-frame pass
+        faint = raw[np.array([label in wanted for label in raw.labels], dtype=bool)]
+        faint = faint[nms(faint.xyxy, faint.scores, config.nms_iou)]
+        tiles = candidate_crops(faint.xyxy, frame.width, frame.height) + plan_tiles(
+            frame.width, frame.height, zoom.grid, zoom.overlap, position
+        )
+        with timings.stage("zoom"):  # its forward passes are counted here, not in "model"
+            zoomed = detect_tiles(
+                detector, frame.rgb, tiles, zoom.budget_ms, Timings(timings.cancel)
+            )
+        # a tile sees part of the scene: only its answer to the query joins the evidence
+        zoomed = zoomed.only(wanted)
+        raw = Detections.merge([raw.with_data(zoom=(None,) * len(raw)), zoomed])
+        with timings.stage("select"):
+            seen, relevant, strong = _select_wanted(raw, wanted, config)
+    return Detected(noun, raw, seen, matches, relevant, strong, lookup)
+
+
+def _select_wanted(
+    raw: Detections, wanted: set[str], config: DetectionConfig
+) -> tuple[Detections, Detections, Detections]:
+    """(seen: any label above the evidence threshold; relevant: the wanted labels among
+    them; strong: the relevant ones above the score threshold, one box per object)."""
+    seen = select(raw, config.evidence_threshold, config.nms_iou, config.max_detections)
+    relevant = seen[np.array([label in wanted for label in seen.labels], dtype=bool)]
+    strong = relevant[relevant.scores >= config.score_threshold]
+    # one object may score as several matching labels (Mug and Coffee cup): keep the best
+    strong = strong[nms(strong.xyxy, strong.scores, config.nms_iou)]
+    return seen, relevant, strong
+
+
+def locate(
+    perception: Perception,
+    frame: Frame,
+    detections: Detections,
+    query: str,
+    timings: Timings,
+    with_pose: bool,
+) -> tuple[list[FoundObject], dict[int, SkillFailure]]:
+    """Segment every detection; with depth, give each a pose (failures by index)."""
+    with timings.stage("segment"):
+        masks, sources = _segment(perception, frame, detections.xyxy)
+    found = []
+    failures: dict[int, SkillFailure] = {}
+    for i in range(len(detections)):
+        pose = None
+        if with_pose and frame.depth is not None:
+            with timings.stage("pose"):
+                outcome = estimate_pose(frame, masks[i], perception.config.pose)
+            if isinstance(outcome, Pose6D):
+                pose = outcome
+            else:
+                failures[i] = outcome
+        found.append(
+            FoundObject(
+                bbox=tuple(float(v) for v in detections.xyxy[i]),  # type: ignore[arg-type]
+                score=float(detections.scores[i]),
+                label=detections.labels[i],
+                query=query,
+                mask=masks[i],
+                mask_source=sources[i],
+                pose=pose,
+            )
+        )
+    return found, failures
+
+
+def _segment(
+    perception: Perception, frame: Frame, xyxy: np.ndarray
+) -> tuple[np.ndarray, list[str]]:
+    """Masks from the configured segmenter; a mask too small for its box falls back."""
+    segmenter = perception.segmenter
+    segmenter.load()
+    masks = segmenter.segment(frame, xyxy)
+    name = perception.config.segmenter.backend
+    sources = [name] * len(xyxy)
+    settings = perception.config.segmentation
+    box_areas = np.clip(xyxy[:, 2] - xyxy[:, 0], 0, None) * np.clip(
+        xyxy[:, 3] - xyxy[:, 1], 0, None
+    )
+    areas = np.count_nonzero(masks.reshape(len(xyxy), -1), axis=1)
+    weak = areas < settings.min_mask_fraction * box_areas
+    if weak.any():
+        if settings.fallback == "box":
+            fallback = box_masks(xyxy[weak], frame.height, frame.width)
+        else:
+            backup = perception.backend_named("segmenter", settings.fallback)
+            backup.load()
+            fallback = backup.segment(frame, xyxy[weak])
+        masks = masks.copy()
+        masks[weak] = fallback
+        for i in np.flatnonzero(weak):
+            sources[i] = settings.fallback
+    return masks, sources
+
+
+def _label_lookup(
+    perception: Perception, noun: str, vocabulary: tuple[str, ...]
+) -> LabelLookup | None:
+    """The matcher's weak / related / ambiguous answer, if it gives one (``lookup``)."""
+    lookup = getattr(perception.text_matcher, "lookup", None)
+    return lookup(noun, vocabulary) if callable(lookup) else None
