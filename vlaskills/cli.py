@@ -200,6 +200,7 @@ NUMBER_RANGES: dict[str, tuple[float, float, bool]] = {
     "depth_scale": (0.0, 1_000.0, False),  # metres per depth unit
     "max_opening": (0.0, 10.0, True),  # grasp: metres; 0 takes the config's
     "repeat": (1.0, 100_000.0, True),  # bench: timed runs
+    "port": (0.0, 65_535.0, True),  # serve --http: TCP port (0: any free one)
 }
 
 

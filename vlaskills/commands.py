@@ -48,6 +48,10 @@ def run_skill_command(
     from .skills.registry import run_skill
     from .timing import Timings
 
+    if getattr(args, "annotate", None):  # a path that cannot be written fails before the run
+        from .io import check_output_file
+
+        check_output_file(args.annotate, "--annotate")
     perception = build_perception(args)
     timings = Timings()
     outcome = run_skill(skill, perception, frame, skill_args, timings)
@@ -104,10 +108,15 @@ def verify(args: argparse.Namespace) -> int:
         return report(args, "verify_object", failure, EXIT_USAGE)
     skill_args: dict[str, Any] = {"description": args.query, "query": args.object}
     if args.box:
+        from .io import check_box_values
+
         try:
-            skill_args["box"] = [float(v) for v in args.box.split(",")]
+            box = [float(v) for v in args.box.split(",")]
         except ValueError:
-            raise InputError(f"--box: expected x1,y1,x2,y2 in pixels, got {args.box!r}") from None
+            raise InputError(
+                f"--box: expected x1,y1,x2,y2 in pixels, got {args.box[:200]!r}"
+            ) from None
+        skill_args["box"] = check_box_values(box, "--box")
     return run_skill_command(args, "verify_object", skill_args, load_frame(args.image))
 
 
@@ -117,7 +126,11 @@ def write_annotation(path: Path, frame: Any, result: Any) -> None:
     from .annotate import annotate
 
     image = annotate(frame.rgb, result, frame.intrinsics)
-    if not cv2.imwrite(str(path), image[:, :, ::-1]):
+    try:
+        written = cv2.imwrite(str(path), image[:, :, ::-1])
+    except cv2.error:  # no writer for the extension, or the encoder failed
+        written = False
+    if not written:
         raise InputError(f"--annotate: cannot write {path}")
 
 

@@ -16,6 +16,7 @@ import dataclasses
 import json
 import logging
 from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 from typing import Any
 
 __all__ = ["add_parser", "evaluate", "run_command"]
@@ -75,6 +76,8 @@ def evaluate(
     from .report import summarise, write_report
     from .runner import run_eval
 
+    for option, folder in (("--report", report), ("--export", export)):
+        _check_output_folder(option, folder)
     dataset = load_dataset(dataset_path)
     perception = Perception(load_config(config, overrides), eval_registry())
     exported: list[str] = []
@@ -115,6 +118,26 @@ def run_command(args: argparse.Namespace) -> int:
     else:
         print(to_markdown(summary))
     return 0 if summary.get("passed", True) else 1
+
+
+def _check_output_folder(option: str, folder: str | None) -> None:
+    """InputError before anything runs when ``folder`` cannot become an output folder:
+    an existing file or device, or a parent that is not a writable directory."""
+    import os
+
+    from ..failures import InputError
+
+    if not folder:
+        return
+    path = Path(folder)
+    if path.exists() and not path.is_dir():
+        raise InputError(
+            f"{option}: {folder[:200]} exists and is not a folder",
+            hints=[f"pass a new or existing folder to {option}"],
+        )
+    parent = path if path.is_dir() else next((p for p in path.parents if p.exists()), Path("."))
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{option}: cannot write under {str(parent)[:200]}")
 
 
 def _parse_feed(text: str | None) -> frozenset[str] | None:

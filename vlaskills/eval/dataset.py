@@ -181,7 +181,15 @@ def load_dataset(path: str | Path) -> Dataset:
     if frames is None:
         dirs = tuple(sorted(p.parent for p in root.rglob("annotations.json")))
     else:
-        dirs = tuple(root / str(f) for f in frames)
+        if not isinstance(frames, list) or not all(
+            isinstance(f, str) and f.strip() for f in frames
+        ):
+            raise InputError(
+                f"{manifest_path}: 'frames' must be a list of frame folder names, "
+                f"got {type(frames).__name__}",
+                hints=["see docs/eval.md for the dataset format"],
+            )
+        dirs = tuple(root / f for f in frames)
     return _checked(
         Dataset(
             name=str(manifest.get("name", root.name)),

@@ -13,7 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from ..config import default_config_path
-from ..failures import ConfigError, SkillFailure
+from ..failures import ConfigError, InputError, SkillFailure
+from ..io import check_text_file
 from ..jsonio import tree_outcome_to_json
 from ..runtime import Perception
 from ..tree import TreeSpec, load_spec, run_tree
@@ -37,8 +38,9 @@ class TreeBook:
         folder = directory or default_trees_dir()
         for path in sorted(folder.glob("*.yaml")) if folder.is_dir() else []:
             try:
+                check_text_file(path, "tree spec")  # binary or deeply nested YAML
                 spec = load_spec(path)
-            except ConfigError as exc:  # a broken spec is reported, the others still served
+            except (ConfigError, InputError) as exc:  # reported; the other specs still served
                 self.problems[path.name] = exc.message
                 log.warning("tree spec %s: %s", path, exc.message)
                 continue
