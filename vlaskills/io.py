@@ -385,7 +385,7 @@ def _check_pixels(data: bytes, path: str | Path, what: str) -> None:
         claimed = f"{width}x{height} pixels"
     except Image.DecompressionBombError:  # Pillow's own limit (~179 MP) is above ours
         width = height = MAX_IMAGE_PIXELS
-        claimed = f"more than {2 * Image.MAX_IMAGE_PIXELS} pixels"
+        claimed = f"more than {2 * (Image.MAX_IMAGE_PIXELS or 0)} pixels"
     except Exception:
         return  # not a format Pillow knows: OpenCV decides
     if width * height > MAX_IMAGE_PIXELS:
