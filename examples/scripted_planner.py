@@ -99,7 +99,8 @@ class Plan:
 
 async def run(views: list[Path]) -> int:
     plan = Plan(views)
-    async with SkillClient.stdio() as robot:
+    # the server reads files only under --image-root (docs/security.md): the views' folder
+    async with SkillClient.stdio("--image-root", str(views[0].parent)) as robot:
         caps = await robot.capabilities()
         vocab = caps["vocabulary"]
         kind = "open" if vocab["open"] else f"closed, {len(vocab['labels'])} labels"

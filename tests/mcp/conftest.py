@@ -101,8 +101,9 @@ def camera_dir(samples: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="session")
-def http_server(camera_dir: Path) -> Iterator[HttpServer]:
-    server = HttpServer("--token", TOKEN, "--camera", str(camera_dir))
+def http_server(camera_dir: Path, samples: Path) -> Iterator[HttpServer]:
+    # files are read only under --image-root (docs/security.md): the sample frames
+    server = HttpServer("--token", TOKEN, "--camera", str(camera_dir), "--image-root", str(samples))
     yield server
     server.stop()
 

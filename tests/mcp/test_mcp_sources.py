@@ -58,7 +58,9 @@ def test_directory_camera_errors_name_the_problem(tmp_path: Path, setup: str, me
 
 def test_frames_from_call_arguments(samples: Path, rgbd_dir: Path):
     cameras = {"camera": DirectoryCamera(rgbd_dir)}
-    by_file = frame_from_arguments({"image": str(samples / "coffee.png")}, cameras)
+    by_file = frame_from_arguments(
+        {"image": str(samples / "coffee.png")}, cameras, allow_any_path=True
+    )
     assert by_file.id == f"file:{samples / 'coffee.png'}" and by_file.source == "file"
     assert by_file.frame.stamp == pytest.approx((samples / "coffee.png").stat().st_mtime)
     relative = frame_from_arguments({"image": "coffee.png"}, {}, image_root=samples)
@@ -71,6 +73,7 @@ def test_frames_from_call_arguments(samples: Path, rgbd_dir: Path):
             "intrinsics": [float(v) for v in (samples / "intrinsics.txt").read_text().split(",")],
         },
         {},
+        image_root=samples,
     )
     assert rgbd.frame.depth is not None and rgbd.frame.intrinsics is not None
 
@@ -81,8 +84,8 @@ def test_frames_from_call_arguments(samples: Path, rgbd_dir: Path):
         ({}, None, "no frame: pass image"),
         ({"camera": "camera", "image": "a.png"}, None, "either image or camera"),
         ({"camera": "rear"}, None, "unknown camera 'rear'"),
-        ({"image": "/etc/hostname"}, "samples", "must be inside"),
-        ({"image": "nope.png"}, "samples", "does not exist"),
+        ({"image": "/etc/hostname"}, "samples", "outside the server's image root"),
+        ({"image": "nope.png"}, "samples", "is absent or not a readable file"),
         ({"image": "coffee.png", "depth": "motorcycle_depth.png"}, "samples", "depth is 640x480"),
         ({"image": "motorcycle.png", "depth": "motorcycle_depth.npy"}, "samples", "intrinsics"),
     ],

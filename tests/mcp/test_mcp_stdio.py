@@ -24,7 +24,7 @@ INVALID_PARAMS = -32602
 
 def test_stdio_lists_generated_tools_and_finds_the_coffee_cup(samples: Path):
     async def scenario() -> None:
-        async with Client(stdio_params()) as client:
+        async with Client(stdio_params("--image-root", str(samples))) as client:
             listed = {t.name: t for t in (await client.list_tools()).tools}
             expected = build_tools([], TreeBook().names)
             assert list(listed) == list(expected)
@@ -74,7 +74,7 @@ def _bad_calls(samples: Path) -> list[tuple[str, dict, str]]:
     return [
         ("find_object", {"query": 42, "image": coffee}, "expected string"),
         ("find_object", {"image": coffee}, "'query' is a required property"),
-        ("find_object", {"query": "cup", "image": str(samples / "missing.png")}, "does not exist"),
+        ("find_object", {"query": "cup", "image": str(samples / "missing.png")}, "is absent"),
         ("find_object", {"query": "cup", "image": "x" * 1_000_000}, "at most 4096"),
         ("find_object", {"query": "cup " * 100_000, "image": coffee}, "at most 300"),
         ("find_object", {"query": "cup", "image": coffee, "zoom": 2}, "unknown argument 'zoom'"),
@@ -91,7 +91,7 @@ def test_stdio_malformed_calls_are_mcp_errors_and_the_server_keeps_serving(sampl
 
     async def scenario() -> None:
         # the handshake era that today's desktop hosts speak
-        async with Client(stdio_params(), mode="legacy") as client:
+        async with Client(stdio_params("--image-root", str(samples)), mode="legacy") as client:
             for tool, arguments, message in calls:
                 with pytest.raises(MCPError) as err:
                     await client.call_tool(tool, arguments)
@@ -107,7 +107,7 @@ def test_stdio_malformed_calls_are_mcp_errors_and_the_server_keeps_serving(sampl
 
 def test_stdio_localize_without_depth_is_a_failure_not_an_error(samples: Path):
     async def scenario() -> None:
-        async with Client(stdio_params()) as client:
+        async with Client(stdio_params("--image-root", str(samples))) as client:
             reply = await client.call_tool(
                 "localize_pose", {"query": "cup", "image": str(samples / "coffee.png")}
             )
@@ -138,6 +138,7 @@ def test_a_slow_call_is_cancelled_and_a_stuck_one_times_out(slow_site: Path, sam
     log = slow_site / "steps.log"
     env = {"PYTHONPATH": str(slow_site), "SLOW_PLUGIN_LOG": str(log)}
     params = stdio_params(
+        "--image-root", str(samples),
         "--set", "detector.backend=slow", "--set", "segmenter.backend=box",
         "--call-timeout", "3",
         env=env,
@@ -173,7 +174,7 @@ def test_a_slow_call_is_cancelled_and_a_stuck_one_times_out(slow_site: Path, sam
 
 def test_run_tree_runs_a_spec_by_name_in_the_server(samples: Path):
     async def scenario() -> None:
-        async with Client(stdio_params()) as client:
+        async with Client(stdio_params("--image-root", str(samples))) as client:
             reply = await client.call_tool(
                 "run_tree",
                 {

@@ -91,7 +91,7 @@ def test_well_formed_arguments_pass(arguments):
 
 @pytest.mark.model
 def test_service_answers_in_the_design_shape_and_refuses_misuse(perception, samples: Path):
-    service = SkillService(perception)
+    service = SkillService(perception, image_root=samples)
     args = service.check(
         "find_object", {"query": "laptop", "image": str(samples / "astronaut.png")}
     )
@@ -102,7 +102,7 @@ def test_service_answers_in_the_design_shape_and_refuses_misuse(perception, samp
     assert "person" in reply.failure.suggested_queries()
     assert {"label", "score", "bbox"} <= set(reply.failure.seen()[0])
     assert reply.frame["id"] == f"file:{samples / 'astronaut.png'}" and reply.frame["stamp"] > 0
-    with pytest.raises(ToolCallError, match="does not exist"):
+    with pytest.raises(ToolCallError, match="is absent or not a readable file"):
         service.call("find_object", {"query": "cup", "image": str(samples / "nope.png")})
     with pytest.raises(ToolCallError, match="unknown tool 'grab'"):
         service.check("grab", {})

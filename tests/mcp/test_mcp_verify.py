@@ -14,8 +14,8 @@ COFFEE_CUP = [178, 18, 418, 305]
 
 
 @pytest.fixture(scope="module")
-def service(perception) -> SkillService:
-    return SkillService(perception)
+def service(perception, samples: Path) -> SkillService:
+    return SkillService(perception, image_root=samples)
 
 
 def _call(service: SkillService, samples: Path, **arguments) -> dict:

@@ -58,7 +58,7 @@ def mcp_overhead_bench(
     with tempfile.TemporaryDirectory(prefix="vlaskills-mcp-bench-") as tmp:
         image = Path(tmp) / "photo.png"
         cv2.imwrite(str(image), photo.rgb[:, :, ::-1])
-        serve_args = [*(["--config", config] if config else [])]
+        serve_args = ["--image-root", tmp, *(["--config", config] if config else [])]
         for item in overrides:
             serve_args += ["--set", item]
         times, ok = anyio.run(_paired_runs, image, config, overrides, serve_args, repeat)

@@ -63,7 +63,16 @@ def add_arguments(serve: argparse.ArgumentParser) -> None:
     serve.add_argument(
         "--depth-scale", type=float, default=0.001, help="metres per camera depth-PNG unit"
     )
-    serve.add_argument("--image-root", metavar="DIR", help="read image files only under DIR")
+    serve.add_argument(
+        "--image-root",
+        metavar="DIR",
+        help="calls may name image/depth files under DIR only (default: no files, cameras only)",
+    )
+    serve.add_argument(
+        "--allow-any-path",
+        action="store_true",
+        help="calls may name any file the server user can read (trusted single-user set-ups)",
+    )
     serve.add_argument("--trees", metavar="DIR", help="tree specs for run_tree (config/trees)")
     serve.add_argument(
         "--call-timeout", type=float, default=120.0, metavar="S", help="TIMEOUT after S seconds"
@@ -108,14 +117,20 @@ def run_serve(args: argparse.Namespace) -> int:
     from .service import SkillService
     from .trees import TreeBook
 
+    if args.image_root and args.allow_any_path:
+        raise InputError("pass either --image-root DIR or --allow-any-path, not both")
+    if args.image_root and not Path(args.image_root).is_dir():
+        raise InputError(f"--image-root {args.image_root} is not a directory")
     perception = Perception.from_config(args.config, args.overrides)
     service = SkillService(
         perception,
         _cameras(args),
         trees=TreeBook(Path(args.trees) if args.trees else None),
         image_root=Path(args.image_root) if args.image_root else None,
+        allow_any_path=args.allow_any_path,
         tree_timeout_s=args.call_timeout,
     )
+    log.warning("file access: %s", service.file_access())
     if args.warmup:
         service.warm_up()
     server = build_server(service, call_timeout_s=args.call_timeout)

@@ -35,7 +35,7 @@ from mcp.shared.exceptions import MCPError
 
 from .. import __version__
 from ..failures import BackendError, FailureCode, SkillFailure
-from .service import SkillService, ToolCallError
+from .service import SkillService, ToolCallError, cap
 
 __all__ = ["CAPABILITIES_URI", "INSTRUCTIONS", "build_server", "serve_stdio"]
 
@@ -109,7 +109,7 @@ def build_server(service: SkillService, *, call_timeout_s: float = 120.0) -> Ser
         except Exception as exc:  # a bug: reported to the planner and logged, never silent
             log.exception("internal error in %s", name)
             failure = BackendError(
-                f"internal error: {type(exc).__name__}: {exc}",
+                cap(f"internal error: {type(exc).__name__}: {exc}"),
                 hints=["report it with the server log"],
             ).to_failure()
             return _payload_result({"ok": False, "skill": name, "failure": failure.to_json()}, True)

@@ -26,13 +26,21 @@ from ..runtime import Perception
 from ..skills.registry import SKILLS, run_skill
 from ..timing import Cancelled, Timings
 from .capabilities import LatencyBook, capabilities, describe_perception, warm_up
-from .sources import FrameSource, camera_for, frame_from_files
+from .sources import MAX_ECHO_CHARS, FrameSource, camera_for, frame_from_files
 from .tools import ArgumentError, ToolDef, build_tools, check_arguments
 from .trees import TreeBook
 
-__all__ = ["SkillService", "ToolCallError"]
+__all__ = ["MAX_MESSAGE_CHARS", "SkillService", "ToolCallError", "cap"]
 
 _DERIVED_CACHE = 16  # distinct `set` combinations whose runtimes are kept
+# an error message quotes each value at most MAX_ECHO_CHARS (sources.short); the whole
+# message, with its own words around them, stays under this
+MAX_MESSAGE_CHARS = 2 * MAX_ECHO_CHARS + 200
+
+
+def cap(text: str, limit: int = MAX_MESSAGE_CHARS) -> str:
+    """``text`` cut to ``limit`` characters, an ellipsis marking the cut."""
+    return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
 class ToolCallError(Exception):
@@ -44,10 +52,13 @@ class ToolCallError(Exception):
         code: FailureCode = FailureCode.INVALID_INPUT,
         hints: Sequence[str] = (),
     ) -> None:
+        # never a long echo: a 100,000-number box or a 4,096-character path stays out of
+        # the planner's context and the logs, whichever layer quoted it
+        message = cap(message, MAX_MESSAGE_CHARS)
         super().__init__(message)
         self.message = message
         self.code = code
-        self.hints = tuple(hints)
+        self.hints = tuple(cap(h, MAX_MESSAGE_CHARS) for h in hints)
 
     @classmethod
     def of(cls, exc: VlaskillsError | ArgumentError) -> ToolCallError:
@@ -59,7 +70,12 @@ class ToolCallError(Exception):
 
 
 class SkillService:
-    """The skills behind the MCP tools, with their frame sources and latency book."""
+    """The skills behind the MCP tools, with their frame sources and latency book.
+
+    File access: calls may name ``image``/``depth`` files only under ``image_root``,
+    or anywhere with ``allow_any_path=True`` (a trusted single-user set-up); with
+    neither, the service reads no files and serves its cameras only.
+    """
 
     def __init__(
         self,
@@ -68,12 +84,16 @@ class SkillService:
         *,
         trees: TreeBook | None = None,
         image_root: Path | None = None,
+        allow_any_path: bool = False,
         tree_timeout_s: float = 60.0,
     ) -> None:
+        if image_root is not None and not Path(image_root).is_dir():
+            raise InputError(f"--image-root {image_root} is not a directory")
         self.perception = perception
         self.cameras = dict(cameras or {})
         self.trees = trees or TreeBook()
-        self.image_root = image_root
+        self.image_root = None if image_root is None else Path(image_root).resolve()
+        self.allow_any_path = allow_any_path and image_root is None
         self.tree_timeout_s = tree_timeout_s
         self.tools: dict[str, ToolDef] = build_tools(list(self.cameras), self.trees.names)
         self.latency = LatencyBook()
@@ -107,13 +127,22 @@ class SkillService:
             start = time.perf_counter()
             payload = self._run(name, arguments, cancel)
             self.latency.record(name, (time.perf_counter() - start) * 1000)
+        failure = payload.get("failure")
+        if isinstance(failure, dict) and isinstance(failure.get("message"), str):
+            failure["message"] = cap(failure["message"])
         return _finite(payload)
 
     def _run(self, name: str, arguments: Mapping[str, Any], cancel: threading.Event) -> dict:
         try:  # what the call names: its mistakes are the planner's to fix
             camera = camera_for(arguments, self.cameras)
             perception = self._perception_for(arguments.get("set", ()))
-            captured = None if camera is not None else frame_from_files(arguments, self.image_root)
+            captured = (
+                None
+                if camera is not None
+                else frame_from_files(
+                    arguments, self.image_root, allow_any_path=self.allow_any_path
+                )
+            )
         except (InputError, ConfigError) as exc:
             raise ToolCallError.of(exc) from None
         if captured is None:
@@ -162,6 +191,14 @@ class SkillService:
             config = override_config(self.perception.config, key)
             self._derived[key] = self.perception.derive(config)
         return self._derived[key]
+
+    def file_access(self) -> str:
+        """One line for the start-up log and capabilities: which files calls may name."""
+        if self.image_root is not None:
+            return f"image files under {self.image_root} only"
+        if self.allow_any_path:
+            return "any file the server user can read (--allow-any-path)"
+        return "no files (started without --image-root): cameras only"
 
     def warm_up(self) -> None:
         """Load the models and measure find_object once (what capabilities reports)."""

@@ -17,11 +17,20 @@ Directory layout: ``NAME.png|.jpg`` colour images replayed in name order,
 optional ``NAME_depth.png`` (16-bit, scaled by ``depth_scale``) or
 ``NAME_depth.npy`` (metres) beside each, and optional ``intrinsics.txt``
 holding ``fx,fy,cx,cy``.
+
+File access (``image``/``depth`` in a call) is confined: a server reads files
+only under its ``image_root`` (paths resolved, symlinks included, and kept
+inside it), or anywhere when started with the explicit ``allow_any_path``
+opt-out; with neither it reads no files at all (cameras only). A file that is
+absent, unreadable or not a regular file gets one error text (no existence
+oracle), and errors echo only the path the client sent, capped in length.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
+import stat
 import threading
 import time
 from collections.abc import Mapping
@@ -30,7 +39,7 @@ from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 from ..failures import InputError
-from ..io import load_frame
+from ..io import check_intrinsics_values, load_frame
 from ..types import Frame
 
 __all__ = [
@@ -87,26 +96,41 @@ class FrameSource(Protocol):
     def describe(self) -> dict[str, Any]: ...
 
 
+MAX_ECHO_CHARS = 200  # the longest piece of a client's value an error quotes back
+
+
+def short(value: Any, limit: int = MAX_ECHO_CHARS) -> str:
+    """``value`` as text, cut to ``limit`` characters with an ellipsis."""
+    text = value if isinstance(value, str) else repr(value)
+    return text if len(text) <= limit else text[:limit] + "…"
+
+
 def _intrinsics_text(values: Any) -> str | None:
     if values is None:
         return None
-    return ",".join(str(float(v)) for v in values)
+    if not isinstance(values, (list, tuple)):
+        raise InputError(f"intrinsics: expected [fx, fy, cx, cy], got {short(values)}")
+    # 10**400 (a JSON integer float() cannot hold), 1e308, 1e-300: INVALID_INPUT here
+    return ",".join(repr(v) for v in check_intrinsics_values(values, "intrinsics"))
 
 
 def frame_from_arguments(
     arguments: Mapping[str, Any],
     cameras: Mapping[str, FrameSource],
     image_root: Path | None = None,
+    *,
+    allow_any_path: bool = False,
 ) -> CapturedFrame:
     """The frame a tool call names: its ``image`` (+ depth) files, or a camera's latest.
 
     Without ``image`` or ``camera`` the only camera is used; a call that names
-    no usable source is an InputError naming what to pass.
+    no usable source is an InputError naming what to pass. Files are read only
+    under ``image_root``, or anywhere with ``allow_any_path``; with neither, not at all.
     """
     source = camera_for(arguments, cameras)
     if source is not None:
         return source.latest()
-    return frame_from_files(arguments, image_root)
+    return frame_from_files(arguments, image_root, allow_any_path=allow_any_path)
 
 
 def camera_for(
@@ -133,35 +157,88 @@ def camera_for(
     return cameras[camera]
 
 
-def frame_from_files(arguments: Mapping[str, Any], image_root: Path | None = None) -> CapturedFrame:
+def frame_from_files(
+    arguments: Mapping[str, Any],
+    image_root: Path | None = None,
+    *,
+    allow_any_path: bool = False,
+) -> CapturedFrame:
     """The frame from the call's ``image``, ``depth``, ``intrinsics`` and ``depth_scale``."""
-    path = _checked_path(str(arguments["image"]), image_root, "image")
+    sent = str(arguments["image"])
+    path = checked_path(sent, image_root, "image", allow_any_path=allow_any_path)
     depth = arguments.get("depth")
-    depth_path = None if depth is None else _checked_path(str(depth), image_root, "depth")
-    frame = load_frame(
-        path,
-        depth_path,
-        _intrinsics_text(arguments.get("intrinsics")),
-        float(arguments.get("depth_scale", 0.001)),
-    )
-    frame = dataclasses.replace(frame, stamp=path.stat().st_mtime)
+    depth_path = None
+    if depth is not None:
+        depth_path = checked_path(str(depth), image_root, "depth", allow_any_path=allow_any_path)
+    try:
+        frame = load_frame(
+            path,
+            depth_path,
+            _intrinsics_text(arguments.get("intrinsics")),
+            float(arguments.get("depth_scale", 0.001)),
+        )
+        stamp = path.stat().st_mtime
+    except InputError as exc:  # quote what the client sent, never the resolved path
+        message = exc.message.replace(str(path), short(sent))
+        if depth_path is not None:
+            message = message.replace(str(depth_path), short(str(depth)))
+        raise InputError(message, exc.hints, exc.code) from None
+    except OSError:
+        raise _unreadable("image", sent) from None
+    frame = dataclasses.replace(frame, stamp=stamp)
     return CapturedFrame(frame, f"file:{path}", "file")
 
 
-def _checked_path(text: str, root: Path | None, what: str) -> Path:
-    path = Path(text).expanduser()
-    if not path.is_absolute():
-        path = (root or Path.cwd()) / path
-    path = path.resolve()
-    if root is not None and not path.is_relative_to(root.resolve()):
+def _unreadable(what: str, sent: str) -> InputError:
+    """The one answer for a file that is absent, unreadable, special or unresolvable."""
+    return InputError(
+        f"{what} file {short(sent)!r} is absent or not a readable file",
+        hints=("pass a path to an existing image file",),
+    )
+
+
+def checked_path(text: str, root: Path | None, what: str, *, allow_any_path: bool = False) -> Path:
+    """The resolved path of a client's ``text``, or InputError.
+
+    Relative paths resolve under ``root`` (else the working directory, with
+    ``allow_any_path``); the resolved path (symlinks followed) must stay inside
+    ``root``. Absent, unreadable, non-regular and unresolvable paths (a symlink
+    loop, a name too long, a NUL) all get the same error text.
+    """
+    if root is None and not allow_any_path:
         raise InputError(
-            f"{what} path must be inside {root}", hints=(f"copy the file under {root}",)
+            f"this server reads no {what} files: it was started without --image-root",
+            hints=(
+                "use a camera (see capabilities)",
+                "restart the server with --image-root DIR to read files under DIR",
+            ),
         )
-    if not path.is_file():
-        raise InputError(
-            f"{what} file {path} does not exist" if not path.exists() else f"{path} is not a file"
-        )
-    return path
+    if "\x00" in text:
+        raise InputError(f"{what} path holds a NUL character")
+    base = root.resolve() if root is not None else Path.cwd()
+    joined = Path(os.path.normpath(base / text))  # lexical: no file system touched yet
+    if root is not None and not joined.is_relative_to(base):
+        raise _outside(what, text, root)
+    try:
+        resolved = joined.resolve()  # symlinks of the part that exists
+    except (OSError, RuntimeError, ValueError):  # loop, name too long, ...
+        raise _unreadable(what, text) from None
+    if root is not None and not resolved.is_relative_to(base):
+        raise _outside(what, text, root)  # a symlink inside the root pointing out of it
+    try:
+        info = os.stat(resolved)
+    except (OSError, ValueError):
+        raise _unreadable(what, text) from None
+    if not stat.S_ISREG(info.st_mode) or not os.access(resolved, os.R_OK):
+        raise _unreadable(what, text)
+    return resolved
+
+
+def _outside(what: str, text: str, root: Path) -> InputError:
+    return InputError(
+        f"{what} path {short(text)!r} is outside the server's image root",
+        hints=("pass a path relative to the image root",),
+    )
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
-from ..failures import ConfigError
+from ..failures import ConfigError, InputError
+from ..io import check_box_values
 from ..overrides import PER_CALL_PREFIXES, PER_CALL_ROLES, check_call_override
 from ..skills.find_object import MAX_QUERY_CHARS
 from ..skills.registry import SKILLS, args_schema
@@ -35,6 +36,7 @@ __all__ = [
 
 MAX_PATH_CHARS = 4096
 MAX_OVERRIDES = 8
+MAX_LIST_ITEMS = 64  # no tool argument is a longer list (a box has 4, intrinsics 4)
 # what a planner may change per call: the one list every face uses (vlaskills.overrides)
 SETTABLE_PREFIXES = PER_CALL_PREFIXES
 SETTABLE_ROLES = PER_CALL_ROLES
@@ -174,6 +176,11 @@ def check_arguments(tool: ToolDef, arguments: Mapping[str, Any] | None) -> dict[
                     f"argument '{key}' has {len(value)} characters; at most {limit} are accepted",
                     hints=("describe the object in a few words",) if key in _TEXT_ARGUMENTS else (),
                 )
+        elif isinstance(value, (list, dict)) and len(value) > MAX_LIST_ITEMS:
+            raise ArgumentError(
+                f"argument '{_short(str(key))}' has {len(value)} items; "
+                f"at most {MAX_LIST_ITEMS} are accepted"
+            )
     errors = sorted(tool.validator.iter_errors(args), key=lambda e: [str(p) for p in e.path])
     if errors:
         raise ArgumentError(f"{tool.name}: {_describe(errors[0], tool)}")
@@ -182,6 +189,11 @@ def check_arguments(tool: ToolDef, arguments: Mapping[str, Any] | None) -> dict[
             raise ArgumentError(f"argument '{key}' is empty; say what to look for")
     for item in args.get("set", []):
         check_override(item)
+    if args.get("box"):  # 1e300 or 10**400 is no box on a camera image
+        try:
+            check_box_values(args["box"], "argument 'box'")
+        except InputError as exc:
+            raise ArgumentError(exc.message, exc.hints) from None
     return args
 
 
