@@ -251,3 +251,88 @@ def test_a_flood_at_100_hz_keeps_only_the_latest_frame(ros_client, bad):
     assert result.target.label == "motorcycle"
     stamp = result.header.stamp.sec + result.header.stamp.nanosec * 1e-9
     assert stamp > last_stamp - 1.0  # the newest frame, not one queued during the flood
+
+
+@contextlib.contextmanager
+def feeding_without_depth(bad: Any, rate: float = 10.0) -> Iterator[None]:
+    """Colour images and CameraInfo at ``rate`` Hz while the block runs: the depth stream
+    has stopped."""
+    stop = threading.Event()
+    cam = bad.camera
+
+    def run() -> None:
+        while not stop.wait(1.0 / rate):
+            send(bad, (cam.info_pub, cam.info), (cam.color_pub, cam.color), times=1)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join(5)
+
+
+def test_when_only_depth_stops_2d_skills_run_on_the_colour_image(ros_client, bad):
+    with feeding(bad):  # (the first frames after discovery may come before CameraInfo)
+        for _ in range(3):
+            status, result = goal(ros_client, fresh_frame=True, timeout=5.0)
+            if status == SUCCEEDED and result.target.has_pose:
+                break
+            time.sleep(0.5)
+        assert status == SUCCEEDED and result.target.has_pose, result.failure.message
+    with feeding_without_depth(bad):
+        time.sleep(1.0)  # the last colour+depth pair is older than max_frame_age (0.5 s)
+        status, result = goal(ros_client, timeout=3.0)
+        assert status == SUCCEEDED, (result.failure.code, result.failure.message)
+        assert result.target.label == "motorcycle" and not result.target.has_pose
+        status, result = goal(ros_client, fresh_frame=True, timeout=3.0)
+        assert status == SUCCEEDED, (result.failure.code, result.failure.message)
+        assert not result.target.has_pose
+        status, result = goal(ros_client, "verify_object", description="motorcycle", timeout=3.0)
+        assert result.failure.code != "STALE_INPUT", result.failure.message
+        # a skill that needs depth is refused, naming depth and only depth
+        status, result = goal(ros_client, "localize_pose", timeout=0.5)
+    assert status == ABORTED and result.failure.code == "STALE_INPUT"
+    reason = result.failure.message.split("): ", 1)[1]
+    assert reason.startswith("depth: last message"), result.failure.message
+    assert "color" not in reason and "camera_info" not in reason, result.failure.message
+    # and depth coming back gives poses again
+    with feeding(bad):
+        status, result = goal(ros_client, fresh_frame=True, timeout=5.0)
+    assert status == SUCCEEDED and result.target.has_pose, result.failure.message
+
+
+def test_stale_input_names_only_the_inputs_the_skill_needs_now(ros_client, bad):
+    cam = bad.camera
+    # old problems on every stream: a depth of another size, a zero focal length, a bad
+    # colour encoding — each healed by the good frames that follow
+    pub, msg, _ = broken("depth_size", cam)
+    send(bad, (cam.info_pub, cam.info), (pub, msg), (cam.color_pub, cam.color))
+    reported(bad, "depth is 320x240")
+    info = copy.deepcopy(cam.info)
+    info.k = [0.0, 0.0, 320.0, 0.0, 0.0, 240.0, 0.0, 0.0, 1.0]
+    pub, msg, _ = broken("encoding", cam)
+    send(bad, (cam.info_pub, info), (cam.depth_pub, cam.depth), (pub, msg))
+    reported(bad, "unsupported image encoding")
+    with feeding(bad):  # the first frames may still pair with the bad CameraInfo (a race)
+        for _ in range(3):
+            status, result = goal(ros_client, "localize_pose", fresh_frame=True, timeout=5.0)
+            if status == SUCCEEDED:
+                break
+            time.sleep(0.5)
+        assert status == SUCCEEDED, (result.failure.code, result.failure.message)
+    time.sleep(1.0)  # every stream silent for longer than max_frame_age
+    status, result = goal(ros_client, timeout=0.5)
+    assert status == ABORTED and result.failure.code == "STALE_INPUT"
+    reason = result.failure.message.split("): ", 1)[1]
+    assert reason.startswith("color: last message"), result.failure.message
+    for unrelated in ("depth", "camera_info", "rejected", "encoding", "focal", "320x240"):
+        assert unrelated not in reason, result.failure.message
+    assert "colour images" in " ".join(result.failure.hints)
+    status, result = goal(ros_client, "localize_pose", timeout=0.5)
+    assert status == ABORTED and result.failure.code == "STALE_INPUT"
+    reason = result.failure.message.split("): ", 1)[1]
+    assert "color: last message" in reason and "depth: last message" in reason, reason
+    for old in ("rejected", "encoding", "focal", "320x240"):
+        assert old not in reason, result.failure.message

@@ -7,7 +7,10 @@ carries the skill's arguments under their own names (``query``,
 and ``timeout``. The skill runs on the latest synchronised frame when it is at
 most ``max_frame_age`` seconds old (or, with ``fresh_frame``, on the first frame
 that arrives after the goal), waiting up to ``timeout`` seconds (0: the
-``frame_timeout`` parameter) — else STALE_INPUT, saying which input is missing.
+``frame_timeout`` parameter) — else STALE_INPUT, naming only the inputs that
+skill needs and what is wrong with them now. A skill that needs no depth
+(find_object, verify_object, ground_query) runs on the latest colour image alone
+when there is no fresh colour+depth pair (depth stopped, or does not pair).
 
 Feedback: ``waiting_for_frame``, ``running``, then each stage of the skill as it
 starts (``load``, ``model``, ``segment``, ``pose``, ...). A cancel stops the run
@@ -168,7 +171,7 @@ class SkillActions:
                 ),
             )
         else:
-            got = self._frame(goal, inputs, settings, cancel, feedback)
+            got = self._frame(goal, inputs, settings, cancel, feedback, SKILLS[skill].needs_depth)
             if isinstance(got, SkillFailure):
                 outcome = got
             else:
@@ -209,34 +212,82 @@ class SkillActions:
         settings: NodeSettings,
         cancel: threading.Event,
         feedback: Callable[[str], None],
+        needs_depth: bool = True,
     ) -> CameraFrame | SkillFailure:
         slot = inputs.slot
-        seq_at_goal = slot.seq
+        # a skill without depth may fall back to the colour image alone
+        alone = None if needs_depth else inputs.color_slot
+        max_age = settings.max_frame_age
         timeout = float(goal.timeout) if goal.timeout > 0 else settings.frame_timeout
+
+        # a colour image waits this long for its depth pair before it is used alone
+        grace = inputs.settings.slop + 0.1
+
+        def fresh(entry: Any) -> bool:
+            return entry is not None and time.monotonic() - entry.received <= max_age
+
+        def unpaired(after_seq: int) -> CameraFrame | None:
+            """The newest colour image after ``after_seq`` whose pair did not come."""
+            single = alone.peek() if alone is not None else None
+            if single is None or single.seq <= after_seq:
+                return None
+            if time.monotonic() - single.received < grace:
+                return None  # its pair may still come
+            paired = slot.peek()
+            if paired is not None and paired.value.stamp_ns >= single.value.stamp_ns:
+                return None
+            return single.value
+
+        seq_at_goal = slot.seq
+        alone_latest = alone.peek() if alone is not None else None
         latest = slot.latest()
-        if (
-            not goal.fresh_frame
-            and latest is not None
-            and time.monotonic() - latest.received <= settings.max_frame_age
-        ):
-            return latest.value
+        if goal.fresh_frame:
+            after = seq_at_goal
+            alone_after = alone_latest.seq if alone_latest is not None else 0
+        else:
+            if fresh(latest):
+                return latest.value
+            after = latest.seq if latest is not None else 0
+            alone_after = alone_latest.seq if alone_latest is not None else 0
+            if fresh(alone_latest):
+                alone_after -= 1  # the latest colour image is recent enough on its own
+                single = unpaired(alone_after)
+                if single is not None:
+                    return single
         feedback("waiting_for_frame")
-        after = seq_at_goal if goal.fresh_frame else (latest.seq if latest is not None else 0)
-        got = slot.wait_newer(after, timeout, stop=cancel.is_set)
-        if got is not None:
-            return got.value
-        if cancel.is_set():
-            return SkillFailure(FailureCode.CANCELLED, "cancelled while waiting for a frame")
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            # with a fallback, poll both slots: a pair that comes is taken at once
+            wait = left if alone is None else min(left, 0.05)
+            got = slot.wait_newer(after, max(wait, 0.0), stop=cancel.is_set)
+            if got is not None:
+                return got.value
+            if cancel.is_set():
+                return SkillFailure(FailureCode.CANCELLED, "cancelled while waiting for a frame")
+            single = unpaired(alone_after)
+            if single is not None:
+                return single
+            if time.monotonic() >= deadline:
+                break
         status = inputs.status()
         age = status["seconds_since_last_frame"]
         seen = "no frame yet" if age is None else f"the latest frame is {age:.1f} s old"
+        streams = ("color", "depth", "camera_info") if needs_depth else ("color",)
+        missing = inputs.describe_missing(streams, max_age)
+        needed = "colour, depth and CameraInfo" if needs_depth else "colour images"
+        topics = (
+            "the color_topic, depth_topic and camera_info_topic parameters"
+            if needs_depth
+            else "the color_topic parameter"
+        )
         return SkillFailure(
             FailureCode.STALE_INPUT,
-            f"no fresh camera frame within {timeout:.1f} s ({seen}): {inputs.describe_missing()}",
-            {"inputs": status, "max_frame_age": settings.max_frame_age, "timeout": timeout},
+            f"no fresh camera frame within {timeout:.1f} s ({seen}): {missing}",
+            {"inputs": status, "max_frame_age": max_age, "timeout": timeout},
             (
-                "check that the camera publishes colour, depth and CameraInfo",
-                "check the color_topic, depth_topic and camera_info_topic parameters",
+                f"check that the camera publishes {needed}",
+                f"check {topics}",
                 "wait longer: raise the goal's timeout",
             ),
         )

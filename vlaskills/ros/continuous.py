@@ -91,6 +91,8 @@ class ContinuousDetector:
             try:
                 self._process(entry.value, settings.target_query.strip())
             except Exception:  # a bug in publishing: logged in full; the worker carries on
+                if self._stop.is_set():
+                    break  # stopping (shutdown): what failed was publishing on the way out
                 self.logger.error(f"continuous mode failed on a frame:\n{traceback.format_exc()}")
             done = time.monotonic()
             self.processed += 1

@@ -12,6 +12,11 @@ the latest valid one for the image's size (drivers publish it with every
 image; it rarely changes). The frame's ``frame_id`` is CameraInfo's header
 frame (the camera optical frame, REP-103), else the colour image's.
 
+With a depth topic, every valid colour image is also kept on its own, without
+depth (``color_slot``): skills that need no depth (find_object, verify_object,
+ground_query) are served from it when depth stops or no longer pairs, instead of
+being refused with STALE_INPUT for an input they do not use.
+
 Only ``subscribe`` needs rclpy: ``vlaskills replay`` feeds the same callbacks
 with messages read from a bag.
 """
@@ -76,6 +81,14 @@ class StreamStats:
     rejected: int = 0
     last_problem: str = ""
     last_received: float | None = None  # monotonic seconds
+    last_accepted: float | None = None  # the latest message that passed validation
+    last_rejected: float | None = None  # the latest message refused (then last_problem)
+
+    def failing(self) -> bool:
+        """The stream's latest verdict is a rejection (an old one, since healed, is not)."""
+        return self.last_rejected is not None and (
+            self.last_accepted is None or self.last_rejected >= self.last_accepted
+        )
 
     def as_dict(self, now: float) -> dict[str, Any]:
         age = None if self.last_received is None else round(now - self.last_received, 3)
@@ -98,6 +111,10 @@ class CameraInputs:
         streams = ["color", "depth"] if settings.depth_topic else ["color"]
         self.sync = ApproximateSync(streams, settings.slop, settings.queue_size)
         self.slot: LatestSlot[CameraFrame] = LatestSlot()
+        # the latest colour image alone (depth None), for skills that need no depth
+        self.color_slot: LatestSlot[CameraFrame] | None = (
+            LatestSlot() if settings.depth_topic else None
+        )
         self.tf = StaticTfBuffer()
         self.stats = {
             "color": StreamStats(settings.color_topic),
@@ -166,12 +183,15 @@ class CameraInputs:
             self._node.destroy_node()
         self._node = self._executor = self._thread = None
         self.slot.clear()
+        if self.color_slot is not None:
+            self.color_slot.clear()
 
     # --- callbacks (convert and validate only) -----------------------------------------
     def _reject(self, stream: str, problem: str) -> None:
         stats = self.stats[stream]
         stats.rejected += 1
         stats.last_problem = problem
+        stats.last_rejected = time.monotonic()
         self.problems.append(f"{stream}: {problem}")
         now = time.monotonic()
         if now - self._last_log > 2.0:  # throttled: a flood of bad frames must not flood logs
@@ -193,6 +213,11 @@ class CameraInputs:
         except InputError as exc:
             self._reject("color", exc.message)
             return
+        self._accepted("color")
+        if self.color_slot is not None:
+            alone = self._camera_frame(rgb, str(msg.header.frame_id), None, stamp, report=False)
+            if alone is not None:
+                self.color_slot.put(alone)
         self._offer("color", stamp, (rgb, str(msg.header.frame_id)))
 
     def on_depth(self, msg: Any) -> None:
@@ -202,6 +227,7 @@ class CameraInputs:
         except InputError as exc:
             self._reject("depth", exc.message)
             return
+        self._accepted("depth")
         self._offer("depth", stamp, depth)
 
     def on_info(self, msg: Any) -> None:
@@ -213,6 +239,7 @@ class CameraInputs:
             with self._lock:
                 self._info = None  # a camera that turned bad is not trusted on old data
             return
+        self._accepted("camera_info")
         with self._lock:
             self._info = (intrinsics, str(msg.header.frame_id))
 
@@ -222,6 +249,11 @@ class CameraInputs:
             self.tf.add(msg.transforms)
         except ValueError as exc:
             self._reject("tf_static", str(exc))
+            return
+        self._accepted("tf_static")
+
+    def _accepted(self, stream: str) -> None:
+        self.stats[stream].last_accepted = time.monotonic()
 
     # --- pairing -------------------------------------------------------------------------
     def _offer(self, stream: str, stamp: int, value: Any) -> None:
@@ -231,28 +263,37 @@ class CameraInputs:
 
     def _emit(self, matched: dict[str, Stamped]) -> None:
         rgb, image_frame = matched["color"].value
-        height, width = rgb.shape[:2]
         depth = matched["depth"].value if "depth" in matched else None
+        camera = self._camera_frame(rgb, image_frame, depth, matched["color"].stamp_ns)
+        if camera is not None:
+            self.slot.put(camera)
+
+    def _camera_frame(
+        self, rgb: Any, image_frame: str, depth: Any, stamp_ns: int, report: bool = True
+    ) -> CameraFrame | None:
+        """The frame of a colour image (with its depth, if any) and the latest CameraInfo
+        of its size; None when the depth does not fit. ``report``: count and log what
+        does not fit (once per set: the colour-only frames pass False)."""
+        height, width = rgb.shape[:2]
         if depth is not None and depth.shape != (height, width):
             self._reject(
                 "depth",
                 f"depth is {depth.shape[1]}x{depth.shape[0]} but the colour image is "
                 f"{width}x{height}; register depth to colour",
             )
-            return
+            return None
         intrinsics, frame_id = None, image_frame
         with self._lock:
             info = self._info
         if info is not None:
             if (info[0].width, info[0].height) == (width, height):
                 intrinsics, frame_id = info[0], info[1] or image_frame
-            else:
+            elif report:
                 self._reject(
                     "camera_info",
                     f"CameraInfo is for {info[0].width}x{info[0].height} but the image is "
                     f"{width}x{height}",
                 )
-        stamp_ns = matched["color"].stamp_ns
         frame = Frame(
             rgb=rgb,
             depth=depth,
@@ -260,7 +301,7 @@ class CameraInputs:
             frame_id=frame_id or "camera_color_optical_frame",
             stamp=stamp_ns * 1e-9,
         )
-        self.slot.put(CameraFrame(frame, stamp_ns))
+        return CameraFrame(frame, stamp_ns)
 
     # --- reporting -----------------------------------------------------------------------
     def status(self) -> dict[str, Any]:
@@ -281,21 +322,30 @@ class CameraInputs:
             "problems": list(self.problems),
         }
 
-    def describe_missing(self) -> str:
-        """Why there is no fresh frame, in a phrase ("depth: never received on /d")."""
+    def describe_missing(
+        self, streams: tuple[str, ...] = ("color", "depth", "camera_info"), max_age: float = 1.0
+    ) -> str:
+        """Why there is no fresh frame, in a phrase ("depth: nothing received on /d"),
+        naming only ``streams`` (those the skill needs) and only what is wrong *now*:
+        a stream never received, whose latest message was rejected, or silent for more
+        than ``max_age`` seconds. A rejection that later messages healed is not listed."""
         now = time.monotonic()
         parts = []
-        for name in ("color", "depth", "camera_info"):
+        for name in streams:
             stats = self.stats[name]
             if not stats.topic:
                 continue
             if stats.received == 0:
                 parts.append(f"{name}: nothing received on {stats.topic}")
-            elif stats.rejected and stats.last_problem:
+            elif stats.failing() and stats.last_problem:
                 parts.append(f"{name}: {stats.rejected} rejected ({stats.last_problem})")
-            elif stats.last_received is not None and now - stats.last_received > 1.0:
+            elif stats.last_received is not None and now - stats.last_received > max_age:
                 parts.append(f"{name}: last message {now - stats.last_received:.1f} s ago")
-        return "; ".join(parts) or "inputs arrive but do not pair within sync.slop"
+        if parts:
+            return "; ".join(parts)
+        if "depth" in streams and self.settings.depth_topic:
+            return "inputs arrive but do not pair within sync.slop"
+        return "the inputs arrive but no frame was made from them in time"
 
     def camera_info_problem(self) -> str:
         stats = self.stats["camera_info"]

@@ -271,6 +271,13 @@ class VlaskillsNode(LifecycleNode):
         self.inputs = self.runner = None
         self.settings = None
 
+    def stop_activity(self) -> None:
+        """Cancel running goals and stop the continuous worker and the camera thread, while
+        the executor may still spin (shutdown: before the context goes away)."""
+        if self.actions is not None:
+            self.actions.cancel_all()
+        self._stop_activity()
+
     def release(self) -> None:
         """Stop threads, close the bag, free the models: from any state (shutdown, Ctrl-C).
         Call it before destroy_node(), with the executor no longer spinning."""

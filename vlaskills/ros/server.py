@@ -1,19 +1,29 @@
 """Running ``vlaskills_node``: init, autostart (configure + activate), spin, clean shutdown.
 
-Ctrl-C and SIGTERM shut rclpy down (its signal handlers); the node then stops
-its threads, closes its bag and frees its models before the process exits, so
-no worker thread or shared-memory segment outlives it.
+Ctrl-C (SIGINT) and SIGTERM are handled here, not by rclpy's own handlers: rclpy's
+shut the context down from inside the signal handler, while the continuous-mode
+worker and the camera thread were still running, and the worker's next publish
+failed ("publisher's context is invalid"). Here a signal only asks for a stop; the
+main thread then stops the node's activity (running goals cancelled, the
+continuous worker and the camera thread joined, models freed) while the context
+is still valid, stops the executor, destroys the node and only then shuts rclpy
+down — so no thread publishes on a dead context, no traceback is printed, and no
+worker thread or shared-memory segment outlives the process (exit status 0).
 """
 
 from __future__ import annotations
 
 import logging
+import signal
+import threading
 from collections.abc import Sequence
 from typing import Any
 
 __all__ = ["run_server"]
 
 log = logging.getLogger("vlaskills.ros")
+
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def run_server(
@@ -23,34 +33,71 @@ def run_server(
     autostart: bool = True,
     threads: int = 0,
 ) -> int:
-    """Run the node until shutdown; returns the process exit status (0, or 1 when the
-    autostart transitions fail). ``parameters`` override any params file in ``ros_args``."""
+    """Run the node until SIGINT/SIGTERM; returns the process exit status (0, or 1 when
+    the autostart transitions fail). ``parameters`` override any params file in
+    ``ros_args``."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
     from rclpy.lifecycle import TransitionCallbackReturn
     from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
 
     from .node import VlaskillsNode
 
-    rclpy.init(args=["vlaskills_node", *ros_args])
-    overrides = [Parameter(name, value=value) for name, value in (parameters or {}).items()]
-    node = VlaskillsNode(node_name, parameter_overrides=overrides)
+    stop = threading.Event()
+    previous = {}
+    on_main = threading.current_thread() is threading.main_thread()
+    if on_main:  # signal handlers can only be installed from the main thread
+
+        def request_stop(signum: int, frame: Any) -> None:
+            stop.set()  # a second Ctrl-C while stopping changes nothing
+
+        previous = {sig: signal.signal(sig, request_stop) for sig in _SIGNALS}
+    rclpy.init(
+        args=["vlaskills_node", *ros_args],
+        signal_handler_options=SignalHandlerOptions.NO if on_main else None,
+    )
+    node = None
+    executor = None
     status = 0
-    # threads for subscriptions, lifecycle and parameter services, plus one per active goal
-    executor = MultiThreadedExecutor(num_threads=threads or 6 + node.max_active_goals)
-    executor.add_node(node)
     try:
-        if autostart:
+        overrides = [Parameter(name, value=value) for name, value in (parameters or {}).items()]
+        node = VlaskillsNode(node_name, parameter_overrides=overrides)
+        # threads for subscriptions, lifecycle and parameter services, plus one per goal
+        executor = MultiThreadedExecutor(num_threads=threads or 6 + node.max_active_goals)
+        executor.add_node(node)
+        if autostart and not stop.is_set():
             ok = TransitionCallbackReturn.SUCCESS
             if node.trigger_configure() != ok or node.trigger_activate() != ok:
                 node.get_logger().error("autostart failed: the node stays inactive")
                 status = 1
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+
+        def spin() -> None:
+            try:
+                executor.spin()
+            except ExternalShutdownException:
+                pass
+            finally:
+                stop.set()  # the executor ended on its own (context shut down elsewhere)
+
+        spinner = threading.Thread(target=spin, name="vlaskills-executor", daemon=True)
+        spinner.start()
+        while not stop.wait(0.2):  # an Event wait with a timeout lets signal handlers run
+            pass
+        # stop everything that publishes while the context is still valid; goals are
+        # cancelled and answer before the executor stops
+        node.stop_activity()
+        executor.shutdown(timeout_sec=10.0)
+        spinner.join(10.0)
+    except KeyboardInterrupt:  # a signal before our handlers were installed
         pass
     finally:
-        node.release()
-        executor.shutdown()
-        node.destroy_node()
+        if node is not None:
+            node.release()
+            if executor is not None:
+                executor.shutdown(timeout_sec=5.0)
+            node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return status

@@ -152,6 +152,11 @@ class LatestSlot(Generic[T]):
             self._taken = True
             return self._entry
 
+    def peek(self) -> Slotted[T] | None:
+        """The newest value, without marking it taken (the overwritten count is unchanged)."""
+        with self._cond:
+            return self._entry
+
     def clear(self) -> None:
         """Forget the value (sequence numbers keep counting up)."""
         with self._cond:
