@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import random
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -80,3 +81,63 @@ def samples(tmp_path_factory: pytest.TempPathFactory) -> Path:
     k = frame.intrinsics
     (out / "intrinsics.txt").write_text(f"{k.fx},{k.fy},{k.cx},{k.cy}")
     return out
+
+
+# --- fuzz totals (tests/test_fuzz_*.py, tests/ros/test_fuzz_ros.py) ----------------------
+
+
+class FuzzTally:
+    """Generated cases per face and outcome, and the time each face took; printed in the
+    terminal summary at the end of the run (with or without -s)."""
+
+    def __init__(self) -> None:
+        from collections import Counter
+
+        self.cases: dict[str, Counter[str]] = {}
+        self.seconds: dict[str, float] = {}
+        self.seeds: dict[str, int] = {}
+
+    def record(self, face: str, outcome: str) -> None:
+        from collections import Counter
+
+        self.cases.setdefault(face, Counter())[outcome] += 1
+
+    def timed(self, face: str, seconds: float, seed: int) -> None:
+        self.seconds[face] = self.seconds.get(face, 0.0) + seconds
+        self.seeds[face] = seed
+
+    def lines(self) -> list[str]:
+        out = []
+        total = 0
+        for face, counter in self.cases.items():
+            n = sum(counter.values())
+            total += n
+            outcomes = ", ".join(f"{k}: {v}" for k, v in counter.most_common())
+            seconds = self.seconds.get(face)
+            took = f" in {seconds:.1f} s" if seconds is not None else ""
+            seed = f", seed {self.seeds[face]}" if face in self.seeds else ""
+            out.append(f"{face}: {n} cases{took}{seed} ({outcomes})")
+        scale = os.environ.get("VLASKILLS_FUZZ_SCALE", "1")
+        seconds = sum(self.seconds.values())
+        out.append(f"fuzz total: {total} generated cases in {seconds:.1f} s (scale {scale})")
+        return out
+
+
+_FUZZ = pytest.StashKey[FuzzTally]()
+
+
+@pytest.fixture(scope="session")
+def fuzz_tally(request: pytest.FixtureRequest) -> FuzzTally:
+    stash = request.config.stash
+    if _FUZZ not in stash:
+        stash[_FUZZ] = FuzzTally()
+    return stash[_FUZZ]
+
+
+def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: pytest.Config) -> None:
+    tally = config.stash.get(_FUZZ, None)
+    if tally is None or not tally.cases:
+        return
+    terminalreporter.section("fuzz totals")
+    for line in tally.lines():
+        terminalreporter.write_line(line)

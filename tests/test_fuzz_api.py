@@ -12,9 +12,9 @@ The contract, for every generated call:
 - the outcome renders as the DESIGN.md JSON envelope (``json.dumps``; envelopes that
   hold NaN or infinities are counted in the totals).
 
-About 100 API cases and 40 MCP calls in under a minute on two cores: each is a
-well-formed call with zero to two mutations (a nasty text, a value of another type, a
-bad box or opening, an unknown or a missing argument) and, in a third of them,
+About 300 API cases, 100 MCP calls and 400 override lists in about a minute on two
+cores: each call is well-formed but for zero to two mutations (a nasty text, a value of
+another type, a bad box or opening, an unknown or a missing argument) and, in a third of them,
 per-call overrides (thresholds and role backends, in and out of range; for MCP also
 keys outside the per-call list). An MCP call answers a payload (never BACKEND_ERROR)
 or an INVALID_INPUT error (-32602 at the protocol edge).
@@ -49,7 +49,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.model]
 
 SCALE = max(1, int(os.environ.get("VLASKILLS_FUZZ_SCALE", "1")))
 SEED = int(os.environ.get("VLASKILLS_FUZZ_SEED", str(int(time.time()) % 100_000)))
-EXAMPLES = 100 * SCALE
+EXAMPLES = 300 * SCALE
 
 TOTALS: collections.Counter[str] = collections.Counter()
 
@@ -203,23 +203,26 @@ def _record(kind: str) -> None:
 
 
 @pytest.fixture(scope="module", autouse=True)
-def _print_totals(request: pytest.FixtureRequest):
+def _print_totals(fuzz_tally: Any):
+    """The module's totals go to the run's fuzz summary (tests/conftest.py prints it)."""
     start = time.perf_counter()
     yield
     elapsed = time.perf_counter() - start
-    reporter = request.config.pluginmanager.get_plugin("terminalreporter")
-    shown = ", ".join(f"{k}: {v}" for k, v in sorted(TOTALS.items()) if k != "cases")
-    line = (
-        f"fuzz (Python API, MCP service): {TOTALS['cases']} cases in {elapsed:.1f} s, seed {SEED}, "
-        f"scale {SCALE}; {shown}"
-    )
-    capture = request.config.pluginmanager.get_plugin("capturemanager")
-    if reporter is None or capture is None:  # pragma: no cover
-        print(line)
-        return
-    with capture.global_and_fixture_disabled():  # shown without -s
-        reporter.write_line("")
-        reporter.write_line(line)
+    for kind, count in TOTALS.items():
+        if kind == "cases" or kind.startswith("envelopes"):
+            continue
+        face = (
+            "MCP service (in-process)"
+            if kind.startswith("mcp")
+            else "overrides (in-process)"
+            if kind.startswith("overrides")
+            else "Python API"
+        )
+        for _ in range(count):
+            fuzz_tally.record(face, kind)
+    fuzz_tally.timed("Python API", elapsed, SEED)
+    if TOTALS["envelopes holding NaN/inf"]:
+        fuzz_tally.record("notes", "API envelopes holding NaN/inf")
 
 
 @seed(SEED)
@@ -272,7 +275,7 @@ def _plain(value: Any) -> Any:
 
 # --- the MCP service in-process: `set` and arguments as a planner might send them ------
 
-MCP_EXAMPLES = 40 * SCALE
+MCP_EXAMPLES = 100 * SCALE
 
 
 @st.composite
@@ -332,3 +335,41 @@ def test_mcp_service_answers_structurally_on_generated_calls(perception, samples
 
 
 _services: dict[str, Any] = {}
+
+
+# --- overrides as every face parses them (CLI --set, MCP set, ROS goal overrides) -----
+
+OVERRIDE_EXAMPLES = 400 * SCALE
+
+any_override = st.one_of(
+    override(),
+    override(),
+    override(),
+    st.sampled_from(NOT_PER_CALL),
+    st.builds(lambda k, v: f"{k}={v}", st.text(max_size=30), st.text(max_size=30)),
+    st.text(max_size=60),
+    st.builds(lambda k: f"{k}={'9' * 5000}", st.sampled_from(PER_CALL_KEYS)),
+)
+
+
+@seed(SEED)
+@settings(max_examples=OVERRIDE_EXAMPLES, deadline=None, database=None)
+@given(items=st.lists(any_override, max_size=4))
+def test_generated_overrides_are_accepted_in_range_or_refused_as_invalid_input(items):
+    """override_config and the per-call allow-list answer a Config or INVALID_INPUT, with
+    a short message; an accepted threshold lies in its documented range."""
+    from vlaskills.overrides import check_call_overrides
+
+    try:
+        check_call_overrides(items, "set")
+        config = override_config(Config(), items)
+    except (InputError, ConfigError) as exc:
+        assert exc.code is FailureCode.INVALID_INPUT, exc
+        assert exc.message and len(exc.message) < 2_000, "long values are never echoed"
+        _record("overrides refused")
+        return
+    d = config.detection
+    assert 0 <= d.score_threshold <= 1 and 0 <= d.nms_iou <= 1, items
+    assert d.max_detections >= 1, items
+    assert config.pose.max_points >= 1 and config.grasp.max_opening > 0, items
+    _record("overrides accepted")

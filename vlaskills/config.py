@@ -380,14 +380,15 @@ def load_config(path: str | Path | None = None, overrides: Iterable[str] = ()) -
     source = Path(path) if path is not None else default_config_path()
     data: dict[str, Any] = {}
     if source.exists() or path is not None:
+        shown = str(source) if len(str(source)) <= 200 else f"{str(source)[:200]}…"
         try:
             loaded = yaml.safe_load(source.read_text())
         except OSError as exc:
-            raise ConfigError(f"cannot read config file {source}: {exc.strerror}") from exc
+            raise ConfigError(f"cannot read config file {shown}: {exc.strerror}") from exc
         except yaml.YAMLError as exc:
-            raise ConfigError(f"config file {source} is not valid YAML: {exc}") from exc
+            raise ConfigError(f"config file {shown} is not valid YAML: {exc}") from exc
         if loaded is not None and not isinstance(loaded, dict):
-            raise ConfigError(f"config file {source}: expected a mapping at the top level")
+            raise ConfigError(f"config file {shown}: expected a mapping at the top level")
         data = loaded or {}
     for item in overrides:
         _apply_override(data, item)
@@ -417,11 +418,13 @@ def _apply_override(data: dict[str, Any], item: str) -> None:
     key, sep, raw = item.partition("=")
     key = key.strip()
     if not sep or not key:
-        raise ConfigError(f"--set {item!r}: expected key=value, e.g. detection.score_threshold=0.4")
+        raise ConfigError(
+            f"--set {_short(item)}: expected key=value, e.g. detection.score_threshold=0.4"
+        )
     try:
         value = yaml.safe_load(raw) if raw.strip() else ""
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"--set {key}: cannot parse value {raw!r}") from exc
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: an integer of > 4300 digits
+        raise ConfigError(f"--set {_short(key)}: cannot parse value {_short(raw)}") from exc
     node = data
     parts = key.split(".")
     for part in parts[:-1]:
