@@ -90,6 +90,14 @@ def _cases(tmp: Path, samples: Path) -> dict[str, tuple[list[str], str]]:
         ),
         "dataset frames 7": (["eval", str(tmp / "dataset")], "'frames' must be a list"),
         "serve port 99999": (["serve", "--http", "--port", "99999"], "--port"),
+        "serve image root missing": (
+            ["serve", "--image-root", str(tmp / "no-such-dir")],
+            "is not a directory",
+        ),
+        "serve root and opt-out": (
+            ["serve", "--image-root", str(tmp), "--allow-any-path"],
+            "not both",
+        ),
     }
 
 
@@ -110,6 +118,8 @@ IDS = [
     "eval report onto a file",
     "dataset frames 7",
     "serve port 99999",
+    "serve image root missing",
+    "serve root and opt-out",
 ]
 
 

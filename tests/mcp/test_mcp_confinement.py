@@ -61,6 +61,9 @@ def test_the_image_root_confines_reads_and_answers_one_text(root: Path, samples:
         async with Client(stdio_params("--image-root", str(root))) as client:
             found = await client.call_tool("find_object", {**coffee, "image": "coffee.png"})
             assert found.structured_content["ok"] is True
+            caps = (await client.call_tool("capabilities", {})).structured_content
+            assert caps["frame_sources"]["file_access"] == "image_root"
+            assert str(root) not in str(caps)  # the root's location is not disclosed
             inner = await client.call_tool("find_object", {**coffee, "image": "inner.png"})
             assert inner.structured_content["ok"] is True  # a symlink inside the root
 
@@ -156,6 +159,8 @@ def test_without_a_root_the_server_reads_no_files_and_says_so(samples: Path, cam
 
         async def scenario() -> None:
             async with SkillClient.http(server.url) as robot:
+                sources = (await robot.capabilities())["frame_sources"]
+                assert sources["files"] is False and sources["file_access"] == "none"
                 for path in (str(samples / "coffee.png"), "~/.bashrc", "/proc/self/environ"):
                     error = await _error(robot.mcp, "find_object", {"query": "cup", "image": path})
                     assert "reads no image files" in error.message

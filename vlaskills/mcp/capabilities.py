@@ -141,12 +141,19 @@ def capabilities(
     cameras: Mapping[str, FrameSource],
     trees: list[str] | None,
     book: LatencyBook,
+    files: str = "none",
 ) -> dict[str, Any]:
-    """The whole capabilities object: ``static`` plus frame sources, trees and latency."""
+    """The whole capabilities object: ``static`` plus frame sources, trees and latency.
+
+    ``files``: which ``image`` paths a call may name — "image_root" (relative paths under
+    the server's root; the root itself is not disclosed), "any" (``--allow-any-path``) or
+    "none" (cameras only).
+    """
     return {
         **static,
         "frame_sources": {
-            "files": True,
+            "files": files != "none",
+            "file_access": files,
             "cameras": [source.describe() for source in cameras.values()],
         },
         "trees": trees or [],

@@ -217,7 +217,17 @@ class SkillService:
             {
                 "server": "vlaskills",
                 "tools": list(self.tools),
-                **capabilities(self._static, self.cameras, self.trees.names, self.latency),
+                **capabilities(
+                    self._static,
+                    self.cameras,
+                    self.trees.names,
+                    self.latency,
+                    "image_root"
+                    if self.image_root is not None
+                    else "any"
+                    if self.allow_any_path
+                    else "none",
+                ),
             }
         )
 
