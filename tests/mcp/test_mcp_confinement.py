@@ -129,6 +129,19 @@ def test_bad_numbers_and_huge_values_are_short_usage_errors(root: Path):
                     client, "find_object", {"query": "cup", **image, "intrinsics": k}
                 )
                 assert "fx =" in error.message and "outside" in error.message
+            for scale in (10**400, 1e308, 0, -1):
+                error = await _error(
+                    client,
+                    "find_object",
+                    {
+                        "query": "cup",
+                        **image,
+                        "depth": "coffee.png",
+                        "intrinsics": [500, 500, 300, 200],
+                        "depth_scale": scale,
+                    },
+                )
+                assert "depth_scale" in error.message and len(error.message) < 300
             box = await _error(
                 client,
                 "verify_object",

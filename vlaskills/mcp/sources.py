@@ -29,6 +29,7 @@ oracle), and errors echo only the path the client sent, capped in length.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import stat
 import threading
@@ -175,7 +176,7 @@ def frame_from_files(
             path,
             depth_path,
             _intrinsics_text(arguments.get("intrinsics")),
-            float(arguments.get("depth_scale", 0.001)),
+            _depth_scale(arguments.get("depth_scale", 0.001)),
         )
         stamp = path.stat().st_mtime
     except InputError as exc:  # quote what the client sent, never the resolved path
@@ -187,6 +188,23 @@ def frame_from_files(
         raise _unreadable("image", sent) from None
     frame = dataclasses.replace(frame, stamp=stamp)
     return CapturedFrame(frame, f"file:{path}", "file")
+
+
+MAX_DEPTH_SCALE = 1000.0  # metres per depth unit, as the command line's --depth-scale
+
+
+def _depth_scale(value: Any) -> float:
+    """A positive finite ``depth_scale`` of at most ``MAX_DEPTH_SCALE`` (10**400: InputError)."""
+    try:
+        scale = float(value)
+    except (TypeError, ValueError, OverflowError):
+        scale = math.nan
+    if isinstance(value, bool) or not (0.0 < scale <= MAX_DEPTH_SCALE):
+        raise InputError(
+            f"depth_scale: expected a number > 0 and <= {MAX_DEPTH_SCALE:g}, got {short(value)}",
+            hints=("0.001 for a 16-bit PNG in millimetres",),
+        )
+    return scale
 
 
 def _unreadable(what: str, sent: str) -> InputError:
