@@ -157,6 +157,9 @@ def tree(args: argparse.Namespace) -> int:
     frame = load_frame(args.image, args.depth, args.intrinsics, args.depth_scale, args.frame_id)
     outcome = run_tree(spec, build_perception(args), frame, args.query, timeout_s=args.timeout)
     if outcome.failure is not None:
+        # bad input reaching a leaf (an empty query) is a usage error, as for `find`
+        invalid = outcome.failure.code is FailureCode.INVALID_INPUT
+        status = EXIT_USAGE if invalid else EXIT_FAILURE
         if args.json:
             print(
                 json.dumps(
@@ -168,11 +171,11 @@ def tree(args: argparse.Namespace) -> int:
                     }
                 )
             )
-            return EXIT_FAILURE
+            return status
         for name, message in outcome.feedback:
             if message:
                 print(f"  {name}: {message}", file=sys.stderr)
-        return report(args, "run_tree", outcome.failure, EXIT_FAILURE)
+        return report(args, "run_tree", outcome.failure, status)
     if args.json:
         print(
             json.dumps({"ok": True, "skill": "run_tree", "result": tree_outcome_to_json(outcome)})
