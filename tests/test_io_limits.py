@@ -144,3 +144,15 @@ def test_output_files_are_checked_before_any_work(tmp_path: Path):
     for path, message in cases.items():
         with pytest.raises(InputError, match=message):
             check_output_file(path, "--annotate")
+
+
+def test_a_long_path_is_quoted_cut_not_whole(tmp_path: Path):
+    """A 5,000-character --config path (the CLI fuzz suite's case) is quoted at most 200
+    characters, whichever check refuses it."""
+    long_name = str(tmp_path / ("x" * 5000))
+    with pytest.raises(InputError) as info:
+        check_text_file(long_name, "config")
+    assert long_name[:1000] not in info.value.message and len(info.value.message) < 400
+    with pytest.raises(InputError) as info:
+        read_image(long_name + ".png")
+    assert long_name[:1000] not in info.value.message

@@ -79,10 +79,11 @@ def read_image(path: str | Path) -> np.ndarray:
         image = None
     if image is None:
         raise InputError(
-            f"{path} is not an image OpenCV can decode", hints=["pass a PNG or JPEG file"]
+            f"{_short(str(path))} is not an image OpenCV can decode",
+            hints=["pass a PNG or JPEG file"],
         )
     if image.size == 0:
-        raise InputError(f"{path} has zero size")
+        raise InputError(f"{_short(str(path))} has zero size")
     if image.dtype == np.uint16:  # 16-bit colour or gray: keep the top 8 bits of range
         image = (np.asarray(image, dtype=np.uint16) >> 8).astype(np.uint8)
     elif image.dtype != np.uint8:
@@ -97,7 +98,7 @@ def read_image(path: str | Path) -> np.ndarray:
         return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
     if channels == 1:
         return np.ascontiguousarray(np.repeat(image, 3, axis=2))
-    raise InputError(f"{path}: unsupported image with {channels} channels")
+    raise InputError(f"{_short(str(path))}: unsupported image with {channels} channels")
 
 
 def read_depth(path: str | Path, depth_scale: float = 0.001) -> np.ndarray:
@@ -115,15 +116,15 @@ def read_depth(path: str | Path, depth_scale: float = 0.001) -> np.ndarray:
         data = _read_bytes(path, "depth")
         if not data.startswith(b"\x93NUMPY"):  # a zip/.npz, a pickle or text named .npy
             raise InputError(
-                f"{path} is not a .npy array file (no NumPy header)",
+                f"{_short(str(path))} is not a .npy array file (no NumPy header)",
                 hints=["save the depth with numpy.save (one array, not savez)"],
             )
         try:  # from the bytes already read: the path is opened once, and checked
             depth = np.load(io.BytesIO(data), allow_pickle=False)
         except (ValueError, OSError, EOFError, MemoryError) as exc:
-            raise InputError(f"{path} is not a readable .npy array: {exc}") from exc
+            raise InputError(f"{_short(str(path))} is not a readable .npy array: {exc}") from exc
         if not isinstance(depth, np.ndarray):
-            raise InputError(f"{path} is not a single .npy array")
+            raise InputError(f"{_short(str(path))} is not a single .npy array")
     else:
         import cv2
 
@@ -135,20 +136,20 @@ def read_depth(path: str | Path, depth_scale: float = 0.001) -> np.ndarray:
             depth = None
         if depth is None:
             raise InputError(
-                f"{path} is not a depth image OpenCV can decode",
+                f"{_short(str(path))} is not a depth image OpenCV can decode",
                 hints=["pass a 16-bit PNG in millimetres or a .npy in metres"],
             )
     if depth.ndim == 3 and depth.shape[2] == 1:
         depth = depth[:, :, 0]
     if depth.ndim != 2 or depth.size == 0 or depth.size > MAX_IMAGE_PIXELS:
         raise InputError(
-            f"{path}: expected a single-channel HxW depth map, got shape {depth.shape}"
+            f"{_short(str(path))}: expected a single-channel HxW depth map, got shape {depth.shape}"
         )
     if np.issubdtype(depth.dtype, np.integer):
         return depth.astype(np.float32) * np.float32(depth_scale)
     if np.issubdtype(depth.dtype, np.floating):
         return depth.astype(np.float32)
-    raise InputError(f"{path}: depth of dtype {depth.dtype} is not numeric")
+    raise InputError(f"{_short(str(path))}: depth of dtype {depth.dtype} is not numeric")
 
 
 def parse_intrinsics(text: str, width: int, height: int) -> CameraIntrinsics:
@@ -292,23 +293,24 @@ def read_regular_file(path: str | Path, what: str, max_bytes: int) -> bytes:
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except FileNotFoundError:
-        raise InputError(f"{what} file {path} does not exist") from None
+        raise InputError(f"{what} file {_short(str(path))} does not exist") from None
     except IsADirectoryError:
-        raise InputError(f"{what} path {path} is a directory, not a file") from None
+        raise InputError(f"{what} path {_short(str(path))} is a directory, not a file") from None
     except OSError as exc:
-        raise InputError(f"cannot read {what} file {path}: {exc.strerror}") from exc
+        raise InputError(f"cannot read {what} file {_short(str(path))}: {exc.strerror}") from exc
     try:
         info = os.fstat(fd)
         if stat.S_ISDIR(info.st_mode):
-            raise InputError(f"{what} path {path} is a directory, not a file")
+            raise InputError(f"{what} path {_short(str(path))} is a directory, not a file")
         if not stat.S_ISREG(info.st_mode):
             raise InputError(
-                f"{what} path {path} is {_kind(info.st_mode)}, not a regular file",
+                f"{what} path {_short(str(path))} is {_kind(info.st_mode)}, not a regular file",
                 hints=["pass a file saved on disk"],
             )
         if info.st_size > max_bytes:
             raise InputError(
-                f"{what} file {path} has {info.st_size} bytes; at most {max_bytes} are read",
+                f"{what} file {_short(str(path))} has {info.st_size} bytes; "
+                f"at most {max_bytes} are read",
                 hints=[f"pass a {what} file under {max_bytes // (1024 * 1024)} MiB"],
             )
         os.set_blocking(fd, True)
@@ -316,12 +318,12 @@ def read_regular_file(path: str | Path, what: str, max_bytes: int) -> bytes:
             fd = -1
             data = handle.read(max_bytes + 1)  # a file that grows while read stops here too
     except OSError as exc:
-        raise InputError(f"cannot read {what} file {path}: {exc.strerror}") from exc
+        raise InputError(f"cannot read {what} file {_short(str(path))}: {exc.strerror}") from exc
     finally:
         if fd >= 0:
             os.close(fd)
     if len(data) > max_bytes:
-        raise InputError(f"{what} file {path} has more than {max_bytes} bytes")
+        raise InputError(f"{what} file {_short(str(path))} has more than {max_bytes} bytes")
     return data
 
 
@@ -331,7 +333,7 @@ def check_text_file(path: str | Path, what: str) -> None:
     that another module then reads): binary data or ``[[[[...`` is a usage error,
     never a UnicodeDecodeError or RecursionError."""
     data = read_regular_file(path, what, MAX_TEXT_FILE_BYTES)
-    check_yaml_text(data, f"{what} file {Path(path)}")
+    check_yaml_text(data, f"{what} file {_short(str(path))}")
 
 
 def check_yaml_text(data: bytes | str, what: str) -> None:
@@ -409,5 +411,5 @@ def _kind(mode: int) -> str:
 def _read_bytes(path: str | Path, what: str) -> bytes:
     data = read_regular_file(path, what, MAX_FRAME_FILE_BYTES)
     if not data:
-        raise InputError(f"{what} file {Path(path)} is empty")
+        raise InputError(f"{what} file {_short(str(path))} is empty")
     return data

@@ -180,9 +180,11 @@ def frame_from_files(
         )
         stamp = path.stat().st_mtime
     except InputError as exc:  # quote what the client sent, never the resolved path
-        message = exc.message.replace(str(path), short(sent))
-        if depth_path is not None:
-            message = message.replace(str(depth_path), short(str(depth)))
+        message = exc.message
+        for resolved, given in ((path, sent), (depth_path, str(depth))):
+            if resolved is not None:  # io quotes a long path cut to MAX_ECHO_CHARS
+                for form in (str(resolved), short(str(resolved))):
+                    message = message.replace(form, short(given))
         raise InputError(message, exc.hints, exc.code) from None
     except OSError:
         raise _unreadable("image", sent) from None
