@@ -61,7 +61,7 @@ DEFAULT_FRAME_ID = "camera_color_optical_frame"
 class CapturedFrame:
     """A frame and where it came from.
 
-    id: which image this is ("file:/abs/path.png", "camera:3 (0003.png)"); the
+    id: which image this is ("file:<path as sent>", "camera:3 (0003.png)"); the
     capture time is ``frame.stamp`` (seconds since the epoch); source: "file"
     or the camera's name.
     """
@@ -189,7 +189,8 @@ def frame_from_files(
     except OSError:
         raise _unreadable("image", sent) from None
     frame = dataclasses.replace(frame, stamp=stamp)
-    return CapturedFrame(frame, f"file:{path}", "file")
+    # the id names the file as the client sent it: a result never reveals the resolved path
+    return CapturedFrame(frame, f"file:{short(sent)}", "file")
 
 
 MAX_DEPTH_SCALE = 1000.0  # metres per depth unit, as the command line's --depth-scale
