@@ -64,7 +64,8 @@ def test_frames_from_call_arguments(samples: Path, rgbd_dir: Path):
     assert by_file.id == f"file:{samples / 'coffee.png'}" and by_file.source == "file"
     assert by_file.frame.stamp == pytest.approx((samples / "coffee.png").stat().st_mtime)
     relative = frame_from_arguments({"image": "coffee.png"}, {}, image_root=samples)
-    assert relative.id == by_file.id
+    assert relative.id == "file:coffee.png"  # the path as sent, never the resolved one
+    assert (relative.frame.rgb == by_file.frame.rgb).all()
     assert frame_from_arguments({}, cameras).source == "camera"  # the only camera is the default
     rgbd = frame_from_arguments(
         {
