@@ -28,7 +28,8 @@ $(INTERFACES): $(INSTALLED) scripts/build_interfaces.sh $(shell find interfaces 
 	scripts/build_interfaces.sh $(VENV)
 	touch $@
 
-$(MODELS): $(INSTALLED) vlaskills/models.py vlaskills/perception/label_overrides.py vlaskills/convert/tfjs_onnx.py
+$(MODELS): $(INSTALLED) vlaskills/models.py vlaskills/perception/label_overrides.py \
+		vlaskills/perception/lexicon.py vlaskills/perception/wordnet.py vlaskills/convert/tfjs_onnx.py
 	$(VLASKILLS) models pull
 	touch $@
 
