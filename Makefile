@@ -47,7 +47,7 @@ demo: setup $(SAMPLES)/coffee.png
 		--intrinsics $$(cat $(SAMPLES)/motorcycle_intrinsics.txt) --annotate build/motorcycle_found.png
 	$(VLASKILLS) find $(SAMPLES)/motorcycle.png --query "the yellow bottle" --depth $(SAMPLES)/motorcycle_depth.png \
 		--intrinsics $$(cat $(SAMPLES)/motorcycle_intrinsics.txt) --annotate build/bottle_found.png
-	@echo "# a miss, as a planner receives it (exit status 1 is expected): no detector knows a cardboard box"
+	@echo "# a miss, as a planner receives it (exit status 1 is expected): no detector here sees the cardboard boxes"
 	-$(VLASKILLS) find $(SAMPLES)/motorcycle.png --query "a cardboard box"
 	@echo "annotated images: build/coffee_found.png build/motorcycle_found.png build/bottle_found.png"
 
