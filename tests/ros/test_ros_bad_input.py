@@ -283,13 +283,15 @@ def test_when_only_depth_stops_2d_skills_run_on_the_colour_image(ros_client, bad
         assert status == SUCCEEDED and result.target.has_pose, result.failure.message
     with feeding_without_depth(bad):
         time.sleep(1.0)  # the last colour+depth pair is older than max_frame_age (0.5 s)
-        status, result = goal(ros_client, timeout=3.0)
+        # (timeouts leave room for a loaded 2-core machine: the inference, not the input,
+        # is what takes the time there)
+        status, result = goal(ros_client, timeout=8.0)
         assert status == SUCCEEDED, (result.failure.code, result.failure.message)
         assert result.target.label == "motorcycle" and not result.target.has_pose
-        status, result = goal(ros_client, fresh_frame=True, timeout=3.0)
+        status, result = goal(ros_client, fresh_frame=True, timeout=8.0)
         assert status == SUCCEEDED, (result.failure.code, result.failure.message)
         assert not result.target.has_pose
-        status, result = goal(ros_client, "verify_object", description="motorcycle", timeout=3.0)
+        status, result = goal(ros_client, "verify_object", description="motorcycle", timeout=8.0)
         assert result.failure.code != "STALE_INPUT", result.failure.message
         # a skill that needs depth is refused, naming depth and only depth
         status, result = goal(ros_client, "localize_pose", timeout=0.5)
