@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 from skimage import data
 
-from vlaskills.bench import middlebury_frame
+from vlaskills.samples import middlebury_frame
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "build/samples")
 out.mkdir(parents=True, exist_ok=True)

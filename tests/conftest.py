@@ -10,9 +10,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from vlaskills.bench import sample_frame
 from vlaskills.models import ModelStatus, ModelStore, default_cache_dir
 from vlaskills.runtime import Perception
+from vlaskills.samples import sample_frame
 from vlaskills.types import Frame
 
 # Any test process that starts rclpy must keep DDS discovery on the loopback.
@@ -59,7 +59,7 @@ def motorcycle() -> Frame:
 @pytest.fixture(scope="session")
 def middlebury() -> Frame:
     """Middlebury 2014 motorcycle at its native 741x500, as a camera delivers it."""
-    from vlaskills.bench import middlebury_frame
+    from vlaskills.samples import middlebury_frame
 
     return middlebury_frame()
 

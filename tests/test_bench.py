@@ -8,16 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vlaskills.bench import (
-    MIDDLEBURY_CALIBRATION,
-    _measure_staged,
-    _members,
-    format_middlebury,
-    middlebury_bench,
-    middlebury_frame,
-    sample_frame,
-)
-from vlaskills.timing import Timings
+from vlaskills.bench import format_middlebury, middlebury_bench
+from vlaskills.bench.measure import measure_staged, members_of
+from vlaskills.samples import MIDDLEBURY_CALIBRATION, middlebury_frame, sample_frame
+from vlaskills.timing import RunContext
 
 
 def test_native_middlebury_frame_and_the_640x480_sample():
@@ -44,7 +38,7 @@ def test_native_middlebury_frame_and_the_640x480_sample():
 def test_measure_staged_collects_every_stage_of_every_run():
     calls = []
 
-    def run(timings: Timings) -> int:
+    def run(timings: RunContext) -> int:
         calls.append(1)
         with timings.stage("model"):
             pass
@@ -53,7 +47,7 @@ def test_measure_staged_collects_every_stage_of_every_run():
                 pass
         return len(calls)
 
-    summary, stages, samples, last = _measure_staged(run, repeat=4, warmup=1)
+    summary, stages, samples, last = measure_staged(run, repeat=4, warmup=1)
     assert summary["runs"] == 4 and len(samples) == 4 and last == 5
     assert set(stages) == {"model", "zoom"} and len(stages["zoom"]) == 4
     assert stages["zoom"][0] == 0.0 or stages["zoom"][1] == 0.0  # absent from a run: 0
@@ -67,10 +61,10 @@ def test_members_of_a_fusion_and_of_a_staged_detector():
     class Fused:
         members = (("a", Staged()), ("b", object()))
 
-    assert [n for n, _ in _members(Fused(), "fusion")] == ["a"]
+    assert [n for n, _ in members_of(Fused(), "fusion")] == ["a"]
     staged = Staged()
-    assert _members(staged, "nanodet") == [("nanodet", staged)]
-    assert _members(object(), "open_vocab") == []
+    assert members_of(staged, "nanodet") == [("nanodet", staged)]
+    assert members_of(object(), "open_vocab") == []
 
 
 @pytest.mark.model

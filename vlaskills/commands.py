@@ -307,30 +307,9 @@ def models(args: argparse.Namespace) -> int:
 
 
 def bench(args: argparse.Namespace) -> int:
-    from .bench import run_bench
+    from .bench.cli import run_command
 
-    report = run_bench(
-        build_perception(args),
-        repeat=args.repeat,
-        image=args.image,
-        overrides=args.overrides,
-        config_file=args.config,
-    )
-    if not args.no_mcp:
-        from .mcp.bench import mcp_overhead_bench
-
-        report["mcp"] = mcp_overhead_bench(max(10, args.repeat // 2), args.config, args.overrides)
-    if args.json:
-        print(json.dumps(report))
-    else:
-        from .bench import format_report
-
-        print(format_report(report))
-        if "mcp" in report:
-            from .mcp.bench import format_overhead
-
-            print(format_overhead(report["mcp"]))
-    return EXIT_OK
+    return run_command(args, build_perception(args))
 
 
 def evaluate(args: argparse.Namespace) -> int:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from vlaskills.mcp.bench import mcp_overhead_bench
+from vlaskills.bench.mcp import mcp_overhead_bench
 
 pytestmark = pytest.mark.model
 

@@ -1,6 +1,6 @@
 """Signature-faithful ONNX graphs for the tests (built by the package) and signature-only files.
 
-The builders live in :mod:`vlaskills.perception_plugins.signature_graphs` so
+The builders live in :mod:`vlaskills.testing.signature_graphs` so
 that ``vlaskills bench`` can time the backends on them too; see its docstring
 for what each graph computes.
 """
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vlaskills.perception_plugins.signature_graphs import (
+from vlaskills.testing.signature_graphs import (
     MAX_TEXT,
     PROBE_OFFSET,
     QUERIES,

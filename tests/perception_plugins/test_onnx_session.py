@@ -142,7 +142,7 @@ def test_onnx_plugin_modules_import_light_and_register():
 
 
 def test_signature_graph_latency_is_labelled(model_store):
-    from vlaskills.perception_plugins.signature_bench import signature_graph_latency
+    from vlaskills.bench.signature import signature_graph_latency
     from vlaskills.types import Frame
 
     frame = Frame(rgb=np.full((480, 640, 3), 120, np.uint8))

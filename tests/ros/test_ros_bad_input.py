@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 from tests.ros.rosutil import start_node, wait_until
-from vlaskills.bench import sample_frame
 from vlaskills.ros.env import remove_shm_zombies, shm_files
+from vlaskills.samples import sample_frame
 
 NODE = "vlaskills_bad_input_node"
 SUCCEEDED, ABORTED = 4, 6

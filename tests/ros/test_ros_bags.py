@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vlaskills.bench import sample_frame
 from vlaskills.failures import InputError
 from vlaskills.jsonio import envelope
+from vlaskills.samples import sample_frame
 from vlaskills.skills.registry import run_skill
 from vlaskills.types import Frame
 

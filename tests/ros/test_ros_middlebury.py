@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from tests.ros.rosutil import ROOT, Proc, start_node, wait_until
-from vlaskills.bench import middlebury_frame
 from vlaskills.jsonio import envelope
+from vlaskills.samples import middlebury_frame
 from vlaskills.skills.registry import run_skill
 
 SUCCEEDED = 4  # action_msgs/GoalStatus
@@ -36,7 +36,7 @@ CAMERA = """
 import time
 import rclpy
 from rclpy.executors import ExternalShutdownException
-from vlaskills.bench import middlebury_frame
+from vlaskills.samples import middlebury_frame
 from vlaskills.ros.sample_camera import SampleCamera
 
 rclpy.init()

@@ -15,8 +15,8 @@ import pytest
 
 from tests.ros.rosutil import BASE_FRAME, wait_until
 from tests.ros.test_ros_middlebury import MOTORCYCLE_ANNOTATION, hand_box_at, iou
-from vlaskills.bench import sample_frame
 from vlaskills.jsonio import envelope
+from vlaskills.samples import sample_frame
 from vlaskills.skills.registry import run_skill
 
 pytestmark = pytest.mark.usefixtures("skill_node")

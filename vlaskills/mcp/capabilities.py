@@ -66,8 +66,8 @@ class LatencyBook:
 
 
 def warm_up(perception: Perception, book: LatencyBook, runs: int = 3) -> None:
-    """Load the backends and time find_object on the bench photo (first run: cold, excluded)."""
-    from ..bench import sample_photo
+    """Load the backends and time find_object on the sample photo (first run: cold, excluded)."""
+    from ..samples import sample_photo
     from ..skills.find_object import find_object
 
     photo, _ = sample_photo()

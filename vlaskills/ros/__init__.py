@@ -14,7 +14,7 @@ need them do, when used. Modules, one concept each:
 - :mod:`~vlaskills.ros.node` / :mod:`~vlaskills.ros.server` the LifecycleNode and its main;
 - :mod:`~vlaskills.ros.bags` record and replay (rosbags, mcap or sqlite3);
 - :mod:`~vlaskills.ros.sample_camera` a camera replaying a real RGB-D frame;
-- :mod:`~vlaskills.ros.bench` latency of the node on loopback;
+- (its latency on loopback: :mod:`vlaskills.bench.ros`, part of ``vlaskills bench``);
 - :mod:`~vlaskills.ros.env` keeping DDS on the loopback.
 
 Set-up, topics, parameters and actions: docs/ros.md.

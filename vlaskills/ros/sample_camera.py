@@ -1,7 +1,7 @@
 """A camera that replays a real RGB-D frame: ``python -m vlaskills.ros.sample_camera``.
 
 Publishes the Middlebury 2014 motorcycle frame (640x480, ground-truth depth and
-calibration; :func:`vlaskills.bench.sample_frame`) as a camera driver would:
+calibration; :func:`vlaskills.samples.sample_frame`) as a camera driver would:
 colour ``sensor_msgs/Image`` (rgb8 or bgr8), registered depth (32FC1 metres or
 16UC1 millimetres) and ``CameraInfo``, all with the same header stamp (now) and
 frame ``camera_color_optical_frame``, at ``--rate`` Hz; optionally a static
@@ -143,7 +143,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from ..bench import sample_frame
+    from ..samples import sample_frame
 
     frame = sample_frame()[0]
     if args.no_depth:

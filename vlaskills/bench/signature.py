@@ -1,7 +1,7 @@
 """Latency of the ONNX backends on their signature graphs, for ``vlaskills bench``.
 
 Without real Grounding DINO, SAM or CLIP weights, each backend runs on the
-signature-faithful graph of :mod:`.signature_graphs` against a real 640x480
+signature-faithful graph of :mod:`vlaskills.testing.signature_graphs` against a real 640x480
 frame. The pre- and post-processing stages (resizes, tokenising, decoding,
 mask upscaling) are the real code on real-sized data, so their times are
 meaningful; the ``model`` stage is a toy graph's and says nothing about a real
@@ -11,38 +11,28 @@ model's speed. Every figure is therefore labelled "signature graph".
 from __future__ import annotations
 
 import tempfile
-import time
-from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..models import ModelStore
+from ..perception_plugins.clip_onnx import ClipOnnx, ClipOnnxParams
+from ..perception_plugins.clip_tokenizer import ClipTokenizer
+from ..perception_plugins.grounding_dino_onnx import GroundingDinoOnnx, GroundingDinoOnnxParams
+from ..perception_plugins.onnx_session import RuntimeParams
+from ..perception_plugins.sam_onnx import SamOnnx, SamOnnxParams
+from ..perception_plugins.yolo_onnx import YoloOnnx, YoloOnnxParams
+from ..testing import signature_graphs as graphs
 from ..types import Frame
-from . import signature_graphs as graphs
-from .clip_onnx import ClipOnnx, ClipOnnxParams
-from .clip_tokenizer import ClipTokenizer
-from .grounding_dino_onnx import GroundingDinoOnnx, GroundingDinoOnnxParams
-from .onnx_session import RuntimeParams
-from .sam_onnx import SamOnnx, SamOnnxParams
-from .yolo_onnx import YoloOnnx, YoloOnnxParams
+from .measure import measure
 
 __all__ = ["LABEL", "signature_graph_latency"]
 
 LABEL = "signature graph"
+_measure = partial(measure, warmup=1)  # one warm-up run: the graphs are small
 _BOXES = np.array([[40, 60, 260, 300], [300, 100, 560, 420], [100, 250, 330, 470]], np.float32)
-
-
-def _measure(fn: Callable[[], Any], repeat: int) -> dict[str, float]:
-    fn()  # warm
-    samples = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        samples.append((time.perf_counter() - start) * 1000)
-    return {"median_ms": round(float(np.median(samples)), 3),
-            "p95_ms": round(float(np.percentile(samples, 95)), 3), "runs": repeat}  # fmt: skip
 
 
 def _yolo(folder: Path, frame: Frame, runtime: RuntimeParams, repeat: int) -> dict[str, Any]:
@@ -75,7 +65,7 @@ def _gdino(folder: Path, frame: Frame, runtime: RuntimeParams, store: ModelStore
     prompts = ["cat", "dog", "red mug"]
     image, text = det.preprocess_image(frame.rgb), det.encode_text(prompts)
     logits, qboxes = det.forward(image, text)
-    from .grounding_text import tokenize_caption
+    from ..perception_plugins.grounding_text import tokenize_caption
 
     return {
         "providers": det._model.providers if det._model else [],
@@ -139,7 +129,7 @@ def signature_graph_latency(
     execution providers (default: CUDA if present, else CPU).
     """
     if frame is None:
-        from ..bench import sample_frame
+        from ..samples import sample_frame
 
         frame = sample_frame()[0]
     store = models or ModelStore()

@@ -51,7 +51,7 @@ def mcp_overhead_bench(
     import anyio
     import cv2
 
-    from ..bench import sample_photo
+    from ..samples import sample_photo
 
     overrides = [*overrides, *(["segmenter.backend=box"] if box_masks else [])]
     photo, source = sample_photo()
@@ -132,7 +132,7 @@ def format_overhead(report: dict[str, Any]) -> str:
     )
 
 
-if __name__ == "__main__":  # pragma: no cover - `python -m vlaskills.mcp.bench [repeat]`
+if __name__ == "__main__":  # pragma: no cover - `python -m vlaskills.bench.mcp [repeat]`
     import json
 
     result = mcp_overhead_bench(int(sys.argv[1]) if len(sys.argv) > 1 else 20)

@@ -5,7 +5,8 @@ mode, no target query: the default CPU detector on every frame, no rate bound
 below the camera's), publishes the Middlebury RGB-D frame as a 640x480 camera
 (rgb8 + 32FC1 depth + CameraInfo) at ``rate_hz`` from this process, and times
 each Detection2DArray against the stamp of the image it answers (both clocks
-are this machine's). DDS stays on the loopback (:mod:`vlaskills.ros.env`).
+are this machine's). DDS stays on the loopback (:mod:`vlaskills.ros.env`). Needs
+the ``[ros]`` extra and the built interfaces (``make setup``).
 
 Target: median latency ≤ the node's own detector time + 10 ms (``overhead_ms``:
 the median latency minus the node's median inference time in the same run), and
@@ -110,7 +111,7 @@ def ros_latency_bench(
     ``config_file`` and ``overrides`` are the vlaskills config (as ``--config`` and
     ``--set``) of both the node and the detector timed alone. About
     ``warmup_s + duration_s + 10`` seconds (start-up included)."""
-    from .env import localhost_env
+    from ..ros.env import localhost_env
 
     env = dict(localhost_env(dict(os.environ)))
     os.environ.update(env)  # this process's rclpy must use the same domain and profile
@@ -119,9 +120,9 @@ def ros_latency_bench(
     from rclpy.executors import SingleThreadedExecutor
     from vision_msgs.msg import Detection2DArray
 
-    from ..bench import sample_frame
-    from .conversions import stamp_to_nanoseconds
-    from .sample_camera import SampleCamera
+    from ..ros.conversions import stamp_to_nanoseconds
+    from ..ros.sample_camera import SampleCamera
+    from ..samples import sample_frame
 
     frame = sample_frame()[0]
     detector_ms = _detector_ms(config_file, overrides, frame)
