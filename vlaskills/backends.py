@@ -14,7 +14,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from .timing import Timings
+from .timing import RunContext
 from .types import Detections, Frame, TextMatch
 
 __all__ = ["Detector", "Role", "Segmenter", "TextMatcher", "Verifier"]
@@ -44,7 +44,7 @@ class Detector(Protocol):
         rgb: np.ndarray,
         *,
         prompts: Sequence[str] | None = None,
-        timings: Timings | None = None,
+        timings: RunContext | None = None,
     ) -> Detections:
         """rgb: HxWx3 uint8. Returns candidates in pixel xyxy, scores in [0, 1].
 

@@ -46,14 +46,14 @@ def run_skill_command(
 ) -> int:
     from .jsonio import envelope
     from .skills.registry import run_skill
-    from .timing import Timings
+    from .timing import RunContext
 
     if getattr(args, "annotate", None):  # a path that cannot be written fails before the run
         from .io import check_output_file
 
         check_output_file(args.annotate, "--annotate")
     perception = build_perception(args)
-    timings = Timings()
+    timings = RunContext()
     outcome = run_skill(skill, perception, frame, skill_args, timings)
     if isinstance(outcome, SkillFailure):
         if args.json:

@@ -7,8 +7,11 @@ planner can act on. Exceptions are for misuse and broken installs::
     VlaskillsError
     ├── ConfigError          a config key or value is wrong (names the key)
     ├── InputError           an input file or argument is unusable
-    └── BackendError         a backend cannot run
-        └── ModelMissingError  a model is not in the cache (names the fix)
+    │   └── UsageError         a call that does not fit its interface (an unknown
+    │                          option, tool or argument): the caller fixes the call
+    ├── BackendError         a backend cannot run
+    │   └── ModelMissingError  a model is not in the cache (names the fix)
+    └── Cancelled            the caller cancelled the run (at a stage boundary)
 
 Each exception knows the failure code it maps to, so the CLI and servers
 translate it into the same structured failure at their boundary.
@@ -21,13 +24,17 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
 
+from .hints import Hint, as_hint
+
 __all__ = [
     "BackendError",
+    "Cancelled",
     "ConfigError",
     "FailureCode",
     "InputError",
     "ModelMissingError",
     "SkillFailure",
+    "UsageError",
     "VlaskillsError",
 ]
 
@@ -57,17 +64,18 @@ class SkillFailure:
     """A structured failure: what went wrong, what was seen, what to try next.
 
     evidence holds JSON-ready values (candidates with label, score, bbox and
-    position when known); hints are short imperative next actions.
+    position when known); hints are next actions as data (:mod:`vlaskills.hints`;
+    a bare sentence becomes an ``advice`` hint).
     """
 
     code: FailureCode
     message: str
     evidence: Mapping[str, Any] = field(default_factory=dict)
-    hints: tuple[str, ...] = ()
+    hints: tuple[Hint, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "code", FailureCode(self.code))
-        object.__setattr__(self, "hints", tuple(self.hints))
+        object.__setattr__(self, "hints", tuple(as_hint(h) for h in self.hints))
         if not self.message.strip():
             raise ValueError("message: expected a one-line explanation, got ''")
 
@@ -76,8 +84,12 @@ class SkillFailure:
             "code": self.code.value,
             "message": self.message,
             "evidence": dict(self.evidence),
-            "hints": list(self.hints),
+            "hints": [h.to_json() for h in self.hints],
         }
+
+    def hint_texts(self) -> list[str]:
+        """The hints as sentences (the CLI's rendering)."""
+        return [h.text for h in self.hints]
 
 
 class VlaskillsError(Exception):
@@ -85,10 +97,10 @@ class VlaskillsError(Exception):
 
     code: FailureCode = FailureCode.BACKEND_ERROR
 
-    def __init__(self, message: str, hints: Sequence[str] = ()) -> None:
+    def __init__(self, message: str, hints: Sequence[Hint | str] = ()) -> None:
         super().__init__(message)
         self.message = message
-        self.hints = tuple(hints)
+        self.hints = tuple(as_hint(h) for h in hints)
 
     def to_failure(self, evidence: Mapping[str, Any] | None = None) -> SkillFailure:
         return SkillFailure(self.code, self.message, evidence or {}, self.hints)
@@ -108,11 +120,21 @@ class InputError(VlaskillsError):
     def __init__(
         self,
         message: str,
-        hints: Sequence[str] = (),
+        hints: Sequence[Hint | str] = (),
         code: FailureCode = FailureCode.INVALID_INPUT,
     ) -> None:
         super().__init__(message, hints)
         self.code = code
+
+
+class UsageError(InputError):
+    """A call that does not fit its interface: a command-line option, an MCP tool or
+    its arguments. Every face answers it the same way: exit status 2 on a command
+    line, an MCP error (-32602 with :meth:`data`) on the MCP server."""
+
+    def data(self) -> dict[str, Any]:
+        """``{"code", "hints"}``: the machine-readable part of an error reply."""
+        return {"code": self.code.value, "hints": [h.to_json() for h in self.hints]}
 
 
 class BackendError(VlaskillsError):
@@ -125,3 +147,9 @@ class ModelMissingError(BackendError):
     """A model file is missing or corrupt; the message names the command that fixes it."""
 
     code = FailureCode.BACKEND_UNAVAILABLE
+
+
+class Cancelled(VlaskillsError):
+    """The caller cancelled the run; raised at the next stage boundary."""
+
+    code = FailureCode.CANCELLED

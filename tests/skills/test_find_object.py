@@ -8,7 +8,7 @@ from vlaskills.failures import FailureCode, SkillFailure
 from vlaskills.perception.boxes import box_iou
 from vlaskills.runtime import Perception
 from vlaskills.skills.find_object import FindResult, find_object
-from vlaskills.timing import Timings
+from vlaskills.timing import RunContext
 from vlaskills.types import Frame
 
 COFFEE_CUP = [178, 18, 418, 305]  # hand-labelled: the cup from rim to handle
@@ -22,7 +22,7 @@ def _found(outcome) -> FindResult:
 
 
 def test_coffee_cup_is_found_segmented_and_timed(perception, coffee):
-    timings = Timings()
+    timings = RunContext()
     result = _found(find_object(perception, coffee, "coffee cup", timings=timings))
     target = result.target
     assert target.label == "cup"
@@ -37,7 +37,7 @@ def test_coffee_cup_is_found_segmented_and_timed(perception, coffee):
     u, v = target.mask_centroid
     assert COFFEE_CUP[0] < u < COFFEE_CUP[2] and COFFEE_CUP[1] < v < COFFEE_CUP[3]
     assert target.pose is None and result.pose_failure is None  # no depth given
-    assert {"preprocess", "model", "decode", "segment"} <= set(timings.ms)
+    assert {"preprocess", "model", "decode", "segment"} <= set(timings.timings.ms)
 
 
 def test_mug_finds_the_cup_through_the_text_matcher(perception, coffee):

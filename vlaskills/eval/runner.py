@@ -34,7 +34,7 @@ from ..runtime import Perception
 from ..skills.localize_pose import Localization
 from ..skills.registry import GraspPlan, Outcome, VerifiedObject, run_skill
 from ..skills.results import FindResult
-from ..timing import Timings
+from ..timing import RunContext
 from .cases import EvalFrame, ObjectTruth, QueryCase
 from .centre import fit_centre, surface_points
 from .feed import FrameRuntimes
@@ -259,7 +259,7 @@ def _target_box(outcome: Outcome) -> tuple[float, float, float, float] | None:
 
 
 def _query_record(case: EvalFrame, query: QueryCase, perception: Perception) -> QueryRecord:
-    timings = Timings()
+    timings = RunContext()
     start = time.perf_counter()
     try:
         outcome: Outcome = run_skill(
@@ -267,7 +267,7 @@ def _query_record(case: EvalFrame, query: QueryCase, perception: Perception) -> 
         )
     except VlaskillsError as exc:  # a broken case must not end the evaluation
         outcome = exc.to_failure()
-    elapsed = (time.perf_counter() - start) * 1000.0 - timings.ms.get("load", 0.0)
+    elapsed = (time.perf_counter() - start) * 1000.0 - timings.timings.ms.get("load", 0.0)
     grasp = None
     if isinstance(outcome, SkillFailure):
         code: str | None = outcome.code.value

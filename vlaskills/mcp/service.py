@@ -11,6 +11,7 @@ payloads with ``ok: false``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 import time
@@ -21,10 +22,11 @@ from typing import Any
 
 from ..config import override_config
 from ..failures import ConfigError, FailureCode, InputError, SkillFailure, VlaskillsError
+from ..hints import Hint, as_hint
 from ..jsonio import envelope
 from ..runtime import Perception
 from ..skills.registry import SKILLS, run_skill
-from ..timing import Cancelled, Timings
+from ..timing import Cancelled, RunContext
 from .capabilities import LatencyBook, capabilities, describe_perception, warm_up
 from .sources import MAX_ECHO_CHARS, FrameSource, camera_for, frame_from_files
 from .tools import ArgumentError, ToolDef, build_tools, check_arguments
@@ -50,7 +52,7 @@ class ToolCallError(Exception):
         self,
         message: str,
         code: FailureCode = FailureCode.INVALID_INPUT,
-        hints: Sequence[str] = (),
+        hints: Sequence[Hint | str] = (),
     ) -> None:
         # never a long echo: a 100,000-number box or a 4,096-character path stays out of
         # the planner's context and the logs, whichever layer quoted it
@@ -58,7 +60,7 @@ class ToolCallError(Exception):
         super().__init__(message)
         self.message = message
         self.code = code
-        self.hints = tuple(cap(h, MAX_MESSAGE_CHARS) for h in hints)
+        self.hints = tuple(_capped(as_hint(h)) for h in hints)
 
     @classmethod
     def of(cls, exc: VlaskillsError | ArgumentError) -> ToolCallError:
@@ -66,7 +68,7 @@ class ToolCallError(Exception):
         return cls(exc.message, code, exc.hints)
 
     def data(self) -> dict[str, Any]:
-        return {"code": self.code.value, "hints": list(self.hints)}
+        return {"code": self.code.value, "hints": [h.to_json() for h in self.hints]}
 
 
 class SkillService:
@@ -151,7 +153,7 @@ class SkillService:
                 captured = camera.latest()
             except VlaskillsError as exc:
                 return {**envelope(name, exc.to_failure()), "frame": {"source": camera.name}}
-        timings = Timings(cancel=cancel)
+        timings = RunContext(cancel)
         try:
             if name == "run_tree":
                 failure, result = self.trees.execute(
@@ -230,6 +232,11 @@ class SkillService:
                 ),
             }
         )
+
+
+def _capped(hint: Hint) -> Hint:
+    """A hint whose sentence stays under the message cap (its args are the producer's)."""
+    return dataclasses.replace(hint, text=cap(hint.text)) if len(hint.text) > MAX_MESSAGE_CHARS else hint
 
 
 def _finite(value: Any) -> Any:

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..backends import Detector
-from ..timing import Timings
+from ..timing import RunContext
 from ..types import Detections
 
 __all__ = ["Tile", "candidate_crops", "detect_tiles", "plan_tiles"]
@@ -103,7 +103,7 @@ def detect_tiles(
     rgb: np.ndarray,
     tiles: list[Tile],
     budget_ms: float,
-    timings: Timings,
+    timings: RunContext,
 ) -> Detections:
     """Detections from each tile (frame pixels), within ``budget_ms``.
 

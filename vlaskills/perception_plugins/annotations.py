@@ -23,7 +23,7 @@ import numpy as np
 from ..failures import InputError
 from ..hookspecs import hookimpl
 from ..models import ModelStore
-from ..timing import Timings
+from ..timing import RunContext
 from ..types import Detections
 
 
@@ -63,7 +63,7 @@ class AnnotationsDetector:
         rgb: np.ndarray,
         *,
         prompts: Sequence[str] | None = None,
-        timings: Timings | None = None,
+        timings: RunContext | None = None,
     ) -> Detections:
         self.load()
         assert self._boxes is not None

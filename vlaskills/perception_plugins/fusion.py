@@ -43,7 +43,7 @@ from ..backends import Detector
 from ..hookspecs import hookimpl
 from ..models import ModelStore
 from ..perception.boxes import box_iou, nms
-from ..timing import Timings
+from ..timing import RunContext
 from ..types import Detections
 
 __all__ = ["CONFUSION_OVERLAP", "HARMONISED_LABELS", "FusedDetector", "FusionParams", "fuse"]
@@ -148,16 +148,16 @@ class FusedDetector:
         rgb: np.ndarray,
         *,
         prompts: Sequence[str] | None = None,
-        timings: Timings | None = None,
+        timings: RunContext | None = None,
     ) -> Detections:
-        timings = timings or Timings()
+        timings = timings or RunContext()
         parts = []
         for name, member in self.members:
-            own = Timings(timings.cancel)
+            own = timings.fork()
             raw = member.detect(rgb, timings=own)
-            for stage, ms in own.ms.items():  # "model" sums every member's forward pass
-                timings.ms[stage] = timings.ms.get(stage, 0.0) + ms
-                timings.ms[f"{stage}.{name}"] = ms
+            for stage, ms in own.timings.ms.items():  # "model" sums every member's pass
+                timings.timings.record(stage, ms)
+                timings.timings.record(f"{stage}.{name}", ms)
             parts.append((name, raw))
         with timings.stage("fuse"):
             fused = fuse(parts, self.params, self._vocabularies)

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..hookspecs import hookimpl
 from ..models import ModelStore
-from ..timing import Timings
+from ..timing import RunContext
 from ..types import Detections
 from .grounding_text import (
     MAX_TEXT_LEN,
@@ -179,12 +179,12 @@ class GroundingDinoOnnx:
         rgb: np.ndarray,
         *,
         prompts: Sequence[str] | None = None,
-        timings: Timings | None = None,
+        timings: RunContext | None = None,
     ) -> Detections:
         """Boxes for ``prompts`` (required: this detector has no fixed vocabulary)."""
         if not prompts:
             raise ValueError("grounding_dino_onnx is open-vocabulary: pass prompts=[...]")
-        timings = timings or Timings()
+        timings = timings or RunContext()
         self.load()
         with timings.stage("preprocess"):
             image = self.preprocess_image(rgb)

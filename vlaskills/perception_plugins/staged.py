@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ..timing import Timings
+from ..timing import RunContext
 from ..types import Detections
 
 __all__ = ["StagedDetector"]
@@ -37,9 +37,9 @@ class StagedDetector:
         rgb: np.ndarray,
         *,
         prompts: Sequence[str] | None = None,
-        timings: Timings | None = None,
+        timings: RunContext | None = None,
     ) -> Detections:
-        timings = timings or Timings()
+        timings = timings or RunContext()
         self.load()
         with timings.stage("preprocess"):
             tensor = self.preprocess(rgb)

@@ -38,7 +38,8 @@ from .inputs import CameraInputs
 from .messages import action_result, header
 from .outputs import Outputs
 from .params import NodeSettings
-from .runner import CameraFrame, ReportingTimings, SkillRunner
+from ..timing import RunContext
+from .runner import CameraFrame, SkillRunner
 
 __all__ = ["SkillActions", "SkillHost", "action_type_name", "goal_arguments"]
 
@@ -159,7 +160,7 @@ class SkillActions:
             goal_handle.publish_feedback(fb)
 
         camera: CameraFrame | None = None
-        timings = ReportingTimings(cancel, feedback)
+        timings = RunContext(cancel, feedback)
         if not host.active or runner is None or inputs is None or settings is None:
             outcome: Outcome = SkillFailure(
                 FailureCode.BACKEND_UNAVAILABLE,

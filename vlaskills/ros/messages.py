@@ -108,7 +108,7 @@ def failure_msg(failure: SkillFailure | None) -> Any:
     if failure is None:
         return msg
     msg.code, msg.message = failure.code.value, failure.message
-    msg.hints = list(failure.hints)
+    msg.hints = failure.hint_texts()
     msg.evidence_json = json.dumps(dict(failure.evidence), default=str)
     for seen in failure.evidence.get("candidates", ()) or ():
         if not isinstance(seen, dict):

@@ -210,7 +210,7 @@ class VlaskillsNode(LifecycleNode):
         try:
             self.runner.load()
         except VlaskillsError as exc:
-            self.get_logger().error(f"activate failed: {exc.message} {' '.join(exc.hints)}")
+            self.get_logger().error(f"activate failed: {exc.message} {' '.join(h.text for h in exc.hints)}")
             return FAILURE
         try:
             self.inputs.subscribe(f"{self.get_name()}_camera", self.get_namespace(), self.context)

@@ -12,8 +12,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import threading
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,10 +23,10 @@ from ..overrides import check_call_overrides
 from ..perception.boxes import select
 from ..runtime import Perception
 from ..skills.registry import Outcome, run_skill
-from ..timing import Timings
+from ..timing import RunContext
 from ..types import Detections, Frame
 
-__all__ = ["CameraFrame", "ReportingTimings", "SkillRunner"]
+__all__ = ["CameraFrame", "SkillRunner"]
 
 log = logging.getLogger("vlaskills.ros")
 
@@ -48,23 +47,6 @@ class CameraFrame:
     @property
     def frame_id(self) -> str:
         return self.frame.frame_id
-
-
-class ReportingTimings(Timings):
-    """Timings that report each stage as it starts (action feedback) and stop on cancel."""
-
-    def __init__(
-        self, cancel: threading.Event | None = None, on_stage: Callable[[str], None] | None = None
-    ) -> None:
-        super().__init__(cancel=cancel)
-        self._on_stage = on_stage
-
-    @contextmanager
-    def stage(self, name: str) -> Iterator[None]:
-        if self._on_stage is not None and not (self.cancel is not None and self.cancel.is_set()):
-            self._on_stage(name)
-        with super().stage(name):
-            yield
 
 
 class SkillRunner:
@@ -122,7 +104,7 @@ class SkillRunner:
         frame: Frame,
         args: Mapping[str, Any],
         overrides: Sequence[str] = (),
-        timings: Timings | None = None,
+        timings: RunContext | None = None,
         frames: FramesConfig | None = None,
     ) -> Outcome:
         """Run ``skill`` on ``frame``; every error comes back as a structured failure.
@@ -131,7 +113,7 @@ class SkillRunner:
         code (BACKEND_UNAVAILABLE / BACKEND_ERROR); a cancel: CANCELLED. A bug is
         logged with its traceback and returned as BACKEND_ERROR.
         """
-        timings = timings or Timings()
+        timings = timings or RunContext()
         with self.lock:
             try:
                 perception = self.perception_for(overrides, frames)

@@ -20,7 +20,7 @@ from ..perception.masks import box_masks
 from ..perception.query_parser import parse_query
 from ..perception.zoom import candidate_crops, detect_tiles, plan_tiles
 from ..runtime import Perception
-from ..timing import Timings
+from ..timing import RunContext
 from ..types import Detections, Frame, Pose6D, TextMatch
 from ._misses import no_label_failure
 from .results import FoundObject
@@ -92,7 +92,7 @@ def detect_noun(
     perception: Perception,
     frame: Frame,
     noun: str,
-    timings: Timings,
+    timings: RunContext,
     raw: Detections | None = None,
     position: str | None = None,
 ) -> Detected | SkillFailure:
@@ -143,7 +143,7 @@ def detect_noun(
         )
         with timings.stage("zoom"):  # its forward passes are counted here, not in "model"
             zoomed = detect_tiles(
-                detector, frame.rgb, tiles, zoom.budget_ms, Timings(timings.cancel)
+                detector, frame.rgb, tiles, zoom.budget_ms, timings.fork()
             )
         # a tile sees part of the scene: only its answer to the query joins the evidence
         zoomed = zoomed.only(wanted)
@@ -171,7 +171,7 @@ def locate(
     frame: Frame,
     detections: Detections,
     query: str,
-    timings: Timings,
+    timings: RunContext,
     with_pose: bool,
 ) -> tuple[list[FoundObject], dict[int, SkillFailure]]:
     """Segment every detection; with depth, give each a pose (failures by index)."""

@@ -18,7 +18,7 @@ from ..failures import SkillFailure
 from ..perception.geometry import estimate_pose
 from ..perception.query_parser import parse_query
 from ..runtime import Perception
-from ..timing import Timings
+from ..timing import RunContext
 from ..types import Frame, Pose6D
 from ._detection import MAX_QUERY_CHARS, Detected, detect_noun, locate, validate_query
 from ._misses import ambiguous_failure, is_tie, miss_failure, seen_evidence, sense_ambiguity
@@ -41,13 +41,13 @@ def find_object(
     query: str,
     *,
     with_pose: bool = True,
-    timings: Timings | None = None,
+    timings: RunContext | None = None,
 ) -> FindResult | SkillFailure:
     """Find ``query`` in ``frame``. With depth and intrinsics, the target gets a Pose6D."""
     if failure := validate_query(query):
         return failure
     query = query.strip()
-    timings = timings or Timings()
+    timings = timings or RunContext()
     parsed = parse_query(query)
     if (not parsed.is_plain or parsed.unparsed) and not _is_label(query, perception):
         from .ground_query import ground_query

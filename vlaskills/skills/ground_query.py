@@ -17,7 +17,7 @@ from ..perception.colour_terms import colour_words
 from ..perception.query_parser import ParsedQuery, parse_query
 from ..perception.relations import apply_relation, pick_ordinal, pick_position, rank_superlative
 from ..runtime import Perception
-from ..timing import Timings
+from ..timing import RunContext
 from ..types import Frame
 from ._detection import detect_noun, locate, validate_query
 from ._misses import ambiguous_failure, is_tie, miss_failure
@@ -33,12 +33,12 @@ def ground_query(
     query: str,
     *,
     with_pose: bool = True,
-    timings: Timings | None = None,
+    timings: RunContext | None = None,
 ) -> FindResult | SkillFailure:
     """Resolve ``query`` to one object; the result's ``grounding`` says how."""
     if failure := validate_query(query):
         return failure
-    timings = timings or Timings()
+    timings = timings or RunContext()
     parsed = parse_query(query.strip())
     detected = detect_noun(perception, frame, parsed.noun, timings, position=parsed.position)
     if isinstance(detected, SkillFailure):

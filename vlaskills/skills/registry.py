@@ -21,7 +21,7 @@ from ..config import GraspConfig, build, field_rule
 from ..failures import ConfigError, FailureCode, InputError, SkillFailure
 from ..perception.query_parser import parse_query
 from ..runtime import Perception
-from ..timing import Timings
+from ..timing import RunContext
 from ..types import Detections, Frame
 from ._detection import locate
 from .find_object import find_object
@@ -77,19 +77,19 @@ class SkillSpec:
     name: str
     summary: str  # one line for tool lists: what it answers
     args: type
-    run: Callable[[Perception, Frame, Any, Timings], Outcome]
+    run: Callable[[Perception, Frame, Any, RunContext], Outcome]
     needs_depth: bool = False
 
 
-def _find(perception: Perception, frame: Frame, args: QueryArgs, timings: Timings) -> Outcome:
+def _find(perception: Perception, frame: Frame, args: QueryArgs, timings: RunContext) -> Outcome:
     return find_object(perception, frame, args.query, timings=timings)
 
 
-def _ground(perception: Perception, frame: Frame, args: QueryArgs, timings: Timings) -> Outcome:
+def _ground(perception: Perception, frame: Frame, args: QueryArgs, timings: RunContext) -> Outcome:
     return ground_query(perception, frame, args.query, timings=timings)
 
 
-def _localize(perception: Perception, frame: Frame, args: QueryArgs, timings: Timings) -> Outcome:
+def _localize(perception: Perception, frame: Frame, args: QueryArgs, timings: RunContext) -> Outcome:
     if frame.depth is None:
         return SkillFailure(
             FailureCode.NO_DEPTH,
@@ -109,7 +109,7 @@ def _localize(perception: Perception, frame: Frame, args: QueryArgs, timings: Ti
         return localize_pose(perception, frame, found.target)
 
 
-def _verify(perception: Perception, frame: Frame, args: VerifyArgs, timings: Timings) -> Outcome:
+def _verify(perception: Perception, frame: Frame, args: VerifyArgs, timings: RunContext) -> Outcome:
     """The object comes from ``box``, else from finding ``query`` (default: the noun alone,
     so that "red cup" finds any cup and then checks that it is red)."""
     description = validate_description(args.description)  # before any model runs
@@ -150,7 +150,7 @@ def object_in_box(
         frame,
         Detections(xyxy, np.ones(1), (BOX_LABEL,)),
         query,
-        Timings(),
+        RunContext(),
         with_pose=False,
     )
     return found[0]
@@ -165,7 +165,7 @@ def _short(values: tuple[float, ...]) -> str:
     return f"[{shown}, ... ({len(values)} values)]" if len(values) > 4 else f"[{shown}]"
 
 
-def _grasp(perception: Perception, frame: Frame, args: GraspArgs, timings: Timings) -> Outcome:
+def _grasp(perception: Perception, frame: Frame, args: GraspArgs, timings: RunContext) -> Outcome:
     located = _localize(perception, frame, QueryArgs(args.query), timings)
     if not isinstance(located, Localization):
         return located
@@ -266,13 +266,13 @@ def run_skill(
     perception: Perception,
     frame: Frame,
     args: Mapping[str, Any],
-    timings: Timings | None = None,
+    timings: RunContext | None = None,
 ) -> Outcome:
     """Run skill ``name``; misuse raises InputError, misses return SkillFailure.
 
     Misuse: an unknown skill; ``perception`` not a :class:`~vlaskills.runtime.Perception`;
     ``frame`` not a :class:`~vlaskills.types.Frame`; ``args`` not a mapping, or an
-    argument unknown, mistyped or out of range; ``timings`` not a Timings. Each error
+    argument unknown, mistyped or out of range; ``timings`` not a RunContext. Each error
     says what was expected and what came ("expected X, got Y").
     """
     if not isinstance(name, str) or name not in SKILLS:
@@ -287,12 +287,12 @@ def run_skill(
             f"{name}: frame: expected a vlaskills.types.Frame (Frame(rgb=HxWx3 uint8 array)), "
             f"got {_kind(frame)}"
         )
-    if timings is not None and not isinstance(timings, Timings):
+    if timings is not None and not isinstance(timings, RunContext):
         raise InputError(
-            f"{name}: timings: expected a vlaskills.timing.Timings or None, got {_kind(timings)}"
+            f"{name}: timings: expected a vlaskills.timing.RunContext or None, got {_kind(timings)}"
         )
     spec = SKILLS[name]
-    return spec.run(perception, frame, parse_args(spec, args), timings or Timings())
+    return spec.run(perception, frame, parse_args(spec, args), timings or RunContext())
 
 
 _JSON_TYPES = {str: "string", float: "number", int: "integer", bool: "boolean"}

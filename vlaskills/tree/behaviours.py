@@ -47,7 +47,7 @@ from ..skills.ground_query import ground_query
 from ..skills.localize_pose import Localization, base_transform, localize_pose
 from ..skills.propose_grasp import propose_grasp
 from ..skills.verify_object import object_description, verify_object
-from ..timing import Timings
+from ..timing import RunContext
 from ..types import Frame
 
 __all__ = [
@@ -113,20 +113,20 @@ class SkillBehaviour(py_trees.behaviour.Behaviour):
         inputs = {key: getattr(self.board, key) for key in self.reads}
         for key in self.optional_reads:
             inputs[key] = self.board.get(key) if self.board.exists(key) else None
-        self._future = _POOL.submit(self._run, self.perception, inputs, Timings(self._cancel))
+        self._future = _POOL.submit(self._run, self.perception, inputs, RunContext(self._cancel))
         if self._wake is not None:
             wake = self._wake
             self._future.add_done_callback(lambda _: wake.set())
         self.feedback_message = "running"
 
-    def _run(self, perception: Perception, inputs: dict[str, Any], timings: Timings) -> Any:
+    def _run(self, perception: Perception, inputs: dict[str, Any], timings: RunContext) -> Any:
         try:
             return self.work(perception, inputs, timings)
         except VlaskillsError as exc:  # cancellation, missing models, bad input
             return exc.to_failure()
 
     def work(
-        self, perception: Perception, inputs: dict[str, Any], timings: Timings
+        self, perception: Perception, inputs: dict[str, Any], timings: RunContext
     ) -> dict[str, Any] | SkillFailure:
         raise NotImplementedError
 
@@ -185,7 +185,7 @@ class FindObject(SkillBehaviour):
         return find_object
 
     def work(
-        self, perception: Perception, inputs: dict[str, Any], timings: Timings
+        self, perception: Perception, inputs: dict[str, Any], timings: RunContext
     ) -> dict[str, Any] | SkillFailure:
         query = self.query or inputs["query"] or ""
         result = self.skill()(perception, inputs["frame"], query, timings=timings)
@@ -230,7 +230,7 @@ class VerifyObject(SkillBehaviour):
         perception.text_matcher.load()
 
     def work(
-        self, perception: Perception, inputs: dict[str, Any], timings: Timings
+        self, perception: Perception, inputs: dict[str, Any], timings: RunContext
     ) -> dict[str, Any] | SkillFailure:
         description = self.description or object_description(
             inputs["query"] or inputs["target"].query
@@ -254,7 +254,7 @@ class LocalizePose(SkillBehaviour):
         pass  # pure geometry
 
     def work(
-        self, perception: Perception, inputs: dict[str, Any], timings: Timings
+        self, perception: Perception, inputs: dict[str, Any], timings: RunContext
     ) -> dict[str, Any] | SkillFailure:
         frame: Frame = inputs["frame"]
         if frame.depth is None:
@@ -288,7 +288,7 @@ class ProposeGrasp(SkillBehaviour):
         pass
 
     def work(
-        self, perception: Perception, inputs: dict[str, Any], timings: Timings
+        self, perception: Perception, inputs: dict[str, Any], timings: RunContext
     ) -> dict[str, Any] | SkillFailure:
         located: Localization = inputs["localization"]
         config = perception.config.grasp

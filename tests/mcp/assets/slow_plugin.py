@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from vlaskills import Detections, hookimpl
-from vlaskills.timing import Timings
+from vlaskills.timing import RunContext
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,7 @@ class SlowDetector:
         pass
 
     def detect(self, rgb, *, prompts=None, timings=None):
-        timings = timings or Timings()
+        timings = timings or RunContext()
         steps = 0
         try:
             for _ in range(int(self.params.seconds / self.params.step)):

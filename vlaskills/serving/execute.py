@@ -1,0 +1,50 @@
+"""Running one skill: the skill table, a run context, every error as a failure."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+from typing import Any
+
+from ..failures import BackendError, FailureCode, SkillFailure, VlaskillsError
+from ..runtime import Perception
+from ..skills.registry import Outcome, run_skill
+from ..timing import RunContext
+from ..types import Frame
+
+__all__ = ["execute", "failure_of"]
+
+log = logging.getLogger("vlaskills.serving")
+
+
+def failure_of(exc: BaseException, skill: str = "") -> SkillFailure:
+    """The structured failure for an exception (the same at every face).
+
+    A VlaskillsError carries its own code (INVALID_INPUT, BACKEND_UNAVAILABLE,
+    CANCELLED, ...); anything else is a bug: logged with its traceback and
+    reported as BACKEND_ERROR, never a traceback in front of the user.
+    """
+    if isinstance(exc, VlaskillsError):
+        return exc.to_failure()
+    log.error("internal error in %s", skill or "a skill", exc_info=exc)
+    return BackendError(
+        f"internal error: {type(exc).__name__}: {exc}",
+        hints=("rerun with -vv (or read the server's log) for the traceback, and report it",),
+    ).to_failure()
+
+
+def execute(
+    skill: str,
+    perception: Perception,
+    frame: Frame,
+    args: Mapping[str, Any],
+    context: RunContext | None = None,
+) -> Outcome:
+    """Run ``skill``; a miss, misuse, a backend fault or a cancel comes back as a failure."""
+    try:
+        return run_skill(skill, perception, frame, args, context or RunContext())
+    except Exception as exc:  # noqa: BLE001 - the boundary: every error becomes data
+        failure = failure_of(exc, skill)
+        if failure.code not in (FailureCode.CANCELLED, FailureCode.INVALID_INPUT):
+            log.warning("%s failed: %s", skill, failure.message)
+        return failure
