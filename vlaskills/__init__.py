@@ -5,6 +5,7 @@ and say precisely why when that is not possible. Backends are pluggy plugins
 by role (see :mod:`vlaskills.hookspecs`); skills are plain functions.
 """
 
+from ._version import __version__
 from .backends import Detector, Role, Segmenter, TextMatcher, Verifier
 from .config import Config, load_config
 from .failures import (
@@ -19,8 +20,6 @@ from .failures import (
 from .hookspecs import hookimpl
 from .runtime import Perception
 from .types import CameraIntrinsics, Detections, Frame, Pose6D, TextMatch
-
-__version__ = "0.1.0"
 
 __all__ = [
     "BackendError",

@@ -1,8 +1,8 @@
 """Typed configuration, loaded from ``config/*.yaml`` plus ``--set key=value`` overrides.
 
 One mechanism builds every section and every backend's parameters: a frozen
-dataclass is filled from a mapping by :func:`build`, which rejects unknown
-keys and wrongly typed values with an error that names the dotted key.
+dataclass is filled from a mapping by :func:`~vlaskills.schema.build`, which rejects
+unknown keys and wrongly typed values with an error that names the dotted key.
 
 Each section field declares its valid range once, in its metadata
 (:func:`ranged`, :func:`one_of`); the section's ``__post_init__`` enforces it,
@@ -17,16 +17,25 @@ import dataclasses
 import functools
 import math
 import os
-import types
-import typing
-from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import yaml
 
 from .failures import ConfigError
+from .schema import (
+    Checked,
+    FieldValueError,
+    RoleConfig,
+    build,
+    check_fields,
+    field_rule,
+    one_of,
+    ranged,
+    short,
+)
 
 __all__ = [
     "Config",
@@ -46,143 +55,9 @@ __all__ = [
     "override_config",
 ]
 
-T = TypeVar("T")
-
-
-class FieldValueError(ValueError):
-    """A section field's value is outside its declared range; ``build`` names the dotted key."""
-
-    def __init__(self, name: str, reason: str) -> None:
-        super().__init__(f"{name}: {reason}")
-        self.name = name
-        self.reason = reason
-
 
 @dataclass(frozen=True)
-class Bounds:
-    """A number's valid range; always finite (NaN and infinities are refused)."""
-
-    lo: float | None = None
-    hi: float | None = None
-    lo_open: bool = False  # lo itself is outside the range
-    hi_open: bool = False
-
-    def holds(self, value: float) -> bool:
-        if not math.isfinite(value):
-            return False
-        if self.lo is not None and (value <= self.lo if self.lo_open else value < self.lo):
-            return False
-        return self.hi is None or (value < self.hi if self.hi_open else value <= self.hi)
-
-    def describe(self, integer: bool) -> str:
-        kind = "an integer" if integer else "a number"
-        if self.lo is not None and self.hi is not None:
-            left, right = "(" if self.lo_open else "[", ")" if self.hi_open else "]"
-            return f"{kind} in {left}{_num(self.lo)}, {_num(self.hi)}{right}"
-        if self.lo is not None:
-            return f"{kind} {'>' if self.lo_open else '>='} {_num(self.lo)}"
-        if self.hi is not None:
-            return f"{kind} {'<' if self.hi_open else '<='} {_num(self.hi)}"
-        return f"a finite {kind[2:] if integer else 'number'}"
-
-
-def _num(value: float) -> str:
-    return str(int(value)) if float(value).is_integer() else f"{value:g}"
-
-
-def ranged(
-    default: float,
-    lo: float | None = None,
-    hi: float | None = None,
-    *,
-    lo_open: bool = False,
-    hi_open: bool = False,
-) -> Any:
-    """A numeric section field with its valid range (finite, within lo..hi)."""
-    return field(default=default, metadata={"range": Bounds(lo, hi, lo_open, hi_open)})
-
-
-def one_of(default: str, names: Callable[[], Iterable[str]]) -> Any:
-    """A string section field whose value must be ``default`` or one of ``names()``.
-
-    ``names`` is looked up only for another value (the default needs no lookup, so
-    the defaults can be built while the modules ``names`` reads are still importing).
-    """
-    return field(default=default, metadata={"choices": names})
-
-
-def field_rule(cls: type, name: str) -> str:
-    """What field ``name`` of section ``cls`` accepts, in words ("" when it declares nothing)."""
-    f = {f.name: f for f in dataclasses.fields(cls)}[name]
-    if "range" in f.metadata:
-        integer = typing.get_type_hints(cls)[name] is int
-        return str(f.metadata["range"].describe(integer))
-    if "choices" in f.metadata:
-        return "one of: " + ", ".join(f.metadata["choices"]())
-    return ""
-
-
-def _check_fields(section: Any) -> None:
-    """Enforce every field's declared range or choices (called by each section's __post_init__)."""
-    for f in dataclasses.fields(section):
-        value = getattr(section, f.name)
-        if "range" in f.metadata:
-            bounds: Bounds = f.metadata["range"]
-            integer = isinstance(f.default, int) and not isinstance(f.default, bool)
-            ok = (
-                isinstance(value, (int, float))
-                and not isinstance(value, bool)
-                and (isinstance(value, int) or not integer)
-                and bounds.holds(float(value))
-            )
-            if not ok:
-                raise FieldValueError(f.name, f"expected {bounds.describe(integer)}, got {value!r}")
-        if "choices" in f.metadata and value != f.default:
-            names = tuple(f.metadata["choices"]())
-            if value not in names:
-                raise FieldValueError(
-                    f.name, f"expected one of: {', '.join(names)}; got {_short(value)}"
-                )
-
-
-def _short(value: Any, limit: int = 60) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
-
-
-class _Checked:
-    """Mixin: a section dataclass that enforces its fields' declared ranges on construction."""
-
-    def __post_init__(self) -> None:
-        _check_fields(self)
-
-
-@dataclass(frozen=True)
-class RoleConfig:
-    """Which registered backend plays a role, and parameters per backend name.
-
-    In YAML every key beside ``backend`` names a backend of the role and holds
-    its parameters, so switching backends (``--set segmenter.backend=grabcut``)
-    never trips over another backend's settings::
-
-        segmenter:
-          backend: u2netp
-          u2netp: {threshold: 0.5}
-          grabcut: {iterations: 3}
-
-    The registry validates each section against its backend's params dataclass.
-    """
-
-    backend: str
-    params: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
-
-    @property
-    def selected_params(self) -> Mapping[str, Any]:
-        return self.params.get(self.backend, {})
-
-
-@dataclass(frozen=True)
-class DetectionConfig(_Checked):
+class DetectionConfig(Checked):
     """Thresholds applied by the core to every detector's candidates."""
 
     score_threshold: float = ranged(0.3, 0.0, 1.0)  # calibrated; below it: not found
@@ -224,7 +99,7 @@ def _segmenter_names() -> tuple[str, ...]:
 
 
 @dataclass(frozen=True)
-class SegmentationConfig(_Checked):
+class SegmentationConfig(Checked):
     """When to distrust a mask and fall back to another segmenter (the plain box by default)."""
 
     min_mask_fraction: float = ranged(0.05, 0.0, 1.0)  # of the box area
@@ -232,7 +107,7 @@ class SegmentationConfig(_Checked):
 
 
 @dataclass(frozen=True)
-class PoseConfig(_Checked):
+class PoseConfig(Checked):
     """Depth filtering and fitting parameters for 6D pose from mask + depth."""
 
     min_depth: float = ranged(0.1, 0.0, 1000.0)  # metres; closer readings are sensor artefacts
@@ -245,7 +120,7 @@ class PoseConfig(_Checked):
     max_points: int = ranged(20000, 1, 10_000_000)
 
     def __post_init__(self) -> None:
-        _check_fields(self)
+        check_fields(self)
         if not self.min_depth < self.max_depth:
             raise FieldValueError(
                 "max_depth",
@@ -254,7 +129,7 @@ class PoseConfig(_Checked):
 
 
 @dataclass(frozen=True)
-class VerificationConfig(_Checked):
+class VerificationConfig(Checked):
     """Contrastive verification: the description must beat every alternative by a margin."""
 
     # probability of the description minus the best alternative's
@@ -262,7 +137,7 @@ class VerificationConfig(_Checked):
 
 
 @dataclass(frozen=True)
-class GroundingConfig(_Checked):
+class GroundingConfig(Checked):
     """Choosing one object when the query says "the" and several remain."""
 
     # AMBIGUOUS when the runner-up scores within this of the best
@@ -293,18 +168,18 @@ class FramesConfig:
         t, q = self.camera_translation, self.camera_rotation
         if len(t) != 3 or not all(_finite(v) for v in t):
             raise FieldValueError(
-                "camera_translation", f"expected [x, y, z], 3 finite metres, got {_short(t)}"
+                "camera_translation", f"expected [x, y, z], 3 finite metres, got {short(t)}"
             )
         if len(q) != 4 or not all(_finite(v) for v in q):
             raise FieldValueError(
                 "camera_rotation",
-                f"expected a unit quaternion [qx, qy, qz, qw], 4 finite numbers, got {_short(q)}",
+                f"expected a unit quaternion [qx, qy, qz, qw], 4 finite numbers, got {short(q)}",
             )
         norm = math.sqrt(sum(float(v) ** 2 for v in q))
         if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
             raise FieldValueError(
                 "camera_rotation",
-                f"expected a unit quaternion [qx, qy, qz, qw] (length 1), got {_short(q)} "
+                f"expected a unit quaternion [qx, qy, qz, qw] (length 1), got {short(q)} "
                 f"of length {norm:.6g}",
             )
         object.__setattr__(self, "camera_rotation", tuple(float(v) / norm for v in q))
@@ -320,7 +195,7 @@ MAX_GRIPPER_METRES = 10.0
 
 
 @dataclass(frozen=True)
-class GraspConfig(_Checked):
+class GraspConfig(Checked):
     """A parallel-jaw gripper and how grasps are placed."""
 
     # metres between the fingers, fully open
@@ -337,7 +212,7 @@ class GraspConfig(_Checked):
     upright_tolerance_deg: float = ranged(30.0, 0.0, 90.0)
 
     def __post_init__(self) -> None:
-        _check_fields(self)
+        check_fields(self)
         if self.min_opening > self.max_opening:
             raise FieldValueError(
                 "min_opening",
@@ -419,12 +294,12 @@ def _apply_override(data: dict[str, Any], item: str) -> None:
     key = key.strip()
     if not sep or not key:
         raise ConfigError(
-            f"--set {_short(item)}: expected key=value, e.g. detection.score_threshold=0.4"
+            f"--set {short(item)}: expected key=value, e.g. detection.score_threshold=0.4"
         )
     try:
         value = yaml.safe_load(raw) if raw.strip() else ""
     except (yaml.YAMLError, ValueError) as exc:  # ValueError: an integer of > 4300 digits
-        raise ConfigError(f"--set {_short(key)}: cannot parse value {_short(raw)}") from exc
+        raise ConfigError(f"--set {short(key)}: cannot parse value {short(raw)}") from exc
     node = data
     parts = key.split(".")
     for part in parts[:-1]:
@@ -433,110 +308,3 @@ def _apply_override(data: dict[str, Any], item: str) -> None:
             raise ConfigError(f"--set {key}: '{part}' is not a section")
         node = child
     node[parts[-1]] = value
-
-
-def build(cls: type[T], data: Any, path: str, label: str = "config key") -> T:
-    """Fill dataclass ``cls`` from ``data``, checking keys and types.
-
-    ``path`` prefixes the dotted keys in errors; ``label`` names what a key is
-    ("config key", or "argument" for skill calls).
-    """
-    where = path or "config"
-    if data is None:
-        data = {}
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(data) - set(fields))
-    if unknown:
-        key = f"{path}.{unknown[0]}" if path else unknown[0]
-        raise ConfigError(f"unknown {label} '{key}'; expected one of: {', '.join(fields)}")
-    required = [
-        name
-        for name, f in fields.items()
-        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
-    ]
-    for name in required:
-        if name not in data:
-            raise ConfigError(f"missing {label} '{f'{path}.{name}' if path else name}'")
-    hints = typing.get_type_hints(cls)
-    values = {}
-    for name, value in data.items():
-        key = f"{path}.{name}" if path else name
-        values[name] = _coerce(hints[name], value, key, label)
-    try:
-        return cls(**values)
-    except TypeError as exc:  # a required field is missing
-        raise ConfigError(f"{where}: {exc}") from exc
-    except FieldValueError as exc:
-        key = f"{path}.{exc.name}" if path else exc.name
-        raise ConfigError(f"{label} '{key}': {exc.reason}") from exc
-    except ValueError as exc:
-        raise ConfigError(f"{where}: {exc}") from exc
-
-
-def _role_config(value: Any, key: str) -> RoleConfig:
-    if isinstance(value, str):  # shorthand: `segmenter: grabcut`
-        return RoleConfig(value)
-    if not isinstance(value, Mapping) or not isinstance(value.get("backend"), str):
-        raise ConfigError(f"config key '{key}.backend': expected a backend name")
-    params = {}
-    for name, section in value.items():
-        if name == "backend":
-            continue
-        if section is None:
-            section = {}
-        if not isinstance(section, Mapping):
-            raise ConfigError(
-                f"config key '{key}.{name}': expected the parameters of "
-                f"backend '{name}' as a mapping, got {section!r}"
-            )
-        params[name] = dict(section)
-    return RoleConfig(value["backend"], params)
-
-
-def _coerce(kind: Any, value: Any, key: str, label: str = "config key") -> Any:
-    origin = typing.get_origin(kind)
-    args = typing.get_args(kind)
-    if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        errors = []
-        for option in (a for a in args if a is not type(None)):
-            try:
-                return _coerce(option, value, key, label)
-            except ConfigError as exc:
-                errors.append(str(exc))
-        raise ConfigError(errors[0])
-    if kind is RoleConfig:
-        return _role_config(value, key)
-    if dataclasses.is_dataclass(kind):
-        return build(kind, value, key, label)  # type: ignore[arg-type]
-    if kind is typing.Any:
-        return value
-    if origin in (Mapping, dict) or kind is dict:
-        if not isinstance(value, Mapping):
-            raise ConfigError(f"{label} '{key}': expected a mapping, got {value!r}")
-        return dict(value)
-    if origin is tuple:
-        if isinstance(value, str) or not isinstance(value, (list, tuple)):
-            value = [value]
-        item = args[0] if args else typing.Any
-        return tuple(_coerce(item, v, f"{key}[{i}]", label) for i, v in enumerate(value))
-    if kind is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{label} '{key}': expected true or false, got {value!r}")
-        return value
-    if kind is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{label} '{key}': expected a number, got {value!r}")
-        return float(value)
-    if kind is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{label} '{key}': expected an integer, got {value!r}")
-        return value
-    if kind is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{label} '{key}': expected a string, got {value!r}")
-        return value
-    raise ConfigError(f"{label} '{key}': unsupported type {kind!r}")  # pragma: no cover

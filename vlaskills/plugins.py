@@ -25,9 +25,9 @@ import pluggy
 
 from . import hookspecs
 from .backends import Detector, Role, Segmenter, TextMatcher, Verifier
-from .config import RoleConfig, build
 from .failures import BackendError, ConfigError
 from .models import ModelStore
+from .schema import RoleConfig, build
 
 __all__ = ["DEFAULT_PLUGINS", "ENTRY_POINT_GROUP", "BackendInfo", "Registry"]
 
@@ -244,6 +244,6 @@ def _own_version() -> str:
     try:
         return metadata.version("vlaskills")
     except metadata.PackageNotFoundError:  # running from a source tree
-        from . import __version__
+        from ._version import __version__
 
         return __version__
