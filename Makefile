@@ -28,7 +28,12 @@ $(INTERFACES): $(INSTALLED) scripts/build_interfaces.sh $(shell find interfaces 
 	scripts/build_interfaces.sh $(VENV)
 	touch $@
 
-$(MODELS): $(INSTALLED) vlaskills/models.py vlaskills/perception/label_overrides.py \
+# the catalogue: the store, the shared extraction steps and each built-in plugin's ModelSpec
+# (pinned sources and hashes); the WordNet table's digest follows the reader and the rules
+MODEL_CATALOGUE := vlaskills/models.py vlaskills/model_sources.py \
+	$(addprefix vlaskills/perception_plugins/,mobilenet_ssd.py coco_detectors.py u2netp.py \
+		text_matcher.py clip_onnx.py yolo_onnx.py)
+$(MODELS): $(INSTALLED) $(MODEL_CATALOGUE) vlaskills/perception/label_overrides.py \
 		vlaskills/perception/lexicon.py vlaskills/perception/wordnet.py vlaskills/convert/tfjs_onnx.py
 	$(VLASKILLS) models pull
 	touch $@

@@ -21,8 +21,6 @@ import ast
 from collections.abc import Iterator
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "vlaskills"
 
@@ -191,11 +189,6 @@ def test_resolution_of_relative_and_submodule_imports():
     assert [type(n).__name__ for n in _import_nodes(guarded)] == ["ImportFrom"]
 
 
-# mcp/bag.py reads bag images with ros/conversions.py's decoders; the frame-source work
-# in the same release moves them to vlaskills.sources (expected to pass once it lands)
-@pytest.mark.xfail(
-    reason="mcp/bag imports ros.conversions until the frame sources move", strict=False
-)
 def test_mcp_and_ros_faces_do_not_import_each_other():
     assert _violations(("mcp",), ("ros",)) == []
     assert _violations(("ros",), ("mcp",)) == []
@@ -211,13 +204,6 @@ def test_plugins_do_not_import_the_faces():
     assert _violations(("perception_plugins",), faces) == []
 
 
-# skills find_object ⇄ ground_query ⇄ verify_object, mcp/bag ⇄ mcp/sources and io ⇄
-# sources/files are being taken apart by the engineers who own those modules; this check
-# is expected to pass once their work lands (the message lists every cycle left)
-@pytest.mark.xfail(
-    reason="cycles in skills/ and mcp/ sources are being removed in the same release",
-    strict=False,
-)
 def test_no_import_cycles():
     cycles = [f"{_cycle_path(c)}  (all of: {', '.join(c)})" for c in _cycles()]
     assert cycles == [], "import cycles:\n" + "\n".join(cycles)

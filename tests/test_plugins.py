@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -17,7 +18,8 @@ from vlaskills.backends import Role
 from vlaskills.config import RoleConfig
 from vlaskills.failures import BackendError
 from vlaskills.models import ModelStore
-from vlaskills.plugins import DEFAULT_PLUGINS, Registry
+from vlaskills.plugins import DEFAULT_PLUGINS, Registry, model_catalogue
+from vlaskills.runtime import Perception
 
 ROOT = Path(__file__).resolve().parent.parent
 PLUGINS = Path(__file__).parent / "assets" / "plugins"
@@ -138,6 +140,60 @@ def test_duplicate_names_are_refused_naming_both_providers():
     assert "already registered by vlaskills" in registry.problems[0].error
 
 
+def test_the_builtin_plugins_register_the_model_catalogue():
+    registry = Registry.discover(entry_points=False)
+    assert {"ssd_mobilenetv2_oidv4", "u2netp", "all_minilm_l6_v2", "wordnet_lexicon"} <= set(
+        registry.models
+    )
+    assert set(registry.model_providers.values()) == {"vlaskills"}
+    # every model a built-in backend names is in the catalogue
+    named = {m for info in registry.backends.values() for m in info.models}
+    assert named <= set(registry.models)
+    assert Perception(registry=registry).models.specs == registry.models
+
+
+def test_an_in_process_plugin_brings_its_model_and_duplicates_are_refused():
+    spec = dataclasses.replace(model_catalogue()["u2netp"], name="tiny_u2netp")
+
+    class Bringer:
+        @hookimpl
+        def register_models(self, register):
+            register(spec)
+
+    class Copycat:
+        @hookimpl
+        def register_models(self, register):
+            register(dataclasses.replace(spec, name="u2netp"))
+
+    class Careless:
+        @hookimpl
+        def register_models(self, register):
+            register({"name": "a dict"})
+
+    registry = Registry.discover(entry_points=False, extra=[Bringer(), Copycat(), Careless()])
+    assert registry.models["tiny_u2netp"] is spec
+    assert registry.model_providers["tiny_u2netp"] == "(in-process)"
+    assert registry.model_providers["u2netp"] == "vlaskills"
+    errors = [p.error for p in registry.problems]
+    assert "register_models: model 'u2netp' is already registered by vlaskills" in errors[0]
+    assert "expected a ModelSpec, got {'name': 'a dict'}" in errors[1]
+
+
+def test_models_list_shows_a_third_party_plugins_model(site: Path):
+    proc = vlaskills("models", "list", "--json", pythonpath=site)
+    rows = {r["name"]: r for r in json.loads(proc.stdout)["result"]["models"]}
+    acme = rows["acme_red_lut"]
+    assert (acme["status"], acme["source"]) == ("missing", "pypi:acme-red-lut==1.2.3")
+    assert {"ssd_mobilenetv2_oidv4", "u2netp"} <= set(rows)  # beside the built-ins
+    text = vlaskills("models", "list", pythonpath=site).stdout
+    assert "acme_red_lut" in text and "ACME red-pixel lookup table" in text
+    # blocked, the plugin brings no model either
+    blocked = vlaskills(
+        "models", "list", "--json", pythonpath=site, VLASKILLS_DISABLE_PLUGINS="acme,acme_broken"
+    )
+    assert "acme_red_lut" not in {r["name"] for r in json.loads(blocked.stdout)["result"]["models"]}
+
+
 def test_a_backend_that_breaks_its_protocol_is_refused():
     class Hollow:
         @hookimpl
@@ -152,7 +208,7 @@ def test_a_backend_that_breaks_its_protocol_is_refused():
 def test_every_hook_is_documented_for_plugin_authors():
     guide = (ROOT / "docs" / "plugins.md").read_text()
     hooks = [name for name in dir(hookspecs) if name.startswith("register_")]
-    assert len(hooks) == 4
+    assert len(hooks) == 5
     for hook in hooks:
         assert re.search(rf"\b{hook}\b", guide), f"{hook} is missing from docs/plugins.md"
     for module in DEFAULT_PLUGINS:

@@ -2,7 +2,8 @@
 
 Built-in backends are plugins too (``DEFAULT_PLUGINS``), so first- and
 third-party backends travel the same road: each plugin module implements
-``register_<role>s(register)`` hooks (see :mod:`vlaskills.hookspecs`) and the
+``register_<role>s(register)`` hooks (see :mod:`vlaskills.hookspecs`), and
+``register_models(register)`` for the model files its backends need; the
 registry records who provided what. Third-party packages are found through the
 ``vlaskills`` entry-point group. A plugin that fails to import or register is
 reported by ``vlaskills plugins`` and skipped; it never takes the tool down.
@@ -10,6 +11,7 @@ reported by ``vlaskills plugins`` and skipped; it never takes the tool down.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import inspect
 import logging
@@ -19,17 +21,20 @@ from dataclasses import dataclass, field
 from functools import partial
 from importlib import metadata
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pluggy
 
 from . import hookspecs
 from .backends import Detector, Role, Segmenter, TextMatcher, Verifier
 from .failures import BackendError, ConfigError
-from .models import ModelStore
+from .model_sources import ModelSpec
 from .schema import RoleConfig, build
 
-__all__ = ["DEFAULT_PLUGINS", "ENTRY_POINT_GROUP", "BackendInfo", "Registry"]
+if TYPE_CHECKING:
+    from .models import ModelStore
+
+__all__ = ["DEFAULT_PLUGINS", "ENTRY_POINT_GROUP", "BackendInfo", "Registry", "model_catalogue"]
 
 log = logging.getLogger(__name__)
 
@@ -89,6 +94,8 @@ class Registry:
 
     backends: dict[tuple[Role, str], BackendInfo] = field(default_factory=dict)
     problems: list[PluginProblem] = field(default_factory=list)
+    models: dict[str, ModelSpec] = field(default_factory=dict)  # the model catalogue
+    model_providers: dict[str, str] = field(default_factory=dict)  # model name → package
 
     @classmethod
     def discover(
@@ -132,17 +139,35 @@ class Registry:
             log.warning("plugin %s failed to load: %s", name, exc)
             return
         trace = bool(os.environ.get("VLASKILLS_TRACE_PLUGINS"))
-        for role, hook_name in _HOOKS.items():
+        hooks: list[tuple[str, Callable[..., None]]] = [
+            ("register_models", self._model_registrar(origin))
+        ]
+        hooks += [(hook, self._registrar(role, origin)) for role, hook in _HOOKS.items()]
+        for hook_name, registrar in hooks:
             for impl in getattr(manager.hook, hook_name).get_hookimpls():
                 if impl.plugin is not plugin:
                     continue
                 if trace:
                     log.warning("plugin %s: calling %s", name, hook_name)
                 try:
-                    impl.function(register=self._registrar(role, origin))
+                    impl.function(register=registrar)
                 except Exception as exc:
                     self.problems.append(PluginProblem(name, f"{hook_name}: {exc}"))
                     log.warning("plugin %s failed in %s: %s", name, hook_name, exc)
+
+    def _model_registrar(self, origin: tuple[str, str]) -> Callable[[ModelSpec], None]:
+        def register(spec: ModelSpec) -> None:
+            if not isinstance(spec, ModelSpec):
+                raise TypeError(f"register_models: expected a ModelSpec, got {spec!r}")
+            if spec.name in self.models:
+                raise ValueError(
+                    f"model '{spec.name}' is already registered by "
+                    f"{self.model_providers[spec.name]}; {origin[0]} cannot register it again"
+                )
+            self.models[spec.name] = spec
+            self.model_providers[spec.name] = origin[0]
+
+        return register
 
     def _registrar(self, role: Role, origin: tuple[str, str]) -> Callable[..., None]:
         def register(
@@ -234,6 +259,17 @@ class Registry:
                 f"{_PROTOCOLS[role].__name__} protocol"
             )
         return backend
+
+
+@functools.lru_cache(maxsize=4)
+def _catalogue(blocked: str) -> dict[str, ModelSpec]:
+    return Registry.discover().models
+
+
+def model_catalogue() -> dict[str, ModelSpec]:
+    """Every model the installed plugins register (built-in and entry points), by name;
+    plugins blocked by ``VLASKILLS_DISABLE_PLUGINS`` bring none."""
+    return dict(_catalogue(os.environ.get("VLASKILLS_DISABLE_PLUGINS", "")))
 
 
 def _identity(plugin: object) -> object:

@@ -30,7 +30,9 @@ class Perception:
     ) -> None:
         self.config = config or Config()
         self.registry = registry or Registry.discover()
-        self.models = models or ModelStore(default_cache_dir(self.config.model_cache))
+        self.models = models or ModelStore(
+            default_cache_dir(self.config.model_cache), self.registry.models or None
+        )
         self._backends: dict[Role, Any] = {}
         for role in Role:
             self.registry.params_for(role, self.config.role(role.value))

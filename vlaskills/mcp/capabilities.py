@@ -24,7 +24,6 @@ import numpy as np
 
 from ..backends import Role
 from ..failures import FailureCode, VlaskillsError
-from ..models import MODELS
 from ..runtime import Perception
 from .sources import FrameSource
 
@@ -98,7 +97,7 @@ def _models(perception: Perception) -> list[dict[str, Any]]:
             used.setdefault(model, f"{role.value}:{info.name}")
     rows = []
     for name, backend in used.items():
-        spec = MODELS.get(name)
+        spec = perception.models.specs.get(name)
         status = perception.models.status(name).value if spec else "unknown"
         rows.append(
             {

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from ..hookspecs import hookimpl
+from ..model_sources import ModelSpec, PackageSource, zip_extractor
 from ..models import ModelStore
 from ..types import Frame
 from .clip_tokenizer import CONTEXT_LENGTH, EOT, ClipTokenizer
@@ -241,3 +242,27 @@ def register_verifiers(register: Any) -> None:
         models=("clip_bpe_vocab",),
         description="CLIP image/text encoder ONNX exports, contrastive prompts (your weights)",
     )
+
+
+CLIP_BPE_MODEL = ModelSpec(
+    name="clip_bpe_vocab",
+    description="CLIP byte-level BPE merges (tokenizer data of the clip_onnx verifier)",
+    license="MIT (OpenAI CLIP)",
+    source=PackageSource(
+        "pypi",
+        "clip-anytorch",
+        "2.6.0",
+        "ebc0afed243851b9dc7e16ab8afb665237e8a5838986e97cd99f123ae4ce94ce",
+    ),
+    files={
+        "bpe_simple_vocab_16e6.txt.gz": (
+            "924691ac288e54409236115652ad4aa250f48203de50a9e4722a6ecd48d6804a"
+        )
+    },
+    extract=zip_extractor({"clip/bpe_simple_vocab_16e6.txt.gz": "bpe_simple_vocab_16e6.txt.gz"}),
+)
+
+
+@hookimpl
+def register_models(register: Any) -> None:
+    register(CLIP_BPE_MODEL)

@@ -14,6 +14,8 @@ Two models behind one backend:
 
 from __future__ import annotations
 
+import re
+import tarfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,6 +24,7 @@ import numpy as np
 
 from ..failures import BackendError, ModelMissingError
 from ..hookspecs import hookimpl
+from ..model_sources import ModelSpec, PackageSource, convert_tflite, tar_member
 from ..models import ModelStore
 from ..perception.boxes import clip_boxes
 from ..perception.ssd_anchors import BoxCoder, SsdAnchorOptions, decode_boxes, ssd_anchors
@@ -216,3 +219,58 @@ def register_detectors(register: Any) -> None:
         models=("ssd_mobilenetv2_oidv4",),
         description="SSD MobileNetV2, 24 Open Images classes, CPU (Apache-2.0; or Caffe VOC)",
     )
+
+
+# --- the model: sliced out of MediaPipe Objectron's npm package, converted to ONNX ------
+
+
+def _extract_objectron_ssd(archive: Path, dest: Path) -> None:
+    """Slice the SSD model and label map out of MediaPipe's packed asset blob, then convert.
+
+    The loader script lists each packed file's byte range; reading the ranges
+    from it (rather than hard-coding them) keeps the slicing honest.
+    """
+    with tarfile.open(archive) as tar:
+        loader = tar_member(tar, "package/objectron_solution_packed_assets_loader.js").decode()
+        blob = tar_member(tar, "package/objectron_solution_packed_assets.data")
+    ranges = {
+        Path(m.group(1)).name: (int(m.group(2)), int(m.group(3)))
+        for m in re.finditer(
+            r'"filename":\s*"([^"]+)",\s*"start":\s*(\d+),\s*"end":\s*(\d+)', loader
+        )
+    }
+    for wanted, target in (
+        ("object_detection_ssd_mobilenetv2_oidv4_fp16.tflite", "ssd_mobilenetv2_oidv4_fp16.tflite"),
+        ("object_detection_oidv4_labelmap.txt", "labelmap.txt"),
+    ):
+        if wanted not in ranges:
+            raise BackendError(f"{archive.name}: packed assets do not list {wanted}")
+        start, end = ranges[wanted]
+        (dest / target).write_bytes(blob[start:end])
+    convert_tflite(dest / "ssd_mobilenetv2_oidv4_fp16.tflite", dest / "ssd_mobilenetv2_oidv4.onnx")
+
+
+SSD_MODEL = ModelSpec(
+    name="ssd_mobilenetv2_oidv4",
+    description="SSD MobileNetV2 detector, 24 Open Images classes (MediaPipe Objectron)",
+    license="Apache-2.0",
+    source=PackageSource(
+        "npm",
+        "@mediapipe/objectron",
+        "0.4.1675468480",
+        "fc3e37b326b05e8f596099c90b3e0931b05a56cd3160b9ac450b621794bac94c",
+    ),
+    files={
+        "ssd_mobilenetv2_oidv4_fp16.tflite": (
+            "d0a5255bf8c4f5a0bc4240741a76c41d5e939f7655078f945f50ab53a9375da6"
+        ),
+        "labelmap.txt": "c148336a65f673013609a923fdcbdeec0f49df935045029c3746a3828a0e80e0",
+        "ssd_mobilenetv2_oidv4.onnx": None,
+    },
+    extract=_extract_objectron_ssd,
+)
+
+
+@hookimpl
+def register_models(register: Any) -> None:
+    register(SSD_MODEL)

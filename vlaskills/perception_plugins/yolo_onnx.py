@@ -33,6 +33,7 @@ import numpy as np
 
 from ..failures import BackendError, ModelMissingError
 from ..hookspecs import hookimpl
+from ..model_sources import ModelSpec, PackageSource, zip_extractor
 from ..models import ModelStore
 from ..perception.boxes import clip_boxes
 from ..types import Detections
@@ -349,3 +350,25 @@ def register_detectors(register: Any) -> None:
         params=YoloOnnxParams,
         description="ultralytics YOLO ONNX export (v5, v8/v11, end-to-end); your own weights",
     )
+
+
+# an ultralytics export the tests decode (AGPL weights: a fixture, never a default)
+NUDENET_FIXTURE = ModelSpec(
+    name="yolov8n_nudenet_320",
+    description="YOLOv8n ultralytics ONNX export, 18 classes (nudenet): a decode fixture",
+    license="AGPL-3.0 (nudenet package and Ultralytics weights): test fixture only",
+    source=PackageSource(
+        "pypi",
+        "nudenet",
+        "3.4.2",
+        "5937dbd84e5d8e5de038f08ffea5a1bb50a08475776bf2b4795914ce0eaf0331",
+    ),
+    files={"320n.onnx": "c15d8273adad2d0a92f014cc69ab2d6c311a06777a55545f2c4eb46f51911f0f"},
+    extract=zip_extractor({"nudenet/320n.onnx": "320n.onnx"}),
+    fixture=True,
+)
+
+
+@hookimpl
+def register_models(register: Any) -> None:
+    register(NUDENET_FIXTURE)

@@ -9,6 +9,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from vlaskills import Detections, hookimpl
+from vlaskills.model_sources import ModelSpec, PackageSource, zip_extractor
+
+# the plugin's own model entry: `vlaskills models list|pull` sees it beside the built-ins
+# (a colour lookup table the detector could load; pinned like any model, never pulled here)
+RED_LUT = ModelSpec(
+    name="acme_red_lut",
+    description="ACME red-pixel lookup table (acme_vision plugin)",
+    license="MIT",
+    source=PackageSource("pypi", "acme-red-lut", "1.2.3", "0" * 64),
+    files={"red_lut.npy": "1" * 64},
+    extract=zip_extractor({"acme_red_lut/red_lut.npy": "red_lut.npy"}),
+)
 
 
 @dataclass(frozen=True)
@@ -38,7 +50,16 @@ class RedBlobDetector:
 
 
 @hookimpl
+def register_models(register):
+    register(RED_LUT)
+
+
+@hookimpl
 def register_detectors(register):
     register(
-        "red_blob", RedBlobDetector, params=RedBlobParams, description="red pixels' bounding box"
+        "red_blob",
+        RedBlobDetector,
+        params=RedBlobParams,
+        models=("acme_red_lut",),
+        description="red pixels' bounding box",
     )
