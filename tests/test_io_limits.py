@@ -1,4 +1,5 @@
-"""vlaskills.io refuses what it cannot use as INVALID_INPUT, before decoding or running anything.
+"""vlaskills.io (and the frame files read through it) refuse what they cannot use as
+INVALID_INPUT, before decoding or running anything.
 
 Real files: the coffee photo, a real PNG stream whose IHDR claims 100000x100000, a real
 .npz archive named .npy, real binary and deeply nested YAML.
@@ -20,10 +21,8 @@ from vlaskills.io import (
     check_intrinsics_values,
     check_output_file,
     check_text_file,
-    parse_intrinsics,
-    read_depth,
-    read_image,
 )
+from vlaskills.sources.files import parse_intrinsics, read_depth, read_image
 
 
 def _chunk(kind: bytes, data: bytes) -> bytes:

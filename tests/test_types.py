@@ -27,6 +27,33 @@ def test_frame_rejects_bad_shapes_with_expected_got(kwargs, message):
 def test_frame_accepts_valid_input():
     frame = Frame(rgb=RGB, depth=np.ones((4, 6), np.float32), intrinsics=K)
     assert (frame.width, frame.height) == (6, 4)
+    assert (frame.stamp_ns, frame.stamp, frame.source) == (0, 0.0, "")
+
+
+def test_frame_stamp_is_exact_nanoseconds_with_seconds_derived():
+    ns = 1_700_000_000_123_456_789  # a float holds this only to ~0.2 us
+    frame = Frame(rgb=RGB, stamp_ns=np.int64(ns), source="file:a.png")
+    assert type(frame.stamp_ns) is int and frame.stamp_ns == ns
+    assert frame.stamp == pytest.approx(ns * 1e-9) and frame.source == "file:a.png"
+    with pytest.raises(AttributeError):
+        frame.stamp = 1.0  # type: ignore[misc]  # read-only: derived from stamp_ns
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"stamp_ns": -1}, "stamp_ns: expected integer nanoseconds >= 0"),
+        ({"stamp_ns": 1.5}, "stamp_ns: expected integer nanoseconds >= 0"),
+        ({"stamp_ns": True}, "stamp_ns: expected integer nanoseconds >= 0"),
+        ({"source": None}, "source: expected a string"),
+        ({"source": b"file:a.png"}, "source: expected a string"),
+        ({"frame_id": 3}, "frame_id: expected a string"),
+    ],
+)
+def test_frame_rejects_bad_stamp_and_source(kwargs, message):
+    with pytest.raises(ValueError, match="expected") as info:
+        Frame(rgb=RGB, **kwargs)
+    assert message in str(info.value)
 
 
 def test_intrinsics_from_matrix_and_camera_info_agree():

@@ -42,7 +42,7 @@ from .timing import RunContext
 from .types import CameraIntrinsics, Detections, Frame, Pose6D, TextMatch
 
 if TYPE_CHECKING:  # resolved on first use by __getattr__ below
-    from .io import load_frame
+    from .sources.files import load_frame
     from .skills.find_object import find_object
     from .skills.ground_query import ground_query
     from .skills.localize_pose import Localization, localize_pose
@@ -53,7 +53,7 @@ if TYPE_CHECKING:  # resolved on first use by __getattr__ below
 
 # name → the module that defines it, imported on first access
 _LAZY = {
-    "load_frame": "vlaskills.io",
+    "load_frame": "vlaskills.sources.files",
     "find_object": "vlaskills.skills.find_object",
     "ground_query": "vlaskills.skills.ground_query",
     "localize_pose": "vlaskills.skills.localize_pose",

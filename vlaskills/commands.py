@@ -70,7 +70,7 @@ def run_skill_command(
 
 
 def find(args: argparse.Namespace) -> int:
-    from .io import load_frame
+    from .sources.files import load_frame
     from .skills.find_object import validate_query
 
     if failure := validate_query(args.query):  # before any model loads
@@ -80,7 +80,7 @@ def find(args: argparse.Namespace) -> int:
 
 
 def localize(args: argparse.Namespace) -> int:
-    from .io import load_frame
+    from .sources.files import load_frame
     from .skills.find_object import validate_query
 
     if failure := validate_query(args.query):
@@ -90,7 +90,7 @@ def localize(args: argparse.Namespace) -> int:
 
 
 def grasp(args: argparse.Namespace) -> int:
-    from .io import load_frame
+    from .sources.files import load_frame
     from .skills.find_object import validate_query
 
     if failure := validate_query(args.query):
@@ -101,7 +101,7 @@ def grasp(args: argparse.Namespace) -> int:
 
 
 def verify(args: argparse.Namespace) -> int:
-    from .io import load_frame
+    from .sources.files import load_frame
     from .skills.find_object import validate_query
 
     if failure := validate_query(args.query):
@@ -150,7 +150,7 @@ def tree(args: argparse.Namespace) -> int:
             print(f"{spec.name}: {spec.description}")
             print(py_trees.display.ascii_tree(root))
         return EXIT_OK
-    from .io import load_frame
+    from .sources.files import load_frame
     from .jsonio import tree_outcome_to_json
     from .tree import run_tree
 

@@ -52,7 +52,7 @@ def sample_photo(image: str | None = None) -> tuple[Frame, str]:
     import cv2
 
     if image is not None:
-        from .io import read_image
+        from .sources.files import read_image
 
         rgb, source = read_image(image), image
     else:

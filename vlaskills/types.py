@@ -119,15 +119,27 @@ class Frame:
 
     rgb: HxWx3 uint8 RGB. depth: HxW float32 metres, or None. intrinsics are
     required whenever depth is used for 3D; their size must match the image.
+    stamp_ns: the capture time, integer nanoseconds since the epoch (exact: a ROS
+    header stamp is sec + nanosec); 0 when unknown. source: which image this is,
+    ``"<origin>:<which>"`` — ``"file:<path as sent>"``, ``"<camera>:<index> (<file or
+    topic>)"`` for a replayed directory or bag, ``"ros:<n> (<topic>)"`` on the node
+    (see :mod:`vlaskills.sources`); "" when unknown.
     """
 
     rgb: np.ndarray
     depth: np.ndarray | None = None
     intrinsics: CameraIntrinsics | None = None
     frame_id: str = "camera_color_optical_frame"
-    stamp: float = 0.0
+    stamp_ns: int = 0
+    source: str = ""
 
     def __post_init__(self) -> None:
+        stamp_ns = self.stamp_ns
+        is_int = isinstance(stamp_ns, numbers.Integral) and not isinstance(stamp_ns, bool)
+        _expect(is_int and stamp_ns >= 0, "stamp_ns", "integer nanoseconds >= 0", _typed(stamp_ns))
+        object.__setattr__(self, "stamp_ns", int(stamp_ns))
+        _expect(isinstance(self.source, str), "source", "a string", _typed(self.source))
+        _expect(isinstance(self.frame_id, str), "frame_id", "a string", _typed(self.frame_id))
         rgb = self.rgb
         _expect(isinstance(rgb, np.ndarray), "rgb", "a numpy array", type(rgb).__name__)
         _expect(
@@ -159,6 +171,11 @@ class Frame:
                 f"an image size of {rgb.shape[1]}x{rgb.shape[0]}",
                 f"{k.width}x{k.height}",
             )
+
+    @property
+    def stamp(self) -> float:
+        """The capture time in float seconds since the epoch (``stamp_ns`` is exact)."""
+        return self.stamp_ns * 1e-9
 
     @property
     def height(self) -> int:

@@ -11,9 +11,9 @@ from jsonschema import Draft202012Validator
 from vlaskills.client import Reply
 from vlaskills.failures import FailureCode, InputError
 from vlaskills.mcp.service import SkillService, ToolCallError
-from vlaskills.mcp.sources import CapturedFrame
 from vlaskills.mcp.tools import ArgumentError, build_tools, check_arguments, token_estimate
 from vlaskills.skills.registry import SKILLS, args_schema
+from vlaskills.types import Frame
 
 TOKEN_BUDGET = 1500
 
@@ -113,7 +113,7 @@ class StaleCamera:
 
     name = "robot"
 
-    def latest(self) -> CapturedFrame:
+    def latest(self) -> Frame:
         raise InputError(
             "the newest frame is 3.2 s old", ("check the camera driver",), FailureCode.STALE_INPUT
         )

@@ -141,7 +141,7 @@ def test_one_embedding_per_frame_and_all_boxes_in_one_batch(files):
     assert (looped.decoder_runs, batched.decoder_runs) == (3, 1)  # fixed prompt axis: per box
     batched.segment(FRAME, boxes[:1])
     assert batched.encoder_runs == 1  # the same frame: embedding reused
-    batched.segment(Frame(rgb=FRAME.rgb, stamp=1.0), boxes[:1])
+    batched.segment(Frame(rgb=FRAME.rgb, stamp_ns=10**9), boxes[:1])
     assert batched.encoder_runs == 2  # a new frame (stamp) with the same pixels
     reused = np.full((480, 640, 3), 10, np.uint8)
     frame = Frame(rgb=reused)

@@ -170,7 +170,7 @@ def test_zero_focal_length_is_reported_and_refused(ros_client, bad):
 
 def broken(kind: str, cam: Any) -> tuple[Any, Any, str]:
     """A (publisher, message, expected report) for each kind of bad image."""
-    from vlaskills.ros.conversions import image_from_array
+    from vlaskills.sources.conversions import image_from_array
 
     if kind == "step":
         msg = copy.deepcopy(cam.color)

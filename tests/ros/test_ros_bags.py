@@ -26,7 +26,7 @@ def write_bag(path: Path, storage: str, frames: int = 2, with_images: bool = Tru
     """The Middlebury frame as a camera would record it: rgb8, 16UC1 mm, CameraInfo."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from vlaskills.ros.bags import typestore
+    from vlaskills.sources.bags import typestore
 
     store = typestore()
     frame = sample_frame()[0]
@@ -100,7 +100,8 @@ def write_bag(path: Path, storage: str, frames: int = 2, with_images: bool = Tru
                     depth=mm.astype(np.float32) * np.float32(0.001),
                     intrinsics=k,
                     frame_id=FRAME_ID,
-                    stamp=stamp * 1e-9,
+                    stamp_ns=stamp,
+                    source=f"bag:{i} (/cam/color/image_raw)",
                 )
             )
     return expected
@@ -121,13 +122,33 @@ def test_replay_equals_the_offline_result_on_every_frame(tmp_path, storage, offl
     results = list(replay(bag, offline, "localize_pose", args))
     assert [r.index for r in results] == [0, 1]
     for replayed, frame in zip(results, frames, strict=True):
-        assert replayed.camera.stamp_ns * 1e-9 == frame.stamp
+        assert (replayed.frame.stamp_ns, replayed.frame.source) == (frame.stamp_ns, frame.source)
         expected = envelope("localize_pose", run_skill("localize_pose", offline, frame, args))
         got = envelope("localize_pose", replayed.outcome)
         assert got["ok"] and got == expected
         assert got["result"]["target"]["label"] == "motorcycle"
         assert got["result"]["pose"]["frame_id"] == FRAME_ID
         assert "pose_in_base" in got["result"]  # the config's base frame
+
+
+def test_replay_and_an_mcp_bag_camera_read_the_same_frames(tmp_path, offline):
+    """One reader, one pairing policy: `vlaskills replay` and `vlaskills serve --camera BAG`
+    see the same synchronised frames (a frame whose depth is 40 ms off is neither's)."""
+    from tests.sources.bagutil import write_bag as write_rgbd_bag
+    from vlaskills.mcp.sources import open_camera
+    from vlaskills.ros.bags import replay
+
+    bag = tmp_path / "bag"
+    s, ms = 10**9, 10**6
+    write_rgbd_bag(bag, sample_frame()[0], [(s, s), (s + 100 * ms, s + 140 * ms), (2 * s, 2 * s)])
+    replayed = [r.frame for r in replay(bag, offline, None, {}, max_frames=5)]
+    with open_camera(bag, "bag") as camera:  # type: ignore[attr-defined]
+        served = [camera.latest() for _ in replayed]
+    assert [f.stamp_ns for f in replayed] == [s, 2 * s]
+    for a, b in zip(replayed, served, strict=True):
+        assert (a.source, a.stamp_ns, a.frame_id) == (b.source, b.stamp_ns, b.frame_id)
+        assert (a.rgb == b.rgb).all() and a.depth is not None and b.depth is not None
+        assert (a.depth == b.depth).all() and a.intrinsics == b.intrinsics
 
 
 def replay_args(*argv: str) -> argparse.Namespace:
@@ -185,8 +206,8 @@ def test_recorder_writes_what_the_node_publishes(tmp_path, rclpy_ready):
     from rosbags.highlevel import AnyReader
 
     from vlaskills.ros.bags import BagRecorder, typestore
-    from vlaskills.ros.conversions import image_from_array, rgb_from_image
     from vlaskills.ros.messages import detection_array, header
+    from vlaskills.sources.conversions import image_from_array, rgb_from_image
     from vlaskills.types import Detections
 
     frame = sample_frame()[0]
@@ -239,7 +260,7 @@ def test_the_node_records_its_inputs_and_outputs_for_replay(tmp_path, ros_client
     assert proc.stop() == 0, proc.log()[-3000:]  # closes the bag
     from rosbags.highlevel import AnyReader
 
-    from vlaskills.ros.bags import typestore
+    from vlaskills.sources.bags import typestore
 
     with AnyReader([bag], default_typestore=typestore()) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}

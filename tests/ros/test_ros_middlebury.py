@@ -151,13 +151,13 @@ def test_find_motorcycle_on_the_native_frame(ros_client, native_node, model_stor
     # the same skill offline on the same pixels, depth and intrinsics: the same answer
     from vlaskills.runtime import Perception
 
-    stamp = result.header.stamp.sec + result.header.stamp.nanosec * 1e-9
+    stamp_ns = result.header.stamp.sec * 10**9 + result.header.stamp.nanosec
     offline = envelope(
         "find_object",
         run_skill(
             "find_object",
             Perception(models=model_store),
-            dataclasses.replace(frame, stamp=stamp),
+            dataclasses.replace(frame, stamp_ns=stamp_ns),
             {"query": "motorcycle"},
         ),
     )

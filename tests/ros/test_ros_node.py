@@ -42,8 +42,8 @@ def close(a, b, tol=1e-3, path="") -> None:
 
 def offline_envelope(offline, skill: str, args: dict, result) -> dict:
     """The offline result on the frame the node used (same pixels, depth, intrinsics, stamp)."""
-    stamp = result.header.stamp.sec + result.header.stamp.nanosec * 1e-9
-    frame = dataclasses.replace(sample_frame()[0], stamp=stamp)
+    stamp_ns = result.header.stamp.sec * 10**9 + result.header.stamp.nanosec
+    frame = dataclasses.replace(sample_frame()[0], stamp_ns=stamp_ns)
     payload = envelope(skill, run_skill(skill, offline, frame, args))
     payload.pop("timing_ms", None)
     return payload

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from vlaskills.failures import FailureCode, InputError
-from vlaskills.ros.conversions import (
+from vlaskills.sources.conversions import (
     camera_info_to_intrinsics,
     depth_from_image,
     image_to_array,
@@ -129,20 +129,3 @@ def test_unusable_camera_info(message, error):
 def test_stamps():
     stamp = SimpleNamespace(sec=1_700_000_000, nanosec=123_456_789)
     assert stamp_to_nanoseconds(stamp) == 1_700_000_000_123_456_789
-
-
-def test_rclpy_images_round_trip_through_cdr(rclpy_ready):
-    from rclpy.serialization import deserialize_message, serialize_message
-    from sensor_msgs.msg import Image
-
-    from vlaskills.ros.conversions import image_from_array
-
-    depth = RNG.random((4, 6)).astype(np.float32)
-    for array, encoding, read in (
-        (RGB, "rgb8", rgb_from_image),
-        (depth, "32FC1", depth_from_image),
-    ):
-        msg = deserialize_message(serialize_message(image_from_array(array, encoding)), Image)
-        assert np.array_equal(read(msg), array)
-    with pytest.raises(ValueError, match="expected uint8"):
-        image_from_array(depth, "rgb8")

@@ -120,7 +120,7 @@ def ros_latency_bench(
     from rclpy.executors import SingleThreadedExecutor
     from vision_msgs.msg import Detection2DArray
 
-    from ..ros.conversions import stamp_to_nanoseconds
+    from ..sources.conversions import stamp_to_nanoseconds
     from ..ros.sample_camera import SampleCamera
     from ..samples import sample_frame
 

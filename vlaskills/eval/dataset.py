@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from ..failures import InputError
-from ..io import read_depth, read_image
+from ..sources.files import read_depth, read_image
 from ..types import CameraIntrinsics, Frame
 from .cases import Category, EvalFrame, ObjectTruth, PoseTruth, QueryCase
 from .coco import decode_segmentation, xywh_to_xyxy

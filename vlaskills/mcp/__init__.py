@@ -7,8 +7,9 @@ Modules, outside in:
 - :mod:`.http` — streamable HTTP with a bearer token (required beyond loopback);
 - :mod:`.service` — one call: arguments → frame → skill → DESIGN.md JSON (no MCP types);
 - :mod:`.tools` — tool schemas generated from the skills' args dataclasses;
-- :mod:`.sources` / :mod:`.bag` — frames from files, a replayed directory or ROS 2 bag,
-  or any :class:`FrameSource` (the ROS node's latest frame);
+- :mod:`.sources` — frames from files (confined to an image root) or a camera: a
+  replayed directory or ROS 2 bag (:mod:`vlaskills.sources`), or any
+  :class:`FrameSource` (the ROS node's latest frame);
 - :mod:`.capabilities` — backends, vocabulary, latency, licences;
 - :mod:`.trees` — ``run_tree`` over ``config/trees/*.yaml``;
 - :mod:`.bench` — MCP round-trip overhead against calling the skill directly.
@@ -17,6 +18,6 @@ The planner side is :mod:`vlaskills.client`; wiring an agent: ``docs/mcp.md``.
 Importing this package does not import the MCP SDK.
 """
 
-from .sources import CapturedFrame, DirectoryCamera, FrameSource, frame_from_arguments
+from .sources import DirectoryCamera, FrameSource, frame_from_arguments
 
-__all__ = ["CapturedFrame", "DirectoryCamera", "FrameSource", "frame_from_arguments"]
+__all__ = ["DirectoryCamera", "FrameSource", "frame_from_arguments"]

@@ -26,6 +26,7 @@ from ..hints import Hint, as_hint
 from ..jsonio import envelope
 from ..runtime import Perception
 from ..skills.registry import SKILLS, run_skill
+from ..sources import frame_ref
 from ..timing import Cancelled, RunContext
 from .capabilities import LatencyBook, capabilities, describe_perception, warm_up
 from .sources import MAX_ECHO_CHARS, FrameSource, camera_for, frame_from_files
@@ -159,7 +160,7 @@ class SkillService:
                 failure, result = self.trees.execute(
                     arguments["tree"],
                     perception,
-                    captured.frame,
+                    captured,
                     arguments.get("query", ""),
                     self.tree_timeout_s,
                 )
@@ -169,7 +170,7 @@ class SkillService:
             else:
                 skill_fields = {f.name for f in fields(SKILLS[name].args)}
                 skill_args = {k: v for k, v in arguments.items() if k in skill_fields}
-                outcome = run_skill(name, perception, captured.frame, skill_args, timings)
+                outcome = run_skill(name, perception, captured, skill_args, timings)
                 if isinstance(outcome, SkillFailure) and outcome.code is FailureCode.INVALID_INPUT:
                     raise ToolCallError(outcome.message, outcome.code, outcome.hints)
                 payload = envelope(name, outcome, timings.rounded())
@@ -179,7 +180,7 @@ class SkillService:
             raise
         except VlaskillsError as exc:  # a backend that cannot run: a failure the planner can read
             payload = envelope(name, exc.to_failure(), timings.rounded())
-        payload["frame"] = captured.ref()
+        payload["frame"] = frame_ref(captured)
         return payload
 
     def _perception_for(self, overrides: Sequence[str]) -> Perception:

@@ -3,7 +3,7 @@
 Importing this package imports neither rclpy nor rosbags; the modules that
 need them do, when used. Modules, one concept each:
 
-- :mod:`~vlaskills.ros.conversions` Image/CameraInfo ↔ numpy (no rclpy to read);
+- :mod:`vlaskills.sources.conversions` Image/CameraInfo ↔ numpy (no rclpy to read);
 - :mod:`~vlaskills.ros.sync` approximate time sync, the latest-frame slot;
 - :mod:`~vlaskills.ros.tf_static` static transforms chained from /tf_static;
 - :mod:`~vlaskills.ros.params` the node's parameters ↔ the vlaskills config;

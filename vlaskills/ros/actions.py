@@ -34,12 +34,13 @@ from ..config import FramesConfig
 from ..failures import FailureCode, SkillFailure
 from ..jsonio import envelope
 from ..skills.registry import SKILLS, Outcome
+from ..types import Frame
 from .inputs import CameraInputs
 from .messages import action_result, header
 from .outputs import Outputs
 from .params import NodeSettings
 from ..timing import RunContext
-from .runner import CameraFrame, SkillRunner
+from .runner import SkillRunner
 
 __all__ = ["SkillActions", "SkillHost", "action_type_name", "goal_arguments"]
 
@@ -159,7 +160,7 @@ class SkillActions:
             fb.stage, fb.elapsed = stage, time.monotonic() - started
             goal_handle.publish_feedback(fb)
 
-        camera: CameraFrame | None = None
+        camera: Frame | None = None
         timings = RunContext(cancel, feedback)
         if not host.active or runner is None or inputs is None or settings is None:
             outcome: Outcome = SkillFailure(
@@ -180,7 +181,7 @@ class SkillActions:
                 feedback("running")
                 outcome = runner.run(
                     skill,
-                    camera.frame,
+                    camera,
                     goal_arguments(skill, goal),
                     list(goal.overrides),
                     timings,
@@ -214,7 +215,7 @@ class SkillActions:
         cancel: threading.Event,
         feedback: Callable[[str], None],
         needs_depth: bool = True,
-    ) -> CameraFrame | SkillFailure:
+    ) -> Frame | SkillFailure:
         slot = inputs.slot
         # a skill without depth may fall back to the colour image alone
         alone = None if needs_depth else inputs.color_slot
@@ -227,7 +228,7 @@ class SkillActions:
         def fresh(entry: Any) -> bool:
             return entry is not None and time.monotonic() - entry.received <= max_age
 
-        def unpaired(after_seq: int) -> CameraFrame | None:
+        def unpaired(after_seq: int) -> Frame | None:
             """The newest colour image after ``after_seq`` whose pair did not come."""
             single = alone.peek() if alone is not None else None
             if single is None or single.seq <= after_seq:

@@ -4,19 +4,19 @@
   ``rclpy.serialization``) from a writer thread with a bounded queue — a slow
   disk drops messages (counted), never blocks a callback.
 - :func:`replay`: ``vlaskills replay BAG`` runs a skill (or plain detection) on
-  every synchronised frame of a bag, with the node's converters and
-  synchroniser, without rclpy.
+  every synchronised frame of a bag, without rclpy. The frames come from
+  :class:`vlaskills.sources.bags.BagReader`, the reader MCP bag cameras use too,
+  with its one pairing policy (colour with the nearest depth by header stamp
+  within ``slop``, the node's :class:`~vlaskills.sources.sync.ApproximateSync`).
 
-Types come from rosbags' Jazzy typestore plus vision_msgs and the vlaskills
-interfaces read from their .msg files (installed under ``<prefix>/share`` by
-``scripts/build_interfaces.sh``, or from the repository's ``interfaces/``).
+Types come from :func:`vlaskills.sources.bags.typestore`: rosbags' Jazzy typestore
+plus vision_msgs and the vlaskills interfaces read from their .msg files.
 """
 
 from __future__ import annotations
 
 import logging
 import queue
-import sys
 import threading
 import time
 from collections.abc import Iterator, Mapping
@@ -28,40 +28,14 @@ from ..failures import InputError
 from ..jsonio import envelope
 from ..runtime import Perception
 from ..skills.registry import Outcome
-from ..timing import Timings
-from ..types import Detections
-from .inputs import CameraInputs
-from .params import InputSettings
-from .runner import CameraFrame, SkillRunner
+from ..sources.bags import BagReader, find_topics, typestore
+from ..timing import RunContext
+from ..types import Detections, Frame
+from .runner import SkillRunner
 
 __all__ = ["BagRecorder", "ReplayedFrame", "find_topics", "replay", "typestore"]
 
 log = logging.getLogger("vlaskills.ros")
-
-IMAGE = "sensor_msgs/msg/Image"
-CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
-_INTERFACES = Path(__file__).resolve().parents[2] / "interfaces"
-_EXTRA_PACKAGES = ("vision_msgs", "vlaskills_interfaces")
-
-
-def _msg_dirs(package: str) -> list[Path]:
-    return [Path(sys.prefix) / "share" / package / "msg", _INTERFACES / package / "msg"]
-
-
-def typestore() -> Any:
-    """rosbags' ROS 2 Jazzy typestore with vision_msgs and vlaskills_interfaces messages."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
-    store = get_typestore(Stores.ROS2_JAZZY)
-    types: dict[str, Any] = {}
-    for package in _EXTRA_PACKAGES:
-        folder = next((d for d in _msg_dirs(package) if d.is_dir()), None)
-        if folder is None:
-            continue
-        for path in sorted(folder.glob("*.msg")):
-            types.update(get_types_from_msg(path.read_text(), f"{package}/msg/{path.stem}"))
-    store.register(types)
-    return store
 
 
 def msgtype_of(msg: Any) -> str:
@@ -121,42 +95,30 @@ class BagRecorder:
         self._writer.close()
 
 
-def find_topics(connections: Mapping[str, str]) -> tuple[str, str, str]:
-    """(colour, depth, camera_info) topics from {topic: msgtype}: depth is the Image topic
-    whose name says "depth"; CameraInfo prefers the colour image's namespace."""
-    images = sorted(t for t, kind in connections.items() if kind == IMAGE)
-    depth = next((t for t in images if "depth" in t.lower()), "")
-    colours = [t for t in images if t != depth and "debug" not in t.lower()]
-    if not colours:
-        raise InputError(
-            f"no colour sensor_msgs/msg/Image topic in the bag; topics: {sorted(connections)}",
-            hints=("pass --color-topic",),
-        )
-    colour = colours[0]
-    infos = sorted(t for t, kind in connections.items() if kind == CAMERA_INFO)
-    namespace = colour.rsplit("/", 1)[0]
-    info = next((t for t in infos if t.startswith(namespace)), infos[0] if infos else "")
-    return colour, depth, info
-
-
 @dataclass(frozen=True)
 class ReplayedFrame:
-    """One synchronised frame of a bag and what the skill made of it."""
+    """One synchronised frame of a bag and what the skill made of it.
+
+    index: the replayed frames' count (``every`` skips frames); the frame's ``source``
+    names its place in the bag.
+    """
 
     index: int
-    camera: CameraFrame
+    frame: Frame
     outcome: Outcome | Detections
-    timings: Timings
+    timings: RunContext
 
 
 def frame_json(item: ReplayedFrame, skill: str | None) -> dict[str, Any]:
-    """One replayed frame as JSON: index, stamp (s), frame_id, then the skill's envelope
-    (``ok``, ``skill``, ``result`` | ``failure``, ``timing_ms``) or, without a skill,
-    ``detections`` ([{bbox, score, label}])."""
+    """One replayed frame as JSON: index, stamp (s), stamp_ns, source, frame_id, then the
+    skill's envelope (``ok``, ``skill``, ``result`` | ``failure``, ``timing_ms``) or,
+    without a skill, ``detections`` ([{bbox, score, label}])."""
     head: dict[str, Any] = {
         "index": item.index,
-        "stamp": item.camera.stamp_ns * 1e-9,
-        "frame_id": item.camera.frame_id,
+        "stamp": item.frame.stamp,
+        "stamp_ns": item.frame.stamp_ns,
+        "source": item.frame.source,
+        "frame_id": item.frame.frame_id,
     }
     outcome = item.outcome
     if isinstance(outcome, Detections):
@@ -170,11 +132,6 @@ def frame_json(item: ReplayedFrame, skill: str | None) -> dict[str, Any]:
         ]
         return {**head, "ok": True, "detections": seen, "timing_ms": item.timings.rounded()}
     return {**head, **envelope(skill or "detect", outcome, item.timings.rounded())}
-
-
-class _Logger:
-    def warning(self, message: str) -> None:
-        log.warning(message)
 
 
 def replay(
@@ -194,63 +151,39 @@ def replay(
     """Run ``skill`` (None: plain detection) on every ``every``-th synchronised frame.
 
     Topics default to those :func:`find_topics` picks; ``depth_topic=""`` ignores
-    depth. Raises InputError for an unreadable bag or one without a colour topic.
+    depth; ``slop`` is the reader's max skew (s). Raises InputError for an unreadable
+    bag, one without a colour topic, or one without a usable frame.
     """
-    from rosbags.highlevel import AnyReader, AnyReaderError
-
-    path = Path(bag)
-    if not path.exists():
-        raise InputError(f"bag {path} does not exist")
-    try:
-        reader = AnyReader([path], default_typestore=typestore())
-        reader.open()
-    except (AnyReaderError, OSError) as exc:
-        raise InputError(
-            f"cannot read bag {path}: {exc}",
-            hints=("pass a rosbag2 directory (with metadata.yaml) or an .mcap/.db3 file",),
-        ) from exc
-    try:
-        kinds = {c.topic: c.msgtype for c in reader.connections}
-        colour, depth, info = find_topics(kinds)
-        settings = InputSettings(
-            color_topic or colour,
-            depth if depth_topic is None else depth_topic,
-            info if camera_info_topic is None else camera_info_topic,
-            depth_scale,
-            slop,
-        )
-        inputs = CameraInputs(settings, _Logger())
-        handlers = {
-            settings.color_topic: inputs.on_color,
-            settings.depth_topic: inputs.on_depth,
-            settings.camera_info_topic: inputs.on_info,
-        }
-        wanted = [c for c in reader.connections if c.topic in handlers and c.topic]
+    with BagReader(
+        bag,
+        color_topic=color_topic,
+        depth_topic=depth_topic,
+        camera_info_topic=camera_info_topic,
+        depth_scale=depth_scale,
+        max_skew=slop,
+    ) as reader:
         runner = SkillRunner(perception.config, perception)
         seen, index = 0, 0
-        for connection, _, raw in reader.messages(connections=wanted):
-            before = inputs.slot.seq
-            handlers[connection.topic](reader.deserialize(raw, connection.msgtype))
-            if inputs.slot.seq == before:
-                continue
+        for frame in reader.frames():
             seen += 1
             if (seen - 1) % max(every, 1):
                 continue
-            entry = inputs.slot.latest()
-            assert entry is not None
-            timings = Timings()
+            timings = RunContext()
             outcome: Outcome | Detections
             if skill is None:
                 with timings.stage("detect"):
-                    outcome = runner.detect(entry.value.frame)
+                    outcome = runner.detect(frame)
             else:
-                outcome = runner.run(skill, entry.value.frame, args, timings=timings)
-            yield ReplayedFrame(index, entry.value, outcome, timings)
+                outcome = runner.run(skill, frame, args, context=timings)
+            yield ReplayedFrame(index, frame, outcome, timings)
             index += 1
             if max_frames and index >= max_frames:
                 break
+        for problem in reader.problems:
+            log.warning("%s: %s", reader.path, problem)
         if index == 0:
-            problems = "; ".join(inputs.problems) or inputs.describe_missing()
-            raise InputError(f"no usable frame in {path} ({problems})")
-    finally:
-        reader.close()
+            paired = f" with a {reader.depth_topic} image within {slop:g} s"
+            problems = "; ".join(reader.problems) or (
+                f"no {reader.color_topic} image" + (paired if reader.depth_topic else "")
+            )
+            raise InputError(f"no usable frame in {reader.path} ({problems})")

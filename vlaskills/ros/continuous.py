@@ -102,11 +102,11 @@ class ContinuousDetector:
     def _process(self, camera: Any, query: str) -> None:
         if query:
             outcome = self.runner.run(
-                "find_object", camera.frame, {"query": query}, frames=self.frames(camera.frame_id)
+                "find_object", camera, {"query": query}, frames=self.frames(camera.frame_id)
             )
             self.outputs.publish_outcome(camera, outcome)
             return
-        detections = self.runner.detect(camera.frame)
+        detections = self.runner.detect(camera)
         if isinstance(detections, SkillFailure):
             self.logger.warning(f"continuous detection failed: {detections.message}")
             return

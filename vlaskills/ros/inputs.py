@@ -7,7 +7,9 @@ size than the colour image, CameraInfo with a zero focal length — is counted,
 logged (throttled) and reported on /diagnostics and in STALE_INPUT /
 NO_CAMERA_INFO failures; the node carries on.
 
-Pairing: colour with depth by header stamp within ``sync.slop``; CameraInfo is
+Pairing: colour with depth by header stamp within ``sync.slop``
+(:class:`vlaskills.sources.sync.ApproximateSync`, the policy bags are read with);
+CameraInfo is
 the latest valid one for the image's size (drivers publish it with every
 image; it rarely changes). The frame's ``frame_id`` is CameraInfo's header
 frame (the camera optical frame, REP-103), else the colour image's.
@@ -17,8 +19,7 @@ depth (``color_slot``): skills that need no depth (find_object, verify_object,
 ground_query) are served from it when depth stops or no longer pairs, instead of
 being refused with STALE_INPUT for an input they do not use.
 
-Only ``subscribe`` needs rclpy: ``vlaskills replay`` feeds the same callbacks
-with messages read from a bag.
+Only ``subscribe`` needs rclpy (tests feed the callbacks directly).
 """
 
 from __future__ import annotations
@@ -31,16 +32,16 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..failures import InputError
-from ..types import CameraIntrinsics, Frame
-from .conversions import (
+from ..sources.conversions import (
     camera_info_to_intrinsics,
     depth_from_image,
     rgb_from_image,
     stamp_to_nanoseconds,
 )
+from ..sources.sync import ApproximateSync, Stamped
+from ..types import CameraIntrinsics, Frame
 from .params import InputSettings
-from .runner import CameraFrame
-from .sync import ApproximateSync, LatestSlot, Stamped
+from .sync import LatestSlot
 from .tf_static import StaticTfBuffer
 
 __all__ = ["CameraInputs", "StreamStats", "sensor_qos"]
@@ -110,11 +111,9 @@ class CameraInputs:
         self.record = record
         streams = ["color", "depth"] if settings.depth_topic else ["color"]
         self.sync = ApproximateSync(streams, settings.slop, settings.queue_size)
-        self.slot: LatestSlot[CameraFrame] = LatestSlot()
+        self.slot: LatestSlot[Frame] = LatestSlot()
         # the latest colour image alone (depth None), for skills that need no depth
-        self.color_slot: LatestSlot[CameraFrame] | None = (
-            LatestSlot() if settings.depth_topic else None
-        )
+        self.color_slot: LatestSlot[Frame] | None = LatestSlot() if settings.depth_topic else None
         self.tf = StaticTfBuffer()
         self.stats = {
             "color": StreamStats(settings.color_topic),
@@ -208,17 +207,22 @@ class CameraInputs:
 
     def on_color(self, msg: Any) -> None:
         stamp = self._received("color", self.settings.color_topic, msg)
+        if stamp < 0:  # a Frame's stamp is nanoseconds since the epoch
+            self._reject("color", f"header stamp {stamp} ns is before the epoch")
+            return
         try:
             rgb = rgb_from_image(msg)
         except InputError as exc:
             self._reject("color", exc.message)
             return
         self._accepted("color")
+        # which image: the n-th colour message this node received on the topic
+        image = (rgb, str(msg.header.frame_id), self.stats["color"].received - 1)
         if self.color_slot is not None:
-            alone = self._camera_frame(rgb, str(msg.header.frame_id), None, stamp, report=False)
+            alone = self._camera_frame(image, None, stamp, report=False)
             if alone is not None:
                 self.color_slot.put(alone)
-        self._offer("color", stamp, (rgb, str(msg.header.frame_id)))
+        self._offer("color", stamp, image)
 
     def on_depth(self, msg: Any) -> None:
         stamp = self._received("depth", self.settings.depth_topic, msg)
@@ -262,18 +266,19 @@ class CameraInputs:
             self._emit(matched)
 
     def _emit(self, matched: dict[str, Stamped]) -> None:
-        rgb, image_frame = matched["color"].value
         depth = matched["depth"].value if "depth" in matched else None
-        camera = self._camera_frame(rgb, image_frame, depth, matched["color"].stamp_ns)
+        camera = self._camera_frame(matched["color"].value, depth, matched["color"].stamp_ns)
         if camera is not None:
             self.slot.put(camera)
 
     def _camera_frame(
-        self, rgb: Any, image_frame: str, depth: Any, stamp_ns: int, report: bool = True
-    ) -> CameraFrame | None:
-        """The frame of a colour image (with its depth, if any) and the latest CameraInfo
-        of its size; None when the depth does not fit. ``report``: count and log what
-        does not fit (once per set: the colour-only frames pass False)."""
+        self, image: tuple[Any, str, int], depth: Any, stamp_ns: int, report: bool = True
+    ) -> Frame | None:
+        """The frame of a colour image ``(rgb, header frame_id, n)`` (with its depth, if
+        any) and the latest CameraInfo of its size; None when the depth does not fit.
+        ``report``: count and log what does not fit (once per set: the colour-only frames
+        pass False). Its source: ``"ros:<n> (<colour topic>)"``."""
+        rgb, image_frame, n = image
         height, width = rgb.shape[:2]
         if depth is not None and depth.shape != (height, width):
             self._reject(
@@ -294,14 +299,14 @@ class CameraInputs:
                     f"CameraInfo is for {info[0].width}x{info[0].height} but the image is "
                     f"{width}x{height}",
                 )
-        frame = Frame(
+        return Frame(
             rgb=rgb,
             depth=depth,
             intrinsics=intrinsics,
             frame_id=frame_id or "camera_color_optical_frame",
-            stamp=stamp_ns * 1e-9,
+            stamp_ns=stamp_ns,
+            source=f"ros:{n} ({self.settings.color_topic})",
         )
-        return CameraFrame(frame, stamp_ns)
 
     # --- reporting -----------------------------------------------------------------------
     def status(self) -> dict[str, Any]:

@@ -27,12 +27,11 @@ from rclpy.qos import QoSProfile
 from ..failures import SkillFailure
 from ..skills.registry import Outcome
 from ..skills.results import FindResult, FoundObject
-from ..types import Detections
-from .conversions import image_from_array
+from ..sources.conversions import image_from_array
+from ..types import Detections, Frame
 from .inputs import sensor_qos
 from .messages import detection_array, header, marker_array, outcome_objects, pose_stamped
 from .params import NodeSettings
-from .runner import CameraFrame
 
 __all__ = ["Outputs", "draw_boxes"]
 
@@ -101,7 +100,7 @@ class Outputs:
             self.node.destroy_lifecycle_publisher(pub)
         self.node.destroy_publisher(self.diagnostics)
 
-    def publish_detections(self, camera: CameraFrame, detections: Detections) -> None:
+    def publish_detections(self, camera: Frame, detections: Detections) -> None:
         """Every detection of a frame (continuous mode without a target query)."""
         head = header(camera.stamp_ns, camera.frame_id)
         self._publish(self.detections, detection_array(head, detections))
@@ -111,9 +110,9 @@ class Outputs:
                 (tuple(detections.xyxy[i]), detections.labels[i], float(detections.scores[i]))
                 for i in range(len(detections))
             ]
-            self._publish_image(camera, draw_boxes(camera.frame.rgb, boxes))
+            self._publish_image(camera, draw_boxes(camera.rgb, boxes))
 
-    def publish_outcome(self, camera: CameraFrame, outcome: Outcome) -> None:
+    def publish_outcome(self, camera: Frame, outcome: Outcome) -> None:
         """A skill's objects (the target first), its pose and markers; nothing found: empty."""
         head = header(camera.stamp_ns, camera.frame_id)
         objects: list[FoundObject] = outcome_objects(outcome)
@@ -125,11 +124,11 @@ class Outputs:
         if self._wants_debug_image():
             self._publish_image(camera, self._draw(camera, outcome, objects))
 
-    def _draw(self, camera: CameraFrame, outcome: Outcome, objects: list[FoundObject]) -> Any:
+    def _draw(self, camera: Frame, outcome: Outcome, objects: list[FoundObject]) -> Any:
         if isinstance(outcome, FindResult):
             from ..annotate import annotate
 
-            return annotate(camera.frame.rgb, outcome, camera.frame.intrinsics)
+            return annotate(camera.rgb, outcome, camera.intrinsics)
         boxes = [(f.bbox, f.label, f.score) for f in objects]
         if isinstance(outcome, SkillFailure):
             boxes = [
@@ -137,12 +136,12 @@ class Outputs:
                 for c in outcome.evidence.get("candidates", ())
                 if isinstance(c, dict) and len(c.get("bbox", ())) == 4
             ]
-        return draw_boxes(camera.frame.rgb, boxes)
+        return draw_boxes(camera.rgb, boxes)
 
     def _wants_debug_image(self) -> bool:
         return self.settings.publish_debug_image and self.debug_image.get_subscription_count() > 0
 
-    def _publish_image(self, camera: CameraFrame, rgb: np.ndarray) -> None:
+    def _publish_image(self, camera: Frame, rgb: np.ndarray) -> None:
         self.debug_image.publish(
             image_from_array(rgb, "rgb8", header(camera.stamp_ns, camera.frame_id))
         )

@@ -26,27 +26,11 @@ from ..skills.registry import Outcome, run_skill
 from ..timing import RunContext
 from ..types import Detections, Frame
 
-__all__ = ["CameraFrame", "SkillRunner"]
+__all__ = ["SkillRunner"]
 
 log = logging.getLogger("vlaskills.ros")
 
 _DERIVED_CACHE = 8
-
-
-@dataclass(frozen=True)
-class CameraFrame:
-    """A synchronised frame as the node holds it: the Frame and its exact header stamp.
-
-    ``stamp_ns`` is the colour image's header stamp (nanoseconds); the Frame's
-    ``frame_id`` is the camera optical frame (CameraInfo's header, else the image's).
-    """
-
-    frame: Frame
-    stamp_ns: int
-
-    @property
-    def frame_id(self) -> str:
-        return self.frame.frame_id
 
 
 class SkillRunner:

@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from ..sources.conversions import image_from_array
 from ..types import Frame
-from .conversions import image_from_array
 
 __all__ = ["SampleCamera", "camera_info", "main"]
 

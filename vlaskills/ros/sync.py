@@ -1,115 +1,23 @@
-"""Approximate time synchronisation of camera streams, keeping only the latest set.
+"""The node's latest-frame slot: only the newest synchronised frame is kept.
 
-message_filters is not on PyPI; this is the small part of it a perception node
-needs. The first stream is the *anchor* (the colour image): a set is emitted for
-an anchor message when every other stream has a message whose header stamp is
-within ``slop`` seconds of it. A stream's match is final once that stream has
-delivered a message stamped at or after the anchor (a closer one cannot come,
-streams being in order); until then the set waits, and a newer anchor that
-matches supersedes it. Buffers are bounded (``queue_size`` per stream) and the
-output is a single slot, so a flood of frames never grows memory: old frames are
-overwritten, never queued.
+Pairing colour with depth is :class:`vlaskills.sources.sync.ApproximateSync` (the
+policy bags use too); its sets land here. The output is a single slot, so a flood
+of frames never grows memory: old frames are overwritten, never queued.
 
-Pure Python, no rclpy: the node and ``vlaskills replay`` both use it.
+Pure Python, no rclpy.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Generic, TypeVar
+from typing import Generic, TypeVar
 
-__all__ = ["ApproximateSync", "LatestSlot", "Slotted", "Stamped"]
+__all__ = ["LatestSlot", "Slotted"]
 
 T = TypeVar("T")
-
-
-@dataclass(frozen=True)
-class Stamped:
-    """A message's payload and its header stamp in integer nanoseconds."""
-
-    stamp_ns: int
-    value: Any
-
-
-class ApproximateSync:
-    """Match messages of several streams by header stamp, within ``slop`` seconds.
-
-    ``add()`` returns the newest complete set ``{stream: Stamped}`` that the
-    message completed, or None. Each anchor message is emitted at most once, and
-    anchors older than an emitted one are dropped.
-    """
-
-    def __init__(self, streams: Sequence[str], slop: float, queue_size: int = 5) -> None:
-        if not streams:
-            raise ValueError("streams: expected at least the anchor stream, got none")
-        if not slop >= 0:
-            raise ValueError(f"slop: expected a non-negative number of seconds, got {slop}")
-        if queue_size < 1:
-            raise ValueError(f"queue_size: expected at least 1, got {queue_size}")
-        self.streams = tuple(streams)
-        self.slop_ns = round(slop * 1e9)
-        self._buffers: dict[str, deque[Stamped]] = {
-            s: deque(maxlen=queue_size) for s in self.streams
-        }
-        self._last_emitted_ns: int | None = None
-        self._lock = threading.Lock()
-        self.emitted = 0  # complete sets returned
-        self.superseded = 0  # anchors that never completed before a newer set did
-
-    def add(self, stream: str, stamp_ns: int, value: Any) -> dict[str, Stamped] | None:
-        if stream not in self._buffers:
-            raise KeyError(f"unknown stream '{stream}'; expected one of {', '.join(self.streams)}")
-        with self._lock:
-            anchor = self.streams[0]
-            if (
-                stream == anchor
-                and self._last_emitted_ns is not None
-                and stamp_ns <= self._last_emitted_ns
-            ):
-                return None  # older than what was already emitted
-            self._buffers[stream].append(Stamped(stamp_ns, value))
-            return self._match()
-
-    def _match(self) -> dict[str, Stamped] | None:
-        anchors = self._buffers[self.streams[0]]
-        for candidate in reversed(anchors):  # the newest anchor first
-            matched = self._complete(candidate)
-            if matched is not None:
-                dropped = sum(1 for a in anchors if a.stamp_ns < candidate.stamp_ns)
-                self.superseded += dropped
-                self._last_emitted_ns = candidate.stamp_ns
-                while anchors and anchors[0].stamp_ns <= candidate.stamp_ns:
-                    anchors.popleft()
-                for stream in self.streams[1:]:
-                    buffer = self._buffers[stream]
-                    while buffer and buffer[0].stamp_ns <= matched[stream].stamp_ns:
-                        buffer.popleft()
-                self.emitted += 1
-                return matched
-        return None
-
-    def _complete(self, anchor: Stamped) -> dict[str, Stamped] | None:
-        out = {self.streams[0]: anchor}
-        for stream in self.streams[1:]:
-            buffer = self._buffers[stream]
-            if not buffer:
-                return None
-            best = min(buffer, key=lambda m: abs(m.stamp_ns - anchor.stamp_ns))
-            if abs(best.stamp_ns - anchor.stamp_ns) > self.slop_ns:
-                return None
-            if best.stamp_ns < anchor.stamp_ns and buffer[-1].stamp_ns < anchor.stamp_ns:
-                return None  # a closer message may still come on this stream
-            out[stream] = best
-        return out
-
-    def buffered(self) -> int:
-        """Messages held for matching (bounded by streams x queue_size)."""
-        with self._lock:
-            return sum(len(b) for b in self._buffers.values())
 
 
 @dataclass(frozen=True)

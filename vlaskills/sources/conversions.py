@@ -2,8 +2,9 @@
 
 Reading works on anything shaped like the messages — rclpy messages and the
 dataclasses rosbags deserialises alike (duck typing, no rclpy import), so the
-node and ``vlaskills replay`` share one converter. Writing builds rclpy
-messages and imports ``sensor_msgs`` lazily.
+ROS node, the bag reader (:mod:`vlaskills.sources.bags`: MCP bag cameras and
+``vlaskills replay``) share one converter. Writing builds rclpy messages and
+imports ``sensor_msgs`` lazily (only the node writes).
 
 Encodings read:
 
