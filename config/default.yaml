@@ -3,79 +3,97 @@
 #   vlaskills find img.png --query mug --set detection.score_threshold=0.3
 # Each role names its backend; the keys beside `backend` hold parameters per backend
 # name, so switching (`--set segmenter.backend=grabcut`) keeps the others' settings.
+# Generated comments: edit the help in the code, then run scripts/render_default_config.py.
 detector:
-  backend: fusion                 # NanoDet-m (COCO-80) + SSD MobileNetV2 (24 Open Images classes) as one
+  # several detectors as one: calibrated scores, harmonised labels, fused boxes
+  backend: fusion
   fusion:
+    # detector backend names; each reads its own section (detector.<name>)
     members: [nanodet, mobilenet_ssd]
-    # member → [scale, offset] on the logit of its score (Platt scaling), fitted on the
-    # labelled real frames by scripts/tune_detectors.py: one threshold, one meaning
+    # member → [scale, offset] on the logit of its score (Platt scaling; absent: [1, 0]), fitted on
+    # the labelled real frames by scripts/tune_detectors.py: one threshold, one meaning
     calibration:
-      nanodet: [1.35, -0.70]
+      nanodet: [1.35, -0.7]
       mobilenet_ssd: [1.63, -0.24]
-    member_nms_iou: 0.5
+    member_nms_iou: 0.5           # one box per object within a member, before fusing
     fusion_iou: 0.55              # same label, different members, this much overlap: one object
     agnostic_iou: 0.8             # two labels on one box: the weaker is dropped
   nanodet:
     model: nanodet_coco
-    candidate_threshold: 0.2      # decode floor, raw score (calibrated ≈ 0.07; 0.1 sent 400 boxes to fusion)
-    providers: [CPUExecutionProvider]
+    # decode floor, raw score: lower ones are never reported, even as evidence (0.2 raw ≈ 0.07
+    # calibrated; 0.1 sent 400 boxes to fusion)
+    candidate_threshold: 0.2
+    providers: [CPUExecutionProvider]  # onnxruntime execution providers, in order
     threads: 0                    # 0: onnxruntime decides
   centernet:
     model: centernet_coco
+    # decode floor, raw score: lower ones are never reported, even as evidence (0.2 raw ≈ 0.07
+    # calibrated; 0.1 sent 400 boxes to fusion)
     candidate_threshold: 0.2
-    providers: [CPUExecutionProvider]
-    threads: 0
+    providers: [CPUExecutionProvider]  # onnxruntime execution providers, in order
+    threads: 0                    # 0: onnxruntime decides
   mobilenet_ssd:
-    model: ssd_mobilenetv2_oidv4
-    candidate_threshold: 0.15
-    providers: [CPUExecutionProvider]
-    threads: 0
+    model: ssd_mobilenetv2_oidv4  # model-registry name of the default model
+    candidate_threshold: 0.15     # raw scores below this are never reported, even as evidence
+    providers: [CPUExecutionProvider]  # onnxruntime execution providers, in order
+    threads: 0                    # 0: onnxruntime decides
 segmenter:
-  backend: u2netp                 # learned salient-object mask in the box crop
+  backend: u2netp                 # U^2-Net-p salient-object mask inside each box (ONNX, CPU)
   u2netp:
-    threshold: 0.5
-    margin: 0.1
+    threshold: 0.5                # on the min-max normalised saliency map
+    margin: 0.1                   # crop widening, as a fraction of the box size per side
   depth:
-    min_tolerance: 0.03           # metres
+    min_tolerance: 0.03           # the object's depth band is at least ±this (m)
   grabcut:
-    iterations: 3
+    iterations: 3                 # GrabCut iterations
 text_matcher:
-  backend: minilm                 # exact → WordNet same / kind of (reviewed labels) → MiniLM for unknown words
+  # exact → WordNet same/kind-of (reviewed label table) → all-MiniLM-L6-v2 for unknown words;
+  # related labels never match
+  backend: minilm
 verifier:
-  backend: color
-detection:
-  score_threshold: 0.3            # found only at or above this (calibrated) score (docs/detectors.md)
-  evidence_threshold: 0.15        # weaker detections still reported as "seen"
-  nms_iou: 0.45
-  max_detections: 20
-zoom:                             # a tiled second look when the full frame misses the query
-  enabled: true
-  grid: 2                         # tiles per side
-  overlap: 0.2                    # of a tile's size
-  budget_ms: 300.0                # tiles start only while the time spent fits this
+  backend: color                  # colour naming over the mask in CIE Lab (colour attributes only)
+detection:                        # Thresholds applied by the core to every detector's candidates
+  # found only at or above this (calibrated) score (docs/detectors.md)
+  score_threshold: 0.3
+  evidence_threshold: 0.15        # weaker detections are still reported as "seen" evidence
+  nms_iou: 0.45                   # class-aware NMS overlap
+  max_detections: 20              # candidates kept per frame, best first
+# A second, tiled look when the full-frame pass did not find the query (small objects)
+zoom:
+  enabled: true                   # take the second look at all
+  grid: 2                         # tiles per side, 2 to 6
+  # of a tile's size, in [0, 0.5): an object on a seam is whole in one tile
+  overlap: 0.2
+  budget_ms: 300.0                # tiles start only while the time spent fits this budget (ms)
+# When to distrust a mask and fall back to another segmenter (the plain box by default)
 segmentation:
   min_mask_fraction: 0.05         # smaller masks (of the box area) fall back
-  fallback: box
+  fallback: box                   # the registered segmenter to fall back to
+# Depth filtering and fitting parameters for 6D pose from mask + depth
 pose:
-  min_depth: 0.1                  # metres
-  max_depth: 10.0
+  min_depth: 0.1                  # closer readings are sensor artefacts (m)
+  max_depth: 10.0                 # farther objects are OUT_OF_RANGE (m)
   outlier_mad_k: 3.0              # robust sigmas (1.4826 * MAD) of depth kept
-  min_points: 30
-  min_valid_fraction: 0.05
-  max_points: 20000
+  min_points: 30                  # fewer valid points: DEPTH_INVALID
+  min_valid_fraction: 0.05        # of the mask's pixels, with valid depth
+  max_points: 20000               # larger masks are subsampled for PCA (deterministic stride)
+# Contrastive verification: the description must beat every alternative by a margin
 verification:
-  min_margin: 0.1                 # description's probability minus the best alternative's
-grounding:
+  min_margin: 0.1                 # the description's probability minus the best alternative's
+grounding:                        # Choosing one object when the query says "the" and several remain
   ambiguity_margin: 0.1           # "the cup" with two cups scoring within this: AMBIGUOUS
+# An optional static camera → base transform (tf2 is not on PyPI; this is its stand-in)
 frames:
-  base_frame: ""                  # e.g. base_link: poses are then also given in it
-  camera_translation: [0.0, 0.0, 0.0]     # camera optical frame origin in the base frame (m)
-  camera_rotation: [0.0, 0.0, 0.0, 1.0]   # its orientation, quaternion xyzw
-grasp:
-  max_opening: 0.085              # metres (a 2F-85-class parallel gripper)
-  min_opening: 0.0
-  clearance: 0.01
-  finger_depth: 0.03
-  pre_grasp_distance: 0.10
-  max_reach: 0.0                  # metres from the base; 0: not checked
-  upright_tolerance_deg: 30.0
+  # e.g. base_link: poses are then also given in it; empty: camera frame only
+  base_frame: ""
+  camera_translation: [0.0, 0.0, 0.0]  # camera optical frame origin in the base frame (m)
+  camera_rotation: [0.0, 0.0, 0.0, 1.0]  # its orientation in the base frame, quaternion xyzw
+grasp:                            # A parallel-jaw gripper and how grasps are placed
+  # between the fingers, fully open (a 2F-85-class parallel gripper) (m)
+  max_opening: 0.085
+  min_opening: 0.0                # narrower objects slip through (m)
+  clearance: 0.01                 # added to the object's width when opening (m)
+  finger_depth: 0.03              # how far the fingertips reach past the surface (m)
+  pre_grasp_distance: 0.1         # back along the approach (m)
+  max_reach: 0.0                  # from the base origin; 0: not checked (m)
+  upright_tolerance_deg: 30.0     # major axis this close to vertical: a side grasp (deg)

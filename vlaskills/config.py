@@ -31,6 +31,8 @@ from .schema import (
     RoleConfig,
     build,
     check_fields,
+    doc,
+    field_help,
     field_rule,
     one_of,
     ranged,
@@ -50,6 +52,7 @@ __all__ = [
     "ZoomConfig",
     "build",
     "default_config_path",
+    "field_help",
     "field_rule",
     "load_config",
     "override_config",
@@ -60,20 +63,28 @@ __all__ = [
 class DetectionConfig(Checked):
     """Thresholds applied by the core to every detector's candidates."""
 
-    score_threshold: float = ranged(0.3, 0.0, 1.0)  # calibrated; below it: not found
-    evidence_threshold: float = ranged(0.15, 0.0, 1.0)  # weaker ones still "seen" evidence
-    nms_iou: float = ranged(0.45, 0.0, 1.0, lo_open=True)  # class-aware NMS overlap
-    max_detections: int = ranged(20, 1, 10_000)
+    score_threshold: float = ranged(
+        0.3, 0.0, 1.0, help="found only at or above this (calibrated) score (docs/detectors.md)"
+    )
+    evidence_threshold: float = ranged(
+        0.15, 0.0, 1.0, help='weaker detections are still reported as "seen" evidence'
+    )
+    nms_iou: float = ranged(0.45, 0.0, 1.0, lo_open=True, help="class-aware NMS overlap")
+    max_detections: int = ranged(20, 1, 10_000, help="candidates kept per frame, best first")
 
 
 @dataclass(frozen=True)
 class ZoomConfig:
     """A second, tiled look when the full-frame pass did not find the query (small objects)."""
 
-    enabled: bool = True
-    grid: int = 2  # tiles per side
-    overlap: float = 0.2  # of a tile's size, so an object on a seam is whole in one tile
-    budget_ms: float = 300.0  # tiles start only while the time spent fits this budget
+    enabled: bool = doc(True, help="take the second look at all")
+    grid: int = doc(2, help="tiles per side, 2 to 6")
+    overlap: float = doc(
+        0.2, help="of a tile's size, in [0, 0.5): an object on a seam is whole in one tile"
+    )
+    budget_ms: float = doc(
+        300.0, help="tiles start only while the time spent fits this budget", unit="ms"
+    )
 
     def __post_init__(self) -> None:
         if not 2 <= self.grid <= 6:
@@ -102,22 +113,32 @@ def _segmenter_names() -> tuple[str, ...]:
 class SegmentationConfig(Checked):
     """When to distrust a mask and fall back to another segmenter (the plain box by default)."""
 
-    min_mask_fraction: float = ranged(0.05, 0.0, 1.0)  # of the box area
-    fallback: str = one_of("box", _segmenter_names)  # a registered segmenter
+    min_mask_fraction: float = ranged(
+        0.05, 0.0, 1.0, help="smaller masks (of the box area) fall back"
+    )
+    fallback: str = one_of("box", _segmenter_names, help="the registered segmenter to fall back to")
 
 
 @dataclass(frozen=True)
 class PoseConfig(Checked):
     """Depth filtering and fitting parameters for 6D pose from mask + depth."""
 
-    min_depth: float = ranged(0.1, 0.0, 1000.0)  # metres; closer readings are sensor artefacts
-    max_depth: float = ranged(10.0, 0.0, 1000.0, lo_open=True)  # metres
-    # drop points beyond k robust sigmas (1.4826 * MAD) in depth
-    outlier_mad_k: float = ranged(3.0, 0.0, 1000.0, lo_open=True)
-    min_points: int = ranged(30, 1, 10_000_000)  # fewer valid points → DEPTH_INVALID
-    min_valid_fraction: float = ranged(0.05, 0.0, 1.0)  # of mask pixels with valid depth
-    # subsample larger masks for PCA (deterministic stride)
-    max_points: int = ranged(20000, 1, 10_000_000)
+    min_depth: float = ranged(
+        0.1, 0.0, 1000.0, help="closer readings are sensor artefacts", unit="m"
+    )
+    max_depth: float = ranged(
+        10.0, 0.0, 1000.0, lo_open=True, help="farther objects are OUT_OF_RANGE", unit="m"
+    )
+    outlier_mad_k: float = ranged(
+        3.0, 0.0, 1000.0, lo_open=True, help="robust sigmas (1.4826 * MAD) of depth kept"
+    )
+    min_points: int = ranged(30, 1, 10_000_000, help="fewer valid points: DEPTH_INVALID")
+    min_valid_fraction: float = ranged(
+        0.05, 0.0, 1.0, help="of the mask's pixels, with valid depth"
+    )
+    max_points: int = ranged(
+        20000, 1, 10_000_000, help="larger masks are subsampled for PCA (deterministic stride)"
+    )
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -132,16 +153,18 @@ class PoseConfig(Checked):
 class VerificationConfig(Checked):
     """Contrastive verification: the description must beat every alternative by a margin."""
 
-    # probability of the description minus the best alternative's
-    min_margin: float = ranged(0.1, 0.0, 1.0)
+    min_margin: float = ranged(
+        0.1, 0.0, 1.0, help="the description's probability minus the best alternative's"
+    )
 
 
 @dataclass(frozen=True)
 class GroundingConfig(Checked):
     """Choosing one object when the query says "the" and several remain."""
 
-    # AMBIGUOUS when the runner-up scores within this of the best
-    ambiguity_margin: float = ranged(0.1, 0.0, 1.0)
+    ambiguity_margin: float = ranged(
+        0.1, 0.0, 1.0, help='"the cup" with two cups scoring within this: AMBIGUOUS'
+    )
 
 
 # a rotation this close to unit length is normalised (values rounded in a YAML file);
@@ -160,9 +183,15 @@ class FramesConfig:
     its length is within 1 % of 1).
     """
 
-    base_frame: str = ""  # e.g. "base_link"; empty: camera frame only
-    camera_translation: tuple[float, ...] = (0.0, 0.0, 0.0)  # metres, in the base frame
-    camera_rotation: tuple[float, ...] = (0.0, 0.0, 0.0, 1.0)  # quaternion xyzw
+    base_frame: str = doc(
+        "", help="e.g. base_link: poses are then also given in it; empty: camera frame only"
+    )
+    camera_translation: tuple[float, ...] = doc(
+        (0.0, 0.0, 0.0), help="camera optical frame origin in the base frame", unit="m"
+    )
+    camera_rotation: tuple[float, ...] = doc(
+        (0.0, 0.0, 0.0, 1.0), help="its orientation in the base frame, quaternion xyzw"
+    )
 
     def __post_init__(self) -> None:
         t, q = self.camera_translation, self.camera_rotation
@@ -198,18 +227,36 @@ MAX_GRIPPER_METRES = 10.0
 class GraspConfig(Checked):
     """A parallel-jaw gripper and how grasps are placed."""
 
-    # metres between the fingers, fully open
-    max_opening: float = ranged(0.085, 0.0, MAX_GRIPPER_METRES, lo_open=True)
-    min_opening: float = ranged(0.0, 0.0, MAX_GRIPPER_METRES)  # narrower objects slip through
-    # metres added to the object's width when opening
-    clearance: float = ranged(0.01, 0.0, MAX_GRIPPER_METRES)
-    # how far the fingertips reach past the grasped surface
-    finger_depth: float = ranged(0.03, 0.0, MAX_GRIPPER_METRES)
-    # metres back along the approach
-    pre_grasp_distance: float = ranged(0.10, 0.0, MAX_GRIPPER_METRES)
-    max_reach: float = ranged(0.0, 0.0, 1000.0)  # metres from the base origin; 0: not checked
-    # major axis this close to vertical: side grasp
-    upright_tolerance_deg: float = ranged(30.0, 0.0, 90.0)
+    max_opening: float = ranged(
+        0.085,
+        0.0,
+        MAX_GRIPPER_METRES,
+        lo_open=True,
+        help="between the fingers, fully open (a 2F-85-class parallel gripper)",
+        unit="m",
+    )
+    min_opening: float = ranged(
+        0.0, 0.0, MAX_GRIPPER_METRES, help="narrower objects slip through", unit="m"
+    )
+    clearance: float = ranged(
+        0.01, 0.0, MAX_GRIPPER_METRES, help="added to the object's width when opening", unit="m"
+    )
+    finger_depth: float = ranged(
+        0.03,
+        0.0,
+        MAX_GRIPPER_METRES,
+        help="how far the fingertips reach past the surface",
+        unit="m",
+    )
+    pre_grasp_distance: float = ranged(
+        0.10, 0.0, MAX_GRIPPER_METRES, help="back along the approach", unit="m"
+    )
+    max_reach: float = ranged(
+        0.0, 0.0, 1000.0, help="from the base origin; 0: not checked", unit="m"
+    )
+    upright_tolerance_deg: float = ranged(
+        30.0, 0.0, 90.0, help="major axis this close to vertical: a side grasp", unit="deg"
+    )
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -222,10 +269,12 @@ class GraspConfig(Checked):
 
 @dataclass(frozen=True)
 class Config:
-    detector: RoleConfig = RoleConfig("fusion")
-    segmenter: RoleConfig = RoleConfig("u2netp")
-    text_matcher: RoleConfig = RoleConfig("minilm")
-    verifier: RoleConfig = RoleConfig("color")
+    """The whole configuration: a backend per role, then the core's sections."""
+
+    detector: RoleConfig = doc(RoleConfig("fusion"), help="the detector backend")
+    segmenter: RoleConfig = doc(RoleConfig("u2netp"), help="the segmenter backend")
+    text_matcher: RoleConfig = doc(RoleConfig("minilm"), help="the text matcher backend")
+    verifier: RoleConfig = doc(RoleConfig("color"), help="the verifier backend")
     detection: DetectionConfig = DetectionConfig()
     zoom: ZoomConfig = ZoomConfig()
     segmentation: SegmentationConfig = SegmentationConfig()
@@ -234,7 +283,9 @@ class Config:
     grounding: GroundingConfig = GroundingConfig()
     frames: FramesConfig = FramesConfig()
     grasp: GraspConfig = GraspConfig()
-    model_cache: str | None = None  # default: $XDG_CACHE_HOME/vlaskills/models
+    model_cache: str | None = doc(
+        None, help="model cache folder; empty: $XDG_CACHE_HOME/vlaskills/models"
+    )
 
     def role(self, name: str) -> RoleConfig:
         value = getattr(self, name)

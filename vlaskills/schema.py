@@ -32,6 +32,8 @@ __all__ = [
     "RoleConfig",
     "build",
     "check_fields",
+    "doc",
+    "field_help",
     "field_rule",
     "one_of",
     "ranged",
@@ -82,6 +84,10 @@ def _num(value: float) -> str:
     return str(int(value)) if float(value).is_integer() else f"{value:g}"
 
 
+def _doc(help: str, unit: str) -> dict[str, str]:
+    return {k: v for k, v in (("help", help), ("unit", unit)) if v}
+
+
 def ranged(
     default: float,
     lo: float | None = None,
@@ -89,18 +95,40 @@ def ranged(
     *,
     lo_open: bool = False,
     hi_open: bool = False,
+    help: str = "",
+    unit: str = "",
 ) -> Any:
-    """A numeric section field with its valid range (finite, within lo..hi)."""
-    return field(default=default, metadata={"range": Bounds(lo, hi, lo_open, hi_open)})
+    """A numeric section field with its valid range (finite, within lo..hi), what it
+    means (``help``) and its unit (``unit``, e.g. "m", "ms", "px")."""
+    bounds = Bounds(lo, hi, lo_open, hi_open)
+    return field(default=default, metadata={"range": bounds, **_doc(help, unit)})
 
 
-def one_of(default: str, names: Callable[[], Iterable[str]]) -> Any:
+def one_of(default: str, names: Callable[[], Iterable[str]], *, help: str = "") -> Any:
     """A string section field whose value must be ``default`` or one of ``names()``.
 
     ``names`` is looked up only for another value (the default needs no lookup, so
     the defaults can be built while the modules ``names`` reads are still importing).
     """
-    return field(default=default, metadata={"choices": names})
+    return field(default=default, metadata={"choices": names, **_doc(help, "")})
+
+
+def doc(default: Any = dataclasses.MISSING, *, help: str, unit: str = "", **kwargs: Any) -> Any:
+    """A field with no declared range, documented: ``help`` (what it means) and ``unit``.
+
+    ``kwargs`` go to :func:`dataclasses.field` (e.g. ``default_factory``).
+    """
+    return field(default=default, metadata=_doc(help, unit), **kwargs)
+
+
+def field_help(cls: type, name: str) -> str:
+    """Field ``name`` of ``cls`` documented in words: its help and unit ("" when it has
+    neither), e.g. "farther objects are OUT_OF_RANGE (m)"."""
+    f = {f.name: f for f in dataclasses.fields(cls)}[name]
+    text, unit = f.metadata.get("help", ""), f.metadata.get("unit", "")
+    if text and unit:
+        return f"{text} ({unit})"
+    return str(text or unit)
 
 
 def field_rule(cls: type, name: str) -> str:

@@ -14,6 +14,7 @@ import numpy as np
 from ..hookspecs import hookimpl
 from ..models import ModelStore
 from ..perception.masks import box_masks
+from ..schema import doc
 from ..types import Frame
 
 
@@ -32,9 +33,9 @@ class BoxSegmenter:
 
 @dataclass(frozen=True)
 class DepthSegmenterParams:
-    min_tolerance: float = 0.03  # metres: the object's depth band is at least ±this
-    mad_k: float = 3.0  # band half-width in robust sigmas of the box centre's depth
-    core_fraction: float = 0.5  # the central part of the box assumed to be on the object
+    min_tolerance: float = doc(0.03, help="the object's depth band is at least ±this", unit="m")
+    mad_k: float = doc(3.0, help="band half-width in robust sigmas of the box centre's depth")
+    core_fraction: float = doc(0.5, help="the central part of the box assumed to be on the object")
 
 
 class DepthSegmenter:
@@ -95,8 +96,8 @@ class DepthSegmenter:
 
 @dataclass(frozen=True)
 class GrabCutParams:
-    iterations: int = 3
-    margin: float = 0.1  # context around the box, as a fraction of its size per side
+    iterations: int = doc(3, help="GrabCut iterations")
+    margin: float = doc(0.1, help="context around the box, as a fraction of its size per side")
 
 
 class GrabCutSegmenter:

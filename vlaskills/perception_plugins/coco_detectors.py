@@ -32,6 +32,7 @@ from ..model_sources import ModelSpec, PackageSource, tfjs_extractor
 from ..models import ModelStore
 from ..perception.boxes import clip_boxes
 from ..perception.coco import COCO_LABELS
+from ..schema import doc
 from ..types import Detections
 from .onnx_session import check_threads, create_session
 from .staged import StagedDetector
@@ -60,10 +61,15 @@ CENTERNET_TOP_K = 100  # as the graph's own decode
 
 @dataclass(frozen=True)
 class CocoDetectorParams:
-    # raw scores below this are never reported, even as evidence (0.2 raw ≈ 0.07 calibrated)
-    candidate_threshold: float = 0.2
-    providers: tuple[str, ...] = ("CPUExecutionProvider",)
-    threads: int = 0  # 0: onnxruntime decides
+    candidate_threshold: float = doc(
+        0.2,
+        help="decode floor, raw score: lower ones are never reported, even as evidence "
+        "(0.2 raw ≈ 0.07 calibrated; 0.1 sent 400 boxes to fusion)",
+    )
+    providers: tuple[str, ...] = doc(
+        ("CPUExecutionProvider",), help="onnxruntime execution providers, in order"
+    )
+    threads: int = doc(0, help="0: onnxruntime decides")
 
     def __post_init__(self) -> None:
         if not 0.0 < self.candidate_threshold < 1.0:

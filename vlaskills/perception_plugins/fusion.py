@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -43,6 +43,7 @@ from ..backends import Detector
 from ..hookspecs import hookimpl
 from ..models import ModelStore
 from ..perception.boxes import box_iou, nms
+from ..schema import doc
 from ..timing import RunContext
 from ..types import Detections
 
@@ -69,13 +70,21 @@ HARMONISED_LABELS: Mapping[str, str] = {
 
 @dataclass(frozen=True)
 class FusionParams:
-    # members, by detector backend name; each reads its own section (detector.<name>)
-    members: tuple[str, ...] = ("nanodet", "mobilenet_ssd")
-    # member → (scale, offset) on the logit of its score; absent members: (1, 0)
-    calibration: Mapping[str, Any] = field(default_factory=lambda: dict(FITTED_CALIBRATION))
-    member_nms_iou: float = 0.5  # one box per object within a member, before fusing
-    fusion_iou: float = 0.55  # boxes of one label from different members overlapping this much fuse
-    agnostic_iou: float = 0.8  # a weaker box of another label overlapping this much is dropped
+    members: tuple[str, ...] = doc(
+        ("nanodet", "mobilenet_ssd"),
+        help="detector backend names; each reads its own section (detector.<name>)",
+    )
+    calibration: Mapping[str, Any] = doc(
+        help="member → [scale, offset] on the logit of its score (Platt scaling; absent: "
+        "[1, 0]), fitted on the labelled real frames by scripts/tune_detectors.py: one "
+        "threshold, one meaning",
+        default_factory=lambda: dict(FITTED_CALIBRATION),
+    )
+    member_nms_iou: float = doc(0.5, help="one box per object within a member, before fusing")
+    fusion_iou: float = doc(
+        0.55, help="same label, different members, this much overlap: one object"
+    )
+    agnostic_iou: float = doc(0.8, help="two labels on one box: the weaker is dropped")
 
     def __post_init__(self) -> None:
         if not self.members:

@@ -28,6 +28,7 @@ from ..model_sources import ModelSpec, PackageSource, convert_tflite, tar_member
 from ..models import ModelStore
 from ..perception.boxes import clip_boxes
 from ..perception.ssd_anchors import BoxCoder, SsdAnchorOptions, decode_boxes, ssd_anchors
+from ..schema import doc
 from ..types import Detections
 from .onnx_session import check_threads, create_session
 from .staged import StagedDetector
@@ -97,12 +98,16 @@ VOC_LABELS = (
 
 @dataclass(frozen=True)
 class MobileNetSSDParams:
-    model: str = "ssd_mobilenetv2_oidv4"  # model-registry name of the default model
-    prototxt: str = ""  # path to MobileNetSSD_deploy.prototxt (classic Caffe model)
-    caffemodel: str = ""  # path to MobileNetSSD_deploy.caffemodel
-    candidate_threshold: float = 0.15  # raw scores below this are never reported, even as evidence
-    providers: tuple[str, ...] = ("CPUExecutionProvider",)
-    threads: int = 0  # 0: onnxruntime decides
+    model: str = doc("ssd_mobilenetv2_oidv4", help="model-registry name of the default model")
+    prototxt: str = doc("", help="path to MobileNetSSD_deploy.prototxt (classic Caffe model)")
+    caffemodel: str = doc("", help="path to MobileNetSSD_deploy.caffemodel")
+    candidate_threshold: float = doc(
+        0.15, help="raw scores below this are never reported, even as evidence"
+    )
+    providers: tuple[str, ...] = doc(
+        ("CPUExecutionProvider",), help="onnxruntime execution providers, in order"
+    )
+    threads: int = doc(0, help="0: onnxruntime decides")
 
     def __post_init__(self) -> None:
         check_threads(self.threads)

@@ -16,6 +16,7 @@ import numpy as np
 from ..hookspecs import hookimpl
 from ..model_sources import ModelSpec, PackageSource, zip_extractor
 from ..models import ModelStore
+from ..schema import doc
 from ..types import Frame
 from .onnx_session import check_threads, create_session
 
@@ -26,10 +27,12 @@ _SIZE = 320
 
 @dataclass(frozen=True)
 class U2NetPParams:
-    threshold: float = 0.5  # on the min-max normalised saliency map
-    margin: float = 0.1  # crop widening, as a fraction of the box size per side
-    providers: tuple[str, ...] = ("CPUExecutionProvider",)
-    threads: int = 0
+    threshold: float = doc(0.5, help="on the min-max normalised saliency map")
+    margin: float = doc(0.1, help="crop widening, as a fraction of the box size per side")
+    providers: tuple[str, ...] = doc(
+        ("CPUExecutionProvider",), help="onnxruntime execution providers, in order"
+    )
+    threads: int = doc(0, help="0: onnxruntime decides")
 
     def __post_init__(self) -> None:
         check_threads(self.threads)

@@ -16,8 +16,10 @@ When a parameter is applied:
 - the others (topics, backends, ``config_file``, ``overrides``, recording, QoS)
   are read on configure: deactivate, clean up and configure again to change them.
 
-A config parameter's description ends with its valid range, read from the
-config section's declaration (``config.field_rule``), and every set is checked
+A config parameter's description is the help and unit its field declares in
+:mod:`vlaskills.config` (``config.field_help``, the text config/default.yaml's
+comments are generated from), then its valid range, read from the same
+declaration (``config.field_rule``); every set is checked
 against it before it is accepted (:func:`check_config_values`, run by
 ``NodeSettings.from_values``, which the node's set-parameters callback calls):
 ``detection.score_threshold`` 2.0 is refused, not "successful".
@@ -36,7 +38,7 @@ from typing import Any
 
 import yaml
 
-from ..config import Config, RoleConfig, field_rule, override_config, to_mapping
+from ..config import Config, RoleConfig, field_help, field_rule, override_config, to_mapping
 from ..failures import ConfigError
 
 __all__ = [
@@ -102,16 +104,6 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("diagnostics_period", 1.0, "s between /diagnostics messages"),
 )
 
-_CONFIG_HELP = {
-    "detection.score_threshold": "found only at or above this detector score",
-    "detection.evidence_threshold": "weaker detections still reported as seen",
-    "detection.nms_iou": "class-aware NMS overlap",
-    "frames.base_frame": "frame poses are also given in (e.g. base_link); empty: camera only",
-    "frames.camera_translation": "m: camera optical frame origin in the base frame",
-    "frames.camera_rotation": "camera optical frame orientation in the base frame (xyzw)",
-    "pose.max_depth": "m: farther objects are OUT_OF_RANGE",
-}
-
 
 def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     out: dict[str, Any] = {}
@@ -133,20 +125,30 @@ def config_param_specs(config: Config) -> list[ParamSpec]:
     data = to_mapping(config)
     for section, value in data.items():
         if isinstance(getattr(config, section), RoleConfig):
-            specs.append(ParamSpec(f"{section}.backend", value["backend"], f"{section} backend"))
+            about = field_help(Config, section)
+            specs.append(ParamSpec(f"{section}.backend", value["backend"], about))
             continue
         if section == "model_cache":
-            specs.append(ParamSpec("model_cache", value or "", "model cache dir; empty: default"))
+            specs.append(ParamSpec("model_cache", value or "", field_help(Config, section)))
             continue
         for key, default in _flatten(value, f"{section}.").items():
             if isinstance(default, list):
                 default = [float(v) for v in default]
-            help_text = _CONFIG_HELP.get(key, "see config/default.yaml")
+            help_text = _help(config, key) or "see config/default.yaml"
             rule = _rule(config, key)
             if rule:
                 help_text = f"{help_text}; {rule}"
             specs.append(ParamSpec(key, default, help_text, live=True))
     return specs
+
+
+def _help(config: Config, key: str) -> str:
+    """The help and unit declared on config key ``section.field`` (vlaskills.config)."""
+    section, _, name = key.partition(".")
+    value = getattr(config, section, None)
+    if not dataclasses.is_dataclass(value) or "." in name:
+        return ""
+    return field_help(type(value), name)
 
 
 def _rule(config: Config, key: str) -> str:
