@@ -1,9 +1,18 @@
 """What a miss says: the evidence of what was seen, the failure, and hints that never
 steer a planner to another object than the one asked for.
 
-Private to the skills. "relax the threshold" only for a label the query means;
-anything else in view is a marked substitute, ordered by meaning; nothing that
-is not in view is named.
+Private to the skills. Every hint is a :class:`~vlaskills.hints.Hint`:
+
+- recovery (pursues the object asked for): confirm a more general label in
+  view, or a candidate below the threshold, with verify_object
+  (``verify_candidate``); relax the threshold (``retry_with``) only toward a
+  candidate of a label the query *means* that two detector members saw
+  (:func:`independently_seen`); look closer or elsewhere (``move_camera``); an
+  open-vocabulary detector for a word no label names (``enable_backend``);
+- substitute: anything else in view, a different object, ordered by meaning;
+- clarify: "the X" with several X, or a word with several meanings in view.
+
+Nothing that is not in view is named.
 """
 
 from __future__ import annotations
@@ -14,21 +23,30 @@ import numpy as np
 
 from ..config import Config
 from ..failures import FailureCode, SkillFailure
+from ..hints import Hint
+from ..perception.boxes import box_iou
 from ..perception.query_parser import parse_query
 from ..types import Detections, TextMatch
 
 if TYPE_CHECKING:
     from ..perception_plugins.text_matcher import LabelLookup
-    from ._detection import Detected
+    from ._pipeline import Detected
 
 __all__ = [
+    "SUPPORT_IOU",
     "ambiguous_failure",
+    "independently_seen",
     "is_tie",
     "miss_failure",
     "no_label_failure",
     "seen_evidence",
     "sense_ambiguity",
 ]
+
+
+# A sub-threshold candidate is seen again by another member when that member's box of a
+# label the query means overlaps it this much (the IoU at which detections are matched).
+SUPPORT_IOU = 0.5
 
 
 def is_tie(scores: np.ndarray | list[float], config: Config) -> bool:
@@ -43,9 +61,9 @@ def ambiguous_failure(query: str, noun: str, candidates: list[dict[str, object]]
         f"{len(candidates)} objects match '{query}'; say which one",
         {"candidates": candidates},
         (
-            f"try query 'the {noun} on the left'",
-            f"try query 'the nearest {noun}'",
-            f"try query 'any {noun}'",
+            Hint.change_query(f"the {noun} on the left", "say which: by position", clarify=True),
+            Hint.change_query(f"the nearest {noun}", "say which: by distance", clarify=True),
+            Hint.change_query(f"any {noun}", f"say that any {noun} will do", clarify=True),
         ),
     )
 
@@ -89,28 +107,66 @@ def _try_hints(
     matches: tuple[TextMatch, ...] = (),
     lookup: LabelLookup | None = None,
     limit: int = 3,
-) -> list[str]:
-    """Substitutes and confirmations for what is in view; never a label that is not.
+) -> list[Hint]:
+    """Confirmations and substitutes for what is in view; never a label that is not.
 
-    A substitute is a different object than the query names, and says so:
-    related labels (siblings, cousins) first, closest in meaning first, then the
-    other labels in view by score. A weak (more general) label in view is a
-    candidate to confirm, not a substitute. Labels the query means are not here.
+    A weak (more general) label in view is a candidate to confirm: a recovery
+    ``verify_candidate`` on its best box ("kitten" → the Cat: verify_object
+    passes only if it can check "kitten"). A substitute is a different object
+    than the query names, and says so: related labels (siblings, cousins)
+    first, closest in meaning first, then the other labels in view by score.
+    Labels the query means are not here.
     """
     in_view = set(seen.labels)
     weak = [label for label in _weak_labels(matches) if label in in_view]
-    others = _substitutes(seen, matches, lookup)
-    hints = [
-        f"confirm: '{label.lower()}' is in view and is more general than '{query}'; "
-        f"verify it is '{query}' before using it (verify_object)"
-        for label in weak
-    ]
+    hints = []
+    for label in weak:
+        best = seen[np.array([x == label for x in seen.labels], dtype=bool)]
+        hints.append(
+            Hint.verify_candidate(
+                query,
+                best.xyxy[0],
+                f"'{label.lower()}' is in view and is more general than '{query}': "
+                f"confirm it is {query} before using it",
+                label=label,
+            )
+        )
     hints += [
-        f"substitute: '{label.lower()}' is in view (a different object than '{query}'); "
-        f"only if that will do, try query '{label.lower()}'"
-        for label in others[:limit]
+        Hint.change_query(
+            label.lower(),
+            f"'{label.lower()}' is in view, a different object than '{query}'; "
+            "use it only if that will do",
+            substitute=True,
+        )
+        for label in _substitutes(seen, matches, lookup)[:limit]
     ]
     return hints
+
+
+def independently_seen(
+    candidate: Detections, raw: Detections, wanted: set[str], floor: float, single: str
+) -> set[str]:
+    """The detector members that saw ``candidate`` (one detection) as a label the query
+    means at or above ``floor``: from every raw box of such a label overlapping it by
+    ``SUPPORT_IOU``, full frame or zoom.
+
+    A closer look (the zoom) by the same model is not a second opinion: on a
+    large candidate its crop is the whole frame and it repeats the same box and
+    score (the astronaut photo's "bottle", the shuttle, at 0.17 in every pass).
+    A detector without members (``data["member_scores"]`` absent) is one member,
+    ``single``.
+    """
+    keep = np.array([label in wanted for label in raw.labels], dtype=bool)
+    pool = raw[keep]
+    if len(pool) == 0:
+        return set()
+    overlap = box_iou(pool.xyxy.reshape(-1, 4), candidate.xyxy[:1].reshape(-1, 4))[:, 0]
+    by_member = pool.data.get("member_scores")
+    members: set[str] = set()
+    for i in np.flatnonzero(overlap >= SUPPORT_IOU):
+        scores = by_member[i] if by_member is not None and by_member[i] else {single: pool.scores[i]}
+        members |= {name for name, score in scores.items() if float(score) >= floor}
+    return members
 
 
 def _substitutes(
@@ -183,7 +239,11 @@ def no_label_failure(
         evidence=evidence,
         hints=(
             *_try_hints(query, seen, weak, lookup),
-            "select an open-vocabulary detector backend (e.g. grounding_dino_onnx)",
+            Hint.enable_backend(
+                "detector",
+                "grounding_dino_onnx",
+                f"select an open-vocabulary detector backend to look for '{query}'",
+            ),
         ),
     )
 
@@ -209,17 +269,23 @@ def sense_ambiguity(query: str, detected: Detected) -> SkillFailure | None:
         f"'{query}' can mean {' or '.join(repr(m) for m in meanings)}, and each is in view; "
         "say which",
         {"candidates": candidates, "meanings": [list(g) for g in in_view]},
-        tuple(f"clarify: try query '{m}' if '{query}' means {m} (in view)" for m in meanings),
+        tuple(
+            Hint.change_query(m, f"if '{query}' means {m} ({m} is in view)", clarify=True)
+            for m in meanings
+        ),
     )
 
 
 def miss_failure(query: str, detected: Detected, config: Config) -> SkillFailure:
     """NOT_FOUND or LOW_CONFIDENCE for a noun with no strong detection.
 
-    LOW_CONFIDENCE (and its "relax the threshold" hint) only when a detection
-    of a label the query *means* (not a weak, more general one, not a related
-    one) is in view below the score threshold: relaxing never steers toward a
-    different object.
+    LOW_CONFIDENCE only when a detection of a label the query *means* (not a
+    weak, more general one, not a related one) is in view below the score
+    threshold. Its hints: confirm the best candidate with verify_object
+    (a re-detection on a closer crop that must reach the threshold); relax the
+    threshold as a recovery only when every candidate the relaxed threshold
+    admits was seen by two detector members (:func:`independently_seen`),
+    else say why not (advice); look closer.
     """
     matches, relevant, seen = detected.matches, detected.relevant, detected.seen
     what = parse_query(query).phrase  # "the spoon" → "spoon": "no spoon in view"
@@ -228,24 +294,7 @@ def miss_failure(query: str, detected: Detected, config: Config) -> SkillFailure
     relevant = relevant[np.array([label in meant for label in relevant.labels], dtype=bool)]
     weak = _weak_evidence(seen, matches)
     if len(relevant):
-        best = float(relevant.scores[0])
-        relaxed = max(best - 0.05, 0.05)
-        return SkillFailure(
-            FailureCode.LOW_CONFIDENCE,
-            f"'{query}' may be there ({relevant.labels[0]} {best:.2f}) but scores below "
-            f"the threshold {config.detection.score_threshold:.2f}",
-            evidence={
-                "candidates": seen_evidence(relevant),
-                "labels": label_evidence,
-                "score_threshold": config.detection.score_threshold,
-                **({"weak_candidates": weak} if weak else {}),
-            },
-            hints=(
-                "move closer or improve the view of the object",
-                f"recover: relax the threshold to see this {what}: "
-                f"--set detection.score_threshold={relaxed:.2f}",
-            ),
-        )
+        return _low_confidence(query, what, detected, relevant, meant, config, label_evidence, weak)
     substitutes = _substitute_evidence(seen, matches, detected.lookup)
     message = f"no {what} in view; saw: {_seen_summary(seen)}"
     if weak:
@@ -261,6 +310,70 @@ def miss_failure(query: str, detected: Detected, config: Config) -> SkillFailure
         },
         hints=(
             *_try_hints(query, seen, matches, detected.lookup),
-            "look elsewhere: turn the camera or move the robot",
+            Hint.move_camera("elsewhere", f"look elsewhere for the {what}: turn the camera or move"),
+        ),
+    )
+
+
+def _low_confidence(
+    query: str,
+    what: str,
+    detected: Detected,
+    relevant: Detections,
+    meant: set[str],
+    config: Config,
+    label_evidence: list[dict[str, object]],
+    weak: list[dict[str, object]],
+) -> SkillFailure:
+    settings = config.detection
+    best = float(relevant.scores[0])
+    relaxed = round(max(best - 0.05, settings.evidence_threshold), 2)
+    admitted = relevant[relevant.scores >= relaxed]
+    support = [
+        independently_seen(
+            admitted[np.array([i])], detected.raw, meant, settings.evidence_threshold,
+            config.detector.backend,
+        )
+        for i in range(len(admitted))
+    ]
+    label = relevant.labels[0]
+    if all(len(members) >= 2 for members in support):
+        relax = Hint.retry_with(
+            {"detection.score_threshold": relaxed},
+            f"relax the score threshold to {relaxed:.2f}: {' and '.join(sorted(support[0]))} "
+            f"both see this {what} ({label} {best:.2f})",
+        )
+    else:
+        lone = next(i for i, members in enumerate(support) if len(members) < 2)
+        seen_by = sorted(support[lone]) or ["no detector member above the evidence threshold"]
+        relax = Hint.advice(
+            f"relaxing the score threshold would accept a {admitted.labels[lone]} "
+            f"{float(admitted.scores[lone]):.2f} seen only by {', '.join(seen_by)}: "
+            "unconfirmed, it may be another object"
+        )
+    parsed = parse_query(query)
+    description = " ".join([*parsed.colours, parsed.noun]) or what
+    candidates = seen_evidence(relevant)
+    for row, members in zip(candidates, support, strict=False):  # the admitted come first
+        row["seen_by_members"] = sorted(members)
+    return SkillFailure(
+        FailureCode.LOW_CONFIDENCE,
+        f"'{query}' may be there ({label} {best:.2f}) but scores below "
+        f"the threshold {settings.score_threshold:.2f}",
+        evidence={
+            "candidates": candidates,
+            "labels": label_evidence,
+            "score_threshold": settings.score_threshold,
+            **({"weak_candidates": weak} if weak else {}),
+        },
+        hints=(
+            relax,
+            Hint.verify_candidate(
+                description,
+                relevant.xyxy[0],
+                f"confirm the {label} {best:.2f} is {description} with a closer look",
+                label=label,
+            ),
+            Hint.move_camera("closer", f"move closer or improve the view of the {what}"),
         ),
     )
