@@ -321,7 +321,7 @@ def test_corrupt_model_is_reported_with_the_fix(samples: Path, tmp_path: Path, m
     assert code == 1
     failure = payload["failure"]
     assert failure["code"] == "BACKEND_UNAVAILABLE" and "sha256" in failure["message"]
-    assert "vlaskills models pull ssd_mobilenetv2_oidv4 --force" in failure["hints"][0]
+    assert "vlaskills models pull ssd_mobilenetv2_oidv4 --force" in failure["hints"][0]["text"]
 
 
 def test_verify_passes_only_what_it_checked(samples: Path):

@@ -1,8 +1,12 @@
-"""The ``vlaskills`` command line (contract in DESIGN.md).
+"""The ``vlaskills`` command line (contract in DESIGN.md and docs/contract.md).
 
-Exit status: 0 success, 1 a skill failure (structured), 2 a usage error.
-With ``--json`` exactly one JSON object goes to stdout; logs go to stderr.
-No traceback reaches the user: unexpected errors become BACKEND_ERROR
+Exit status (:mod:`vlaskills.serving.status`, the same for ``python -m
+vlaskills.mcp`` and ``python -m vlaskills.ros``, which run through
+:func:`run_command_line` too): 0 success, 1 a skill failure or a broken set-up
+(a model not in the cache), 2 a usage error (an unknown option, a bad
+``--config`` key, an unusable input), 130 interrupted (Ctrl-C). With
+``--json`` exactly one JSON object (the envelope) goes to stdout; logs go to
+stderr. No traceback reaches the user: unexpected errors become BACKEND_ERROR
 failures (``-v`` logs the traceback to stderr). When the reader of stdout goes
 away (``vlaskills find ... --json | head -c 1``) the command stops quietly.
 
@@ -23,26 +27,24 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from . import commands
-from .commands import EXIT_FAILURE, EXIT_USAGE, SKILL_OF, report
-from .failures import (
-    BackendError,
-    ConfigError,
-    FailureCode,
-    InputError,
-    SkillFailure,
-    VlaskillsError,
-)
+from .commands import SKILL_OF, report
+from .failures import FailureCode, InputError, SkillFailure, UsageError
+from .serving.status import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_USAGE, exit_status
+
+__all__ = ["Parser", "UsageError", "build_parser", "main", "run_command_line"]
 
 log = logging.getLogger("vlaskills")
 
 
-class UsageError(Exception):
-    pass
+class Parser(argparse.ArgumentParser):
+    """An argparse parser whose errors are :class:`UsageError` (argparse would print and
+    exit 2 itself, without the ``--json`` envelope)."""
 
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> Any:  # argparse would print and exit(2) itself
+    def error(self, message: str) -> Any:
         raise UsageError(f"{self.prog}: {message}")
+
+
+_Parser = Parser  # the name the sub-command modules used
 
 
 def configure_logging(verbose: int) -> None:
@@ -98,8 +100,8 @@ def _frame_args(parser: argparse.ArgumentParser, depth_required: bool = False) -
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="vlaskills", description="Perception skills for robots.")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser = Parser(prog="vlaskills", description="Perception skills for robots.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     find = sub.add_parser("find", help="find an object by description (pose with depth)")
     _frame_args(find)
@@ -123,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     _common(verify)
 
     tree = sub.add_parser("tree", help="run or show a behaviour tree spec (config/trees)")
-    tree_sub = tree.add_subparsers(dest="tree_command", required=True, parser_class=_Parser)
+    tree_sub = tree.add_subparsers(dest="tree_command", required=True, parser_class=Parser)
     run = tree_sub.add_parser("run", help="tick a tree on a frame until it finishes")
     run.add_argument("spec", help="tree spec YAML, e.g. config/trees/grasp_object.yaml")
     run.add_argument("--image", required=True, help="colour image")
@@ -171,19 +173,43 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    return run_command_line(build_parser(), argv, _run)
+
+
+def run_command_line(
+    parser: argparse.ArgumentParser,
+    argv: Sequence[str] | None,
+    handler: Callable[[argparse.Namespace], int],
+    skill: str | None = None,
+) -> int:
+    """Parse ``argv``, check it, run ``handler``: the one harness of ``vlaskills``,
+    ``python -m vlaskills.mcp`` and ``python -m vlaskills.ros``, so a usage error, a bad
+    config, a missing model and Ctrl-C end every one with the same exit status and
+    (with ``--json``) the same envelope. ``skill`` names the envelope (default: the
+    sub-command's skill)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args = parser.parse_args(argv)
-    except UsageError as exc:
-        return _usage_failure(parser, argv, exc)
-    try:
         check_numbers(args)
     except UsageError as exc:
-        return _usage_failure(parser, argv, exc)
+        command = argv[0] if argv else ""
+        return _usage_failure(parser, argv, exc, skill or SKILL_OF.get(command, command))
     configure_logging(args.verbose)
+    name = skill or SKILL_OF.get(args.command, args.command)
     try:
-        return _run(args)
+        try:
+            status = handler(args)
+            sys.stdout.flush()  # a reader that left shows here, not at interpreter exit
+            return status
+        except BrokenPipeError:
+            raise
+        except KeyboardInterrupt:
+            interrupted = SkillFailure(FailureCode.CANCELLED, "interrupted")
+            return report(args, name, interrupted, EXIT_INTERRUPTED)
+        except Exception as exc:  # the last line of defence: a structured failure
+            from .serving.execute import failure_of
+
+            return report(args, name, failure_of(exc, name), exit_status(exc))
     except BrokenPipeError:
         # the reader left (`| head -c 1`): nothing more to say, and nowhere to say it
         devnull = os.open(os.devnull, os.O_WRONLY)
@@ -225,16 +251,15 @@ def check_numbers(args: argparse.Namespace) -> None:
             raise UsageError(f"--config: {exc.message}") from exc
 
 
-def _usage_failure(parser: argparse.ArgumentParser, argv: list[str], exc: Exception) -> int:
+def _usage_failure(
+    parser: argparse.ArgumentParser, argv: list[str], exc: UsageError, skill: str
+) -> int:
     print(f"{exc}\n{parser.format_usage().strip()}", file=sys.stderr)
     if "--json" in argv:  # a planner parsing stdout still gets one structured object
-        failure = SkillFailure(FailureCode.INVALID_INPUT, str(exc), hints=("see --help",))
-        command = argv[0] if argv else ""
-        print(
-            json.dumps(
-                {"ok": False, "skill": SKILL_OF.get(command, command), "failure": failure.to_json()}
-            )
-        )
+        from .jsonio import envelope
+
+        failure = SkillFailure(exc.code, exc.message, hints=exc.hints or ("see --help",))
+        print(json.dumps(envelope(skill, failure)))
     return EXIT_USAGE
 
 
@@ -254,26 +279,7 @@ def _run(args: argparse.Namespace) -> int:
     from .ros.cli import HANDLERS as ROS_HANDLERS
 
     handlers.update(ROS_HANDLERS)
-    skill = SKILL_OF.get(args.command, args.command)
-    try:
-        status = handlers[args.command](args)
-        sys.stdout.flush()  # a reader that left shows here, not at interpreter exit
-        return status
-    except BrokenPipeError:
-        raise
-    except (ConfigError, InputError) as exc:
-        return report(args, skill, exc.to_failure(), EXIT_USAGE)
-    except VlaskillsError as exc:
-        return report(args, skill, exc.to_failure(), EXIT_FAILURE)
-    except KeyboardInterrupt:
-        return report(args, skill, SkillFailure(FailureCode.CANCELLED, "interrupted"), 130)
-    except Exception as exc:  # the last line of defence: a structured failure, not a traceback
-        log.debug("unexpected error", exc_info=True)
-        failure = BackendError(
-            f"internal error: {type(exc).__name__}: {exc}",
-            hints=["rerun with -vv for the traceback, and report it"],
-        ).to_failure()
-        return report(args, skill, failure, EXIT_FAILURE)
+    return handlers[args.command](args)
 
 
 if __name__ == "__main__":  # pragma: no cover

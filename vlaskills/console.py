@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
-__all__ = ["print_outcome"]
+__all__ = ["print_failure", "print_outcome"]
+
+
+def print_failure(failure: Any) -> None:
+    """A failure for a person, on stderr: ``CODE: message`` and one line per hint."""
+    print(f"{failure.code}: {failure.message}", file=sys.stderr)
+    for hint in failure.hints:
+        print(f"  hint: {hint.text}", file=sys.stderr)
 
 
 def print_outcome(outcome: Any) -> None:

@@ -1,7 +1,15 @@
-"""The JSON edge: typed results → the DESIGN.md JSON shapes (and nowhere else dicts)."""
+"""The JSON edge: typed results → the DESIGN.md JSON shapes (and nowhere else dicts).
+
+:func:`envelope` is the one builder of the object every face answers with
+(docs/contract.md): ``{"ok", "skill", "result" | "failure", "timing_ms",
+"contract_version", ...}`` for a skill run, a tree run (:func:`tree_envelope`),
+``vlaskills plugins``/``models``, a usage error, an MCP tool call and a ROS
+action's ``result_json``. Faces reach it through :mod:`vlaskills.serving`.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from .failures import SkillFailure
@@ -13,7 +21,15 @@ from .skills.verify_object import Verification
 from .tree.runner import TreeOutcome
 from .types import Pose6D, TextMatch
 
-__all__ = ["envelope", "found_to_json", "outcome_to_json", "pose_to_json"]
+__all__ = [
+    "CONTRACT_VERSION",
+    "envelope",
+    "found_to_json",
+    "outcome_to_json",
+    "pose_to_json",
+    "tree_envelope",
+    "tree_outcome_to_json",
+]
 
 
 def _r(value: float, digits: int = 4) -> float:
@@ -161,14 +177,44 @@ def _output_to_json(value: Any) -> Any:
     return outcome_to_json(value)
 
 
+# v1: hints were strings, frame stamps float seconds; v2: hints are objects
+# ({action, args, text, kind}), stamps are integer nanoseconds (frame.stamp_ns)
+CONTRACT_VERSION = 2
+
+
 def envelope(
-    skill: str, outcome: Outcome, timing_ms: dict[str, float] | None = None
+    skill: str,
+    outcome: Outcome | None = None,
+    timing_ms: Mapping[str, float] | None = None,
+    *,
+    result: Mapping[str, Any] | None = None,
+    **extra: Any,
 ) -> dict[str, Any]:
-    """``{"ok": true, "skill", "result", "timing_ms"}`` or ``{"ok": false, "skill", "failure"}``."""
-    if isinstance(outcome, SkillFailure):
-        out: dict[str, Any] = {"ok": False, "skill": skill, "failure": outcome.to_json()}
-    else:
-        out = {"ok": True, "skill": skill, "result": outcome_to_json(outcome)}
+    """The envelope of ``skill``'s answer.
+
+    ``outcome`` is a skill result (its JSON becomes ``result``) or a
+    :class:`SkillFailure` (``ok`` false); without one, ``result`` is the
+    ready JSON of a success. With a failure, ``result`` is kept alongside it.
+    ``extra`` keys follow the standard ones.
+    """
+    failure = outcome if isinstance(outcome, SkillFailure) else None
+    if outcome is not None and failure is None:
+        result = outcome_to_json(outcome)
+    if failure is None and result is None:
+        raise ValueError("envelope: expected an outcome or a result, got neither")
+    out: dict[str, Any] = {"ok": failure is None, "skill": skill}
+    if result is not None:
+        out["result"] = dict(result)
+    if failure is not None:
+        out["failure"] = failure.to_json()
     if timing_ms is not None:
-        out["timing_ms"] = timing_ms
+        out["timing_ms"] = dict(timing_ms)
+    out["contract_version"] = CONTRACT_VERSION
+    out.update(extra)
     return out
+
+
+def tree_envelope(outcome: TreeOutcome, **extra: Any) -> dict[str, Any]:
+    """A tree run's envelope (CLI and MCP alike): the tree's outcome as ``result`` and,
+    when it failed, the failing leaf's failure."""
+    return envelope("run_tree", outcome.failure, result=tree_outcome_to_json(outcome), **extra)

@@ -1,33 +1,23 @@
-"""``python -m vlaskills.mcp [serve options]``: the same server as ``vlaskills serve``."""
+"""``python -m vlaskills.mcp [serve options]``: the same server as ``vlaskills serve``.
+
+Runs through :func:`vlaskills.cli.run_command_line`: the same exit status as
+``vlaskills`` for the same failure (2 an unknown option or a bad config key, 1 a
+missing model with ``--warmup``, 130 Ctrl-C).
+"""
 
 from __future__ import annotations
 
-import argparse
-import sys
 from collections.abc import Sequence
 
-from ..cli import _common, configure_logging
-from ..failures import VlaskillsError
+from ..cli import Parser, _common, run_command_line
 from .cli import add_arguments, run_serve
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m vlaskills.mcp", description="MCP server for LLM planners."
-    )
+    parser = Parser(prog="python -m vlaskills.mcp", description="MCP server for LLM planners.")
     add_arguments(parser)
     _common(parser)
-    args = parser.parse_args(argv)
-    configure_logging(args.verbose)
-    try:
-        return run_serve(args)
-    except VlaskillsError as exc:
-        print(f"{exc.code}: {exc.message}", file=sys.stderr)
-        for hint in exc.hints:
-            print(f"  hint: {hint}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 130
+    return run_command_line(parser, argv, run_serve, skill="serve")
 
 
 if __name__ == "__main__":

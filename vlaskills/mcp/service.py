@@ -1,12 +1,13 @@
-"""Running one tool call: arguments → frame → skill → the DESIGN.md JSON payload.
+"""Running one tool call: arguments → frame → the skill server → the envelope.
 
 Transport-free (no MCP types here), so the same path is tested in-process and
-served over stdio or HTTP. :meth:`SkillService.call` runs in a worker thread,
-one inference at a time; a set ``cancel`` event stops it at the next stage
-boundary (:class:`vlaskills.timing.Cancelled`). Misuse — arguments that do not
-fit, missing files, unusable settings — raises :class:`ToolCallError`, which
-the server turns into an MCP error; skill misses and backend faults are
-payloads with ``ok: false``.
+served over stdio or HTTP. :meth:`SkillService.call` runs in a worker thread;
+the skill runs through :class:`vlaskills.serving.SkillServer` (one inference
+at a time, runtimes per ``set`` cached), and a set ``cancel`` event stops it
+at the next stage boundary. Misuse — arguments that do not fit, missing files,
+unusable settings — raises :class:`~vlaskills.failures.UsageError`, which the
+server turns into an MCP error (-32602 with ``data`` {code, hints}); skill
+misses and backend faults are envelopes with ``ok: false``.
 """
 
 from __future__ import annotations
@@ -15,30 +16,40 @@ import dataclasses
 import math
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-from ..config import override_config
-from ..failures import ConfigError, FailureCode, InputError, SkillFailure, VlaskillsError
-from ..hints import Hint, as_hint
-from ..jsonio import envelope
+from ..failures import (
+    Cancelled,
+    ConfigError,
+    FailureCode,
+    InputError,
+    SkillFailure,
+    UsageError,
+    VlaskillsError,
+)
+from ..hints import Hint
 from ..runtime import Perception
-from ..skills.registry import SKILLS, run_skill
+from ..serving.envelope import CONTRACT_VERSION, envelope, tree_envelope
+from ..serving.server import SkillServer
+from ..skills.registry import SKILLS
 from ..sources import frame_ref
-from ..timing import Cancelled, RunContext
 from .capabilities import LatencyBook, capabilities, describe_perception, warm_up
 from .sources import MAX_ECHO_CHARS, FrameSource, camera_for, frame_from_files
-from .tools import ArgumentError, ToolDef, build_tools, check_arguments
+from .tools import ToolDef, build_tools, check_arguments
 from .trees import TreeBook
 
-__all__ = ["MAX_MESSAGE_CHARS", "SkillService", "ToolCallError", "cap"]
+__all__ = ["MAX_MESSAGE_CHARS", "SkillService", "ToolCallError", "cap", "rejected"]
 
 _DERIVED_CACHE = 16  # distinct `set` combinations whose runtimes are kept
 # an error message quotes each value at most MAX_ECHO_CHARS (sources.short); the whole
 # message, with its own words around them, stays under this
 MAX_MESSAGE_CHARS = 2 * MAX_ECHO_CHARS + 200
+
+# the MCP error of a malformed call: the one UsageError class (the name older callers use)
+ToolCallError = UsageError
 
 
 def cap(text: str, limit: int = MAX_MESSAGE_CHARS) -> str:
@@ -46,30 +57,11 @@ def cap(text: str, limit: int = MAX_MESSAGE_CHARS) -> str:
     return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
-class ToolCallError(Exception):
-    """A malformed call: the planner must fix the call, not replan the task."""
-
-    def __init__(
-        self,
-        message: str,
-        code: FailureCode = FailureCode.INVALID_INPUT,
-        hints: Sequence[Hint | str] = (),
-    ) -> None:
-        # never a long echo: a 100,000-number box or a 4,096-character path stays out of
-        # the planner's context and the logs, whichever layer quoted it
-        message = cap(message, MAX_MESSAGE_CHARS)
-        super().__init__(message)
-        self.message = message
-        self.code = code
-        self.hints = tuple(_capped(as_hint(h)) for h in hints)
-
-    @classmethod
-    def of(cls, exc: VlaskillsError | ArgumentError) -> ToolCallError:
-        code = getattr(exc, "code", FailureCode.INVALID_INPUT)
-        return cls(exc.message, code, exc.hints)
-
-    def data(self) -> dict[str, Any]:
-        return {"code": self.code.value, "hints": [h.to_json() for h in self.hints]}
+def rejected(error: VlaskillsError | SkillFailure) -> UsageError:
+    """The MCP error for a malformed call: its code and hints kept, never a long echo (a
+    100,000-number box or a 4,096-character path stays out of the planner's context
+    and the logs, whichever layer quoted it)."""
+    return UsageError(cap(error.message), [_capped(h) for h in error.hints], error.code)
 
 
 class SkillService:
@@ -92,7 +84,7 @@ class SkillService:
     ) -> None:
         if image_root is not None and not Path(image_root).is_dir():
             raise InputError(f"--image-root {image_root} is not a directory")
-        self.perception = perception
+        self.server = SkillServer(perception, cache_size=_DERIVED_CACHE)
         self.cameras = dict(cameras or {})
         self.trees = trees or TreeBook()
         self.image_root = None if image_root is None else Path(image_root).resolve()
@@ -100,31 +92,35 @@ class SkillService:
         self.tree_timeout_s = tree_timeout_s
         self.tools: dict[str, ToolDef] = build_tools(list(self.cameras), self.trees.names)
         self.latency = LatencyBook()
-        self._inference = threading.Lock()
         self._static: dict[str, Any] | None = None
         self._static_lock = threading.Lock()
-        self._derived: dict[tuple[str, ...], Perception] = {}
+
+    @property
+    def perception(self) -> Perception:
+        return self.server.perception
 
     def check(self, name: str, arguments: Mapping[str, Any] | None) -> dict[str, Any]:
         """Validated arguments of a call to ``name`` (cheap: run it before any work)."""
         if name not in self.tools:
-            raise ToolCallError(
-                f"unknown tool '{name[:80]}'; known: {', '.join(self.tools)}",
-                hints=("call tools/list",),
+            raise rejected(
+                UsageError(
+                    f"unknown tool '{name[:80]}'; known: {', '.join(self.tools)}",
+                    hints=("call tools/list",),
+                )
             )
         try:
             return check_arguments(self.tools[name], arguments)
-        except ArgumentError as exc:
-            raise ToolCallError.of(exc) from None
+        except UsageError as exc:
+            raise rejected(exc) from None
 
     def call(
         self, name: str, arguments: Mapping[str, Any], cancel: threading.Event | None = None
     ) -> dict[str, Any]:
-        """Run a checked call; returns the JSON payload (``ok`` true or false)."""
+        """Run a checked call; returns the envelope (``ok`` true or false)."""
         cancel = cancel or threading.Event()
         if name == "capabilities":
             return self.capabilities()
-        with self._inference:
+        with self.server.lock:  # the latency book measures inference, not the queue
             if cancel.is_set():
                 raise Cancelled("cancelled before it started")
             start = time.perf_counter()
@@ -136,9 +132,10 @@ class SkillService:
         return _finite(payload)
 
     def _run(self, name: str, arguments: Mapping[str, Any], cancel: threading.Event) -> dict:
+        overrides = arguments.get("set", ())
         try:  # what the call names: its mistakes are the planner's to fix
             camera = camera_for(arguments, self.cameras)
-            perception = self._perception_for(arguments.get("set", ()))
+            self.server.runtime_for(overrides)  # a bad `set` fails before any file is read
             captured = (
                 None
                 if camera is not None
@@ -147,53 +144,35 @@ class SkillService:
                 )
             )
         except (InputError, ConfigError) as exc:
-            raise ToolCallError.of(exc) from None
+            raise rejected(exc) from None
         if captured is None:
             assert camera is not None
             try:  # a camera without a usable frame (stale, no camera info) is a failure
                 captured = camera.latest()
             except VlaskillsError as exc:
-                return {**envelope(name, exc.to_failure()), "frame": {"source": camera.name}}
-        timings = RunContext(cancel)
-        try:
-            if name == "run_tree":
-                failure, result = self.trees.execute(
-                    arguments["tree"],
-                    perception,
+                return envelope(name, exc.to_failure(), frame={"source": camera.name})
+        if name == "run_tree":
+            try:
+                outcome = self.server.run_tree(
+                    self.trees.spec(arguments["tree"]),
                     captured,
                     arguments.get("query", ""),
-                    self.tree_timeout_s,
+                    overrides,
+                    timeout_s=self.tree_timeout_s,
+                    cancel=cancel,
                 )
-                payload: dict[str, Any] = {"ok": failure is None, "skill": name, "result": result}
-                if failure is not None:
-                    payload["failure"] = failure.to_json()
-            else:
-                skill_fields = {f.name for f in fields(SKILLS[name].args)}
-                skill_args = {k: v for k, v in arguments.items() if k in skill_fields}
-                outcome = run_skill(name, perception, captured, skill_args, timings)
-                if isinstance(outcome, SkillFailure) and outcome.code is FailureCode.INVALID_INPUT:
-                    raise ToolCallError(outcome.message, outcome.code, outcome.hints)
-                payload = envelope(name, outcome, timings.rounded())
-        except (InputError, ConfigError) as exc:
-            raise ToolCallError.of(exc) from None
-        except Cancelled:
-            raise
-        except VlaskillsError as exc:  # a backend that cannot run: a failure the planner can read
-            payload = envelope(name, exc.to_failure(), timings.rounded())
-        payload["frame"] = frame_ref(captured)
-        return payload
-
-    def _perception_for(self, overrides: Sequence[str]) -> Perception:
-        """The runtime for a call's ``set`` overrides (sharing loaded backends; cached)."""
-        key = tuple(overrides)
-        if not key:
-            return self.perception
-        if key not in self._derived:
-            if len(self._derived) >= _DERIVED_CACHE:
-                self._derived.pop(next(iter(self._derived)))
-            config = override_config(self.perception.config, key)
-            self._derived[key] = self.perception.derive(config)
-        return self._derived[key]
+            except (InputError, ConfigError) as exc:
+                raise rejected(exc) from None
+            except VlaskillsError as exc:  # a backend that cannot run: a failure to read
+                return envelope(name, exc.to_failure(), frame=frame_ref(captured))
+            return tree_envelope(outcome, frame=frame_ref(captured))
+        skill_fields = {f.name for f in fields(SKILLS[name].args)}
+        skill_args = {k: v for k, v in arguments.items() if k in skill_fields}
+        context = self.server.context(cancel)
+        result = self.server.run(name, captured, skill_args, overrides, context)
+        if isinstance(result, SkillFailure) and result.code is FailureCode.INVALID_INPUT:
+            raise rejected(result)
+        return envelope(name, result, context.rounded(), frame=frame_ref(captured))
 
     def file_access(self) -> str:
         """One line for the start-up log and capabilities: which files calls may name."""
@@ -205,7 +184,7 @@ class SkillService:
 
     def warm_up(self) -> None:
         """Load the models and measure find_object once (what capabilities reports)."""
-        with self._inference:
+        with self.server.lock:
             if not self.latency.has("find_object"):
                 warm_up(self.perception, self.latency)
 
@@ -219,6 +198,7 @@ class SkillService:
         return _finite(
             {
                 "server": "vlaskills",
+                "contract_version": CONTRACT_VERSION,
                 "tools": list(self.tools),
                 **capabilities(
                     self._static,
@@ -237,7 +217,9 @@ class SkillService:
 
 def _capped(hint: Hint) -> Hint:
     """A hint whose sentence stays under the message cap (its args are the producer's)."""
-    return dataclasses.replace(hint, text=cap(hint.text)) if len(hint.text) > MAX_MESSAGE_CHARS else hint
+    if len(hint.text) <= MAX_MESSAGE_CHARS:
+        return hint
+    return dataclasses.replace(hint, text=cap(hint.text))
 
 
 def _finite(value: Any) -> Any:

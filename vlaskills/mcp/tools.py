@@ -5,7 +5,8 @@ input schema is ``args_schema(spec.args)`` plus the frame-source arguments
 (where the image comes from) and ``set`` (config overrides, as the failure
 hints suggest them). ``capabilities`` and, when the behaviour-tree runner is
 installed, ``run_tree`` join them. A call's arguments are checked against the
-very schema the planner was given; what does not fit is an :class:`ArgumentError`
+very schema the planner was given; what does not fit is a
+:class:`~vlaskills.failures.UsageError`
 (an MCP error at the boundary), never a half-run skill.
 """
 
@@ -18,7 +19,7 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
-from ..failures import ConfigError, InputError
+from ..failures import ConfigError, InputError, UsageError
 from ..io import check_box_values
 from ..overrides import PER_CALL_PREFIXES, PER_CALL_ROLES, check_call_override
 from ..skills.find_object import MAX_QUERY_CHARS
@@ -76,13 +77,9 @@ class ToolDef:
         }
 
 
-class ArgumentError(ValueError):
-    """A tool call that does not fit its schema; the message names the argument."""
-
-    def __init__(self, message: str, hints: Sequence[str] = ()) -> None:
-        super().__init__(message)
-        self.message = message
-        self.hints = tuple(hints)
+# a call that does not fit its schema (the message names the argument): the one
+# UsageError class of vlaskills.failures, under the name older callers use
+ArgumentError = UsageError
 
 
 def _frame_properties(cameras: Sequence[str], depth: bool) -> dict[str, Any]:
@@ -162,7 +159,7 @@ def build_tools(
 
 
 def check_arguments(tool: ToolDef, arguments: Mapping[str, Any] | None) -> dict[str, Any]:
-    """``arguments`` validated against ``tool``'s schema, or ArgumentError naming the problem.
+    """``arguments`` validated against ``tool``'s schema, or UsageError naming the problem.
 
     Messages never echo a long value back (a megabyte string stays out of logs
     and planner context).
@@ -172,28 +169,28 @@ def check_arguments(tool: ToolDef, arguments: Mapping[str, Any] | None) -> dict[
         if isinstance(value, str):
             limit = MAX_QUERY_CHARS if key in _TEXT_ARGUMENTS else MAX_PATH_CHARS
             if len(value) > limit:
-                raise ArgumentError(
+                raise UsageError(
                     f"argument '{key}' has {len(value)} characters; at most {limit} are accepted",
                     hints=("describe the object in a few words",) if key in _TEXT_ARGUMENTS else (),
                 )
         elif isinstance(value, (list, dict)) and len(value) > MAX_LIST_ITEMS:
-            raise ArgumentError(
+            raise UsageError(
                 f"argument '{_short(str(key))}' has {len(value)} items; "
                 f"at most {MAX_LIST_ITEMS} are accepted"
             )
     errors = sorted(tool.validator.iter_errors(args), key=lambda e: [str(p) for p in e.path])
     if errors:
-        raise ArgumentError(f"{tool.name}: {_describe(errors[0], tool)}")
+        raise UsageError(f"{tool.name}: {_describe(errors[0], tool)}")
     for key in _TEXT_ARGUMENTS:
         if key in tool.input_schema.get("required", ()) and not str(args[key]).strip():
-            raise ArgumentError(f"argument '{key}' is empty; say what to look for")
+            raise UsageError(f"argument '{key}' is empty; say what to look for")
     for item in args.get("set", []):
         check_override(item)
     if args.get("box"):  # 1e300 or 10**400 is no box on a camera image
         try:
             check_box_values(args["box"], "argument 'box'")
         except InputError as exc:
-            raise ArgumentError(exc.message, exc.hints) from None
+            raise UsageError(exc.message, exc.hints) from None
     return args
 
 
@@ -202,7 +199,7 @@ def check_override(item: str) -> None:
     try:
         check_call_override(item, "set")
     except ConfigError as exc:
-        raise ArgumentError(exc.message) from None
+        raise UsageError(exc.message) from None
 
 
 def _describe(error: Any, tool: ToolDef) -> str:

@@ -1,24 +1,21 @@
 """The ``run_tree`` tool: behaviour trees from ``config/trees/*.yaml`` on one frame.
 
 Offered when at least one spec loads. Planners choose a tree by name (never by
-path). The result is the same JSON as ``vlaskills tree run --json``: the tree's
-status, its blackboard outputs in the DESIGN.md shapes and, on FAILURE, the
-failing leaf's structured failure.
+path). The answer is the same envelope as ``vlaskills tree run --json``
+(:func:`vlaskills.serving.tree_envelope`): the tree's outcome as ``result`` —
+status, blackboard outputs in the DESIGN.md shapes, the behaviours' feedback,
+the candidates seen — and, on FAILURE, the failing leaf's structured failure.
 """
 
 from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Any
 
 from ..config import default_config_path
-from ..failures import ConfigError, InputError, SkillFailure
+from ..failures import ConfigError, InputError
 from ..io import check_text_file
-from ..jsonio import tree_outcome_to_json
-from ..runtime import Perception
-from ..tree import TreeSpec, load_spec, run_tree
-from ..types import Frame
+from ..tree import TreeSpec, load_spec
 
 __all__ = ["TreeBook", "default_trees_dir"]
 
@@ -51,9 +48,6 @@ class TreeBook:
         """Tree names for the tool schema; None when there is nothing to run."""
         return list(self.specs) or None
 
-    def execute(
-        self, name: str, perception: Perception, frame: Frame, query: str, timeout_s: float
-    ) -> tuple[SkillFailure | None, dict[str, Any]]:
-        """Run tree ``name``; returns (failure or None, the JSON result)."""
-        outcome = run_tree(self.specs[name], perception, frame, query, timeout_s=timeout_s)
-        return outcome.failure, tree_outcome_to_json(outcome)
+    def spec(self, name: str) -> TreeSpec:
+        """The spec of tree ``name`` (names come from the tool schema's enum)."""
+        return self.specs[name]

@@ -1,29 +1,24 @@
-"""``python -m vlaskills.ros [options]``: the skill server node, as ``vlaskills ros``."""
+"""``python -m vlaskills.ros [options]``: the skill server node, as ``vlaskills ros``.
+
+Runs through :func:`vlaskills.cli.run_command_line`: the same exit status as
+``vlaskills`` for the same failure (2 an unknown option or a bad config key, 1 a
+missing model when autostart activates the node).
+"""
 
 from __future__ import annotations
 
-import argparse
-import sys
-
-from ..cli import _common, configure_logging
-from ..failures import VlaskillsError
+from ..cli import Parser, _common, run_command_line
 from .cli import add_ros_arguments, cmd_ros
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="python -m vlaskills.ros",
         description="Run vlaskills_node, the ROS 2 skill server (the same as `vlaskills ros`).",
     )
     add_ros_arguments(parser)
     _common(parser)
-    args = parser.parse_args(argv)
-    configure_logging(args.verbose)
-    try:
-        return cmd_ros(args)
-    except VlaskillsError as exc:
-        print(f"{exc.code}: {exc.message}", file=sys.stderr)
-        return 1 if exc.code.value != "INVALID_INPUT" else 2
+    return run_command_line(parser, argv, cmd_ros, skill="ros")
 
 
 if __name__ == "__main__":

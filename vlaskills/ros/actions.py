@@ -16,7 +16,8 @@ Feedback: ``waiting_for_frame``, ``running``, then each stage of the skill as it
 starts (``load``, ``model``, ``segment``, ``pose``, ...). A cancel stops the run
 at the next stage: CANCELED with failure code CANCELLED. Terminal states:
 SUCCEEDED (``success`` true), ABORTED (a structured failure: NOT_FOUND, ...),
-CANCELED. The result's ``result_json`` is the DESIGN.md envelope.
+CANCELED. The result's ``result_json`` is the envelope (:mod:`vlaskills.serving.envelope`,
+with its ``contract_version``).
 """
 
 from __future__ import annotations
@@ -32,15 +33,14 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 
 from ..config import FramesConfig
 from ..failures import FailureCode, SkillFailure
-from ..jsonio import envelope
+from ..serving.envelope import envelope
+from ..serving.server import SkillServer
 from ..skills.registry import SKILLS, Outcome
 from ..types import Frame
 from .inputs import CameraInputs
 from .messages import action_result, header
 from .outputs import Outputs
 from .params import NodeSettings
-from ..timing import RunContext
-from .runner import SkillRunner
 
 __all__ = ["SkillActions", "SkillHost", "action_type_name", "goal_arguments"]
 
@@ -64,7 +64,7 @@ def goal_arguments(skill: str, goal: Any) -> dict[str, Any]:
 class SkillHost(Protocol):
     """What the action servers read from the node at each goal (it changes on reconfigure)."""
 
-    runner: SkillRunner | None
+    runner: SkillServer | None
     inputs: CameraInputs | None
     outputs: Outputs | None
     settings: NodeSettings | None
@@ -161,7 +161,7 @@ class SkillActions:
             goal_handle.publish_feedback(fb)
 
         camera: Frame | None = None
-        timings = RunContext(cancel, feedback)
+        timings = SkillServer.context(cancel, feedback)
         if not host.active or runner is None or inputs is None or settings is None:
             outcome: Outcome = SkillFailure(
                 FailureCode.BACKEND_UNAVAILABLE,

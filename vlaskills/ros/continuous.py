@@ -21,9 +21,9 @@ from collections.abc import Callable
 from typing import Any
 
 from ..failures import SkillFailure
+from ..serving.server import SkillServer
 from .outputs import Outputs
 from .params import NodeSettings
-from .runner import SkillRunner
 from .sync import LatestSlot
 
 __all__ = ["ContinuousDetector"]
@@ -35,7 +35,7 @@ class ContinuousDetector:
     def __init__(
         self,
         slot: LatestSlot[Any],
-        runner: SkillRunner,
+        runner: SkillServer,
         outputs: Outputs,
         settings: Callable[[], NodeSettings],
         frames: Callable[[str], Any],
@@ -45,7 +45,7 @@ class ContinuousDetector:
         self.runner = runner
         self.outputs = outputs
         self.settings = settings
-        self.frames = frames  # camera frame id → FramesConfig | None (see SkillRunner.run)
+        self.frames = frames  # camera frame id → FramesConfig | None (see SkillServer.run)
         self.logger = logger
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None

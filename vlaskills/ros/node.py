@@ -12,7 +12,7 @@ Lifecycle (managed-node conventions, as yolo_ros):
 Threads: the camera subscriptions live on a helper node, ``<name>_camera``,
 spun by a thread of its own while active (their callbacks only convert and
 pair frames); inference runs in the continuous worker thread and in action
-goals' executor threads, one at a time (:class:`~vlaskills.ros.runner.SkillRunner`'s
+goals' executor threads, one at a time (:class:`~vlaskills.serving.SkillServer`'s
 lock). Spin the node with a MultiThreadedExecutor (``run_server`` does).
 """
 
@@ -29,7 +29,7 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.parameter import Parameter
 
 from ..config import Config, FramesConfig, load_config, override_config
-from ..failures import ConfigError, InputError, VlaskillsError
+from ..failures import BackendError, ConfigError, InputError, SkillFailure, VlaskillsError
 from .actions import SkillActions
 from .bags import BagRecorder
 from .continuous import ContinuousDetector
@@ -85,6 +85,8 @@ class VlaskillsNode(LifecycleNode):
         self.recorder: BagRecorder | None = None
         self._timer: Any = None
         self._active = False
+        # why the last configure/activate failed (run_server's exit status on autostart)
+        self.failure: SkillFailure | None = None
         self._action_group = ReentrantCallbackGroup()
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -180,6 +182,7 @@ class VlaskillsNode(LifecycleNode):
                 )
         except (ConfigError, InputError) as exc:
             self.get_logger().error(f"configure failed: {exc.message}")
+            self.failure = exc.to_failure()
             return FAILURE
         self.settings, self.runner, self.recorder = settings, runner, recorder
         record = recorder.write if recorder is not None else None
@@ -210,15 +213,19 @@ class VlaskillsNode(LifecycleNode):
         try:
             self.runner.load()
         except VlaskillsError as exc:
-            self.get_logger().error(f"activate failed: {exc.message} {' '.join(h.text for h in exc.hints)}")
+            hints = " ".join(h.text for h in exc.hints)
+            self.get_logger().error(f"activate failed: {exc.message} {hints}")
+            self.failure = exc.to_failure()
             return FAILURE
         try:
             self.inputs.subscribe(f"{self.get_name()}_camera", self.get_namespace(), self.context)
         except ImportError as exc:  # frames.tf_static without tf2_msgs
             self.get_logger().error(f"activate failed: {exc}; run scripts/build_interfaces.sh")
+            self.failure = BackendError(f"{exc}; run scripts/build_interfaces.sh").to_failure()
             self.runner.unload()
             return FAILURE
         self._active = True
+        self.failure = None
         self.continuous.start()
         self.get_logger().info("active: models loaded, subscribed")
         return super().on_activate(state)

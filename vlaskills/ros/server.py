@@ -8,7 +8,8 @@ main thread then stops the node's activity (running goals cancelled, the
 continuous worker and the camera thread joined, models freed) while the context
 is still valid, stops the executor, destroys the node and only then shuts rclpy
 down — so no thread publishes on a dead context, no traceback is printed, and no
-worker thread or shared-memory segment outlives the process (exit status 0).
+worker thread or shared-memory segment outlives the process (exit status 0). When the
+autostart transitions fail the process exits at once with the failure's exit status.
 """
 
 from __future__ import annotations
@@ -33,15 +34,18 @@ def run_server(
     autostart: bool = True,
     threads: int = 0,
 ) -> int:
-    """Run the node until SIGINT/SIGTERM; returns the process exit status (0, or 1 when
-    the autostart transitions fail). ``parameters`` override any params file in
-    ``ros_args``."""
+    """Run the node until SIGINT/SIGTERM; returns the process exit status: 0 after a
+    signal, or at once when the autostart transitions fail, the failure's status
+    (:func:`vlaskills.serving.exit_status`: 2 a bad config key, 1 a missing model).
+    ``parameters`` override any params file in ``ros_args``."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
     from rclpy.lifecycle import TransitionCallbackReturn
     from rclpy.parameter import Parameter
     from rclpy.signals import SignalHandlerOptions
 
+    from ..failures import FailureCode, SkillFailure
+    from ..serving.status import exit_status
     from .node import VlaskillsNode
 
     stop = threading.Event()
@@ -69,8 +73,14 @@ def run_server(
         if autostart and not stop.is_set():
             ok = TransitionCallbackReturn.SUCCESS
             if node.trigger_configure() != ok or node.trigger_activate() != ok:
-                node.get_logger().error("autostart failed: the node stays inactive")
-                status = 1
+                failure = node.failure or SkillFailure(
+                    FailureCode.BACKEND_ERROR, "a lifecycle transition failed"
+                )
+                status = exit_status(failure)
+                node.get_logger().error(
+                    f"autostart failed ({failure.code.value}): exiting with status {status}"
+                )
+                stop.set()  # the same status as `vlaskills find` for the same failure
 
         def spin() -> None:
             try:

@@ -1,22 +1,54 @@
 """The face-neutral serving layer: the one path from a face to the skill table.
 
-The CLI commands, the ROS runner and actions, the MCP service and the tree
-leaves are thin adapters over this package: it runs a skill with a
-:class:`~vlaskills.timing.RunContext`, turns every exception into the same
-structured failure, and maps a failure to the same exit status everywhere.
+The CLI commands, the MCP service, the ROS actions, continuous mode and bag
+replay are thin adapters over this package:
+
+- :class:`SkillServer` (``server.py``): the runtime, its derived runtimes per
+  override set, the inference lock, the run context; ``run``/``run_tree``/``detect``;
+- :func:`execute` (``execute.py``): one skill run, every exception mapped to the
+  same structured failure by :func:`failure_of` (tree leaves call it directly);
+- :func:`envelope` (``envelope.py``): the one JSON answer of every face, with
+  :data:`CONTRACT_VERSION`;
+- :func:`exit_status` (``status.py``): failure → the same exit status everywhere.
 """
 
 from __future__ import annotations
 
-from .execute import execute, failure_of
+from typing import Any
+
 from .status import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, exit_status
 
+# the rest loads on first use: the exit table is all a command line needs before it
+# runs anything, and envelope.py/server.py import the tree runner, whose leaves import
+# execute from here (`from vlaskills.serving import execute` must not be a cycle)
+_LAZY = {
+    "execute": "execute",
+    "failure_of": "execute",
+    "CONTRACT_VERSION": "envelope",
+    "envelope": "envelope",
+    "tree_envelope": "envelope",
+    "SkillServer": "server",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 __all__ = [
+    "CONTRACT_VERSION",
     "EXIT_FAILURE",
     "EXIT_INTERRUPTED",
     "EXIT_OK",
     "EXIT_USAGE",
+    "SkillServer",
+    "envelope",
     "execute",
     "exit_status",
     "failure_of",
+    "tree_envelope",
 ]

@@ -21,12 +21,13 @@ def failure_of(exc: BaseException, skill: str = "") -> SkillFailure:
     """The structured failure for an exception (the same at every face).
 
     A VlaskillsError carries its own code (INVALID_INPUT, BACKEND_UNAVAILABLE,
-    CANCELLED, ...); anything else is a bug: logged with its traceback and
-    reported as BACKEND_ERROR, never a traceback in front of the user.
+    CANCELLED, ...); anything else is a bug: logged (its traceback with ``-v``)
+    and reported as BACKEND_ERROR, never a bare traceback in front of the user.
     """
     if isinstance(exc, VlaskillsError):
         return exc.to_failure()
-    log.error("internal error in %s", skill or "a skill", exc_info=exc)
+    traceback = exc if log.isEnabledFor(logging.INFO) else None
+    log.error("internal error in %s: %r", skill or "a skill", exc, exc_info=traceback)
     return BackendError(
         f"internal error: {type(exc).__name__}: {exc}",
         hints=("rerun with -vv (or read the server's log) for the traceback, and report it",),
@@ -43,7 +44,7 @@ def execute(
     """Run ``skill``; a miss, misuse, a backend fault or a cancel comes back as a failure."""
     try:
         return run_skill(skill, perception, frame, args, context or RunContext())
-    except Exception as exc:  # noqa: BLE001 - the boundary: every error becomes data
+    except Exception as exc:  # the boundary: every error becomes data
         failure = failure_of(exc, skill)
         if failure.code not in (FailureCode.CANCELLED, FailureCode.INVALID_INPUT):
             log.warning("%s failed: %s", skill, failure.message)

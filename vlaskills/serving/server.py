@@ -1,0 +1,173 @@
+"""The skill server every face runs skills through: one runtime, one inference at a time.
+
+:class:`SkillServer` owns what serving needs beyond the skill table: the
+loaded runtime (:meth:`load` every role, :meth:`unload`, :meth:`set_config`),
+a bounded cache of runtimes derived for per-call overrides (the allow-list of
+:mod:`vlaskills.overrides`; the ROS node adds a camera → base transform read
+from /tf_static), the lock that serialises inference (backends are not assumed
+thread-safe, and two inferences on a small CPU only slow each other), and the
+run context. The CLI commands, the MCP service, the ROS actions, continuous
+mode and bag replay all call :meth:`run`, so a skill answers the same way at
+every face. Pure Python: tests drive it without rclpy or an MCP client.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+from collections import OrderedDict
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from ..backends import Role
+from ..config import Config, FramesConfig, override_config
+from ..failures import SkillFailure, VlaskillsError
+from ..overrides import check_call_overrides
+from ..perception.boxes import select
+from ..runtime import Perception
+from ..skills.registry import Outcome
+from ..timing import RunContext
+from ..tree.runner import TreeOutcome, run_tree
+from ..tree.spec import TreeSpec
+from ..types import Detections, Frame
+from .execute import execute, failure_of
+
+__all__ = ["DEFAULT_CACHE_SIZE", "SkillServer"]
+
+DEFAULT_CACHE_SIZE = 16  # distinct override sets whose derived runtimes are kept
+
+
+class SkillServer:
+    """Runs skills, trees and plain detection on one runtime, one at a time.
+
+    ``cache_size`` bounds the runtimes kept for distinct override sets (least
+    recently used dropped first); a derived runtime shares the loaded backends
+    of the roles its overrides leave alone.
+    """
+
+    def __init__(self, perception: Perception, cache_size: int = DEFAULT_CACHE_SIZE) -> None:
+        if cache_size < 1:
+            raise ValueError(f"cache_size: expected >= 1, got {cache_size}")
+        self.perception = perception
+        self.cache_size = cache_size
+        # re-entrant: a face may hold it around a call (the MCP latency book measures
+        # inference alone) while run() takes it again
+        self.lock = threading.RLock()
+        self._derived: OrderedDict[tuple[str, ...], Perception] = OrderedDict()
+
+    @classmethod
+    def from_config(
+        cls, path: str | None = None, overrides: Sequence[str] = (), **kwargs: Any
+    ) -> SkillServer:
+        """A server on the config at ``path`` (default config) with ``--set`` overrides."""
+        return cls(Perception.from_config(path, overrides), **kwargs)
+
+    @property
+    def config(self) -> Config:
+        return self.perception.config
+
+    # --- the runtime -------------------------------------------------------------------
+    def load(self) -> None:
+        """Load every role's backend (models) now; BackendError names what is missing."""
+        with self.lock:
+            for role in Role:
+                self.perception.backend(role).load()
+
+    def unload(self) -> None:
+        """Free the models: a fresh runtime with the same config (backends rebuilt lazily)."""
+        with self.lock:
+            p = self.perception
+            self.perception = Perception(p.config, p.registry, p.models)
+            self._derived.clear()
+
+    def set_config(self, config: Config) -> None:
+        """Switch to ``config``, keeping the loaded backends of unchanged roles."""
+        with self.lock:
+            self.perception = self.perception.derive(config)
+            self._derived.clear()
+
+    def runtime_for(
+        self, overrides: Sequence[str] = (), frames: FramesConfig | None = None
+    ) -> Perception:
+        """The runtime for a call's overrides (only the per-call keys of
+        :mod:`vlaskills.overrides`: a call never changes paths or frames) and, when given,
+        the camera → base transform to use instead of the config's. Cached and cheap;
+        ConfigError names a key that may not be set or a value that does not fit."""
+        key = (*overrides, *(() if frames is None else (repr(frames),)))
+        if not key:
+            return self.perception
+        with self.lock:
+            if key in self._derived:
+                self._derived.move_to_end(key)
+                return self._derived[key]
+            check_call_overrides(overrides, "overrides")
+            config = override_config(self.perception.config, overrides)
+            if frames is not None:
+                config = dataclasses.replace(config, frames=frames)
+            runtime = self.perception.derive(config)
+            self._derived[key] = runtime
+            while len(self._derived) > self.cache_size:
+                self._derived.popitem(last=False)
+            return runtime
+
+    # --- running -----------------------------------------------------------------------
+    @staticmethod
+    def context(
+        cancel: threading.Event | None = None, on_stage: Callable[[str], None] | None = None
+    ) -> RunContext:
+        """A run's context: its timings, its cancel event, its progress callback."""
+        return RunContext(cancel, on_stage)
+
+    def run(
+        self,
+        skill: str,
+        frame: Frame,
+        args: Mapping[str, Any],
+        overrides: Sequence[str] = (),
+        context: RunContext | None = None,
+        frames: FramesConfig | None = None,
+    ) -> Outcome:
+        """Run ``skill`` on ``frame``; every error comes back as a structured failure.
+
+        Bad arguments or overrides: INVALID_INPUT; a backend that cannot run: its
+        code (BACKEND_UNAVAILABLE / BACKEND_ERROR); a cancel: CANCELLED; a bug:
+        BACKEND_ERROR (logged).
+        """
+        context = context or self.context()
+        with self.lock:
+            try:
+                runtime = self.runtime_for(overrides, frames)
+            except Exception as exc:  # the boundary: an override that fails is a failure
+                return failure_of(exc, skill)
+            return execute(skill, runtime, frame, args, context)
+
+    def run_tree(
+        self,
+        spec: TreeSpec,
+        frame: Frame,
+        query: str = "",
+        overrides: Sequence[str] = (),
+        *,
+        timeout_s: float = 60.0,
+        cancel: threading.Event | None = None,
+    ) -> TreeOutcome:
+        """Tick tree ``spec`` on ``frame`` until it finishes (its leaves run the skills).
+
+        A failing leaf's failure is the outcome's; misuse (a bad override, a spec
+        that cannot build) raises, as it does for the faces' own argument checks.
+        """
+        with self.lock:
+            runtime = self.runtime_for(overrides)
+            return run_tree(spec, runtime, frame, query, timeout_s=timeout_s, cancel=cancel)
+
+    def detect(self, frame: Frame) -> Detections | SkillFailure:
+        """Every detection above the score threshold, after NMS (continuous mode, no query)."""
+        with self.lock:
+            detection = self.perception.config.detection
+            try:
+                raw = self.perception.detector.detect(frame.rgb)
+            except VlaskillsError as exc:
+                return exc.to_failure()
+            return select(
+                raw, detection.score_threshold, detection.nms_iou, detection.max_detections
+            )
