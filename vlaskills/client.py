@@ -166,6 +166,9 @@ class SkillClient:
         The subprocess inherits this process's VLASKILLS_*, XDG_*, ROS_* and
         PYTHONPATH variables (the SDK itself passes only PATH, HOME and the like).
         """
+        from .extras import require_extra
+
+        require_extra("mcp", "mcp", "the MCP client (vlaskills.client)")
         from mcp import StdioServerParameters
 
         argv = list(command or [sys.executable, "-m", "vlaskills.mcp"]) + list(serve_args)
@@ -184,6 +187,9 @@ class SkillClient:
         return cls(url, http_headers={"Authorization": f"Bearer {token}"} if token else None)
 
     async def __aenter__(self) -> SkillClient:
+        from .extras import require_extra
+
+        require_extra("mcp", "mcp", "the MCP client (vlaskills.client)")
         from mcp import Client
 
         stack = AsyncExitStack()

@@ -37,7 +37,7 @@ def _pyplot() -> Any:
         import matplotlib
     except ImportError as exc:
         raise BackendError(
-            "the eval report's plots need matplotlib", hints=["pip install 'matplotlib>=3.8,<4'"]
+            "the eval report's plots need matplotlib", hints=["run: pip install 'vlaskills[eval]'"]
         ) from exc
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

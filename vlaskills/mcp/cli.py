@@ -104,6 +104,9 @@ def _cameras(args: argparse.Namespace) -> dict[str, Any]:
 
 def run_serve(args: argparse.Namespace) -> int:
     """Serve until the client disconnects (stdio) or the process is interrupted (HTTP)."""
+    from ..extras import require_extra
+
+    require_extra("mcp", "mcp", "vlaskills serve (the MCP server)")
     from ..runtime import Perception
     from .http import is_loopback
 
