@@ -1,19 +1,20 @@
 """FindObject's misses on real photos: hints never steer toward a different object.
 
-"relax the threshold" only for a label the query means; substitutes are marked
-as different objects, ordered by meaning, and always in view; weak (more
-general) labels are candidates to confirm; "bike" with a bicycle and a
-motorcycle in view is AMBIGUOUS.
+Hints are data (vlaskills.hints): "relax the threshold" (retry_with) only for a
+label the query means, and as a recovery only when two detector members saw
+it; substitutes are change_query hints of kind substitute, ordered by meaning,
+always in view; weak (more general) labels are verify_candidate recoveries;
+"bike" with a bicycle and a motorcycle in view is AMBIGUOUS with clarify hints.
 """
 
 import json
-import re
 
 import pytest
 from skimage import data
 
 from vlaskills.config import load_config
 from vlaskills.failures import FailureCode, SkillFailure
+from vlaskills.hints import HintAction, HintKind
 from vlaskills.runtime import Perception
 from vlaskills.skills.find_object import FindResult, find_object
 from vlaskills.types import Frame
@@ -59,13 +60,22 @@ def _failure(outcome, code: FailureCode) -> SkillFailure:
 
 
 def _named(hints) -> set[str]:
-    """Every label a hint names in quotes, other than in "a different object than 'X'"."""
+    """Every label a hint's args name: a query to change to, a candidate to confirm."""
     names = set()
     for hint in hints:
-        hint = re.sub(r"than '[^']*'", "", hint)
-        hint = re.sub(r"^(confirm|substitute|clarify): ", "", hint)
-        names |= set(re.findall(r"'([^']+)'", hint))
+        if hint.action is HintAction.CHANGE_QUERY:
+            names.add(hint.args["query"])
+        if hint.action is HintAction.VERIFY_CANDIDATE:
+            names.add(hint.args["label"].lower())
     return names
+
+
+def _substitutes(failure: SkillFailure) -> list[str]:
+    return [h.args["query"] for h in failure.hints if h.kind is HintKind.SUBSTITUTE]
+
+
+def _relax(failure: SkillFailure):
+    return [h for h in failure.hints if h.action is HintAction.RETRY_WITH]
 
 
 def _in_view(failure: SkillFailure) -> set[str]:
@@ -79,13 +89,22 @@ def _in_view(failure: SkillFailure) -> set[str]:
 
 def _assert_hints_name_only_what_is_in_view(failure: SkillFailure, query: str) -> None:
     assert _named(failure.hints) - {query} <= _in_view(failure), failure.hints
-    assert not any("use one of the detector's labels" in h for h in failure.hints)
+    for hint in failure.hints:  # each hint is data, its text a sentence without CLI syntax
+        assert hint.text and "--set" not in hint.text and "try query" not in hint.text
 
 
 def test_a_different_animal_is_a_marked_substitute_never_a_match(ssd, chelsea):
     failure = _failure(find_object(ssd, chelsea, "dog"), FailureCode.NOT_FOUND)
-    assert "substitute: 'cat' is in view (a different object than 'dog')" in failure.hints[0]
-    assert not any("threshold" in h for h in failure.hints)
+    first = failure.hints[0]
+    assert (first.action, first.kind, dict(first.args)) == (
+        HintAction.CHANGE_QUERY,
+        HintKind.SUBSTITUTE,
+        {"query": "cat"},
+    )
+    assert "a different object than 'dog'" in first.text
+    assert not _relax(failure)
+    assert not any(h.kind is HintKind.RECOVERY and h.action is HintAction.CHANGE_QUERY
+                   for h in failure.hints)
     _assert_hints_name_only_what_is_in_view(failure, "dog")
 
 
@@ -93,8 +112,11 @@ def test_a_more_general_label_is_a_candidate_to_confirm(ssd, model_store, chelse
     failure = _failure(find_object(ssd, chelsea, "kitten"), FailureCode.NOT_FOUND)
     (weak,) = failure.evidence["weak_candidates"]
     assert weak["label"] == "Cat" and weak["needs_confirmation"] is True
-    assert failure.hints[0].startswith("confirm: 'cat' is in view and is more general")
-    assert "verify_object" in failure.hints[0]
+    confirm = failure.hints[0]
+    assert (confirm.action, confirm.kind) == (HintAction.VERIFY_CANDIDATE, HintKind.RECOVERY)
+    assert confirm.args["description"] == "kitten" and confirm.args["label"] == "Cat"
+    assert confirm.args["box"] == weak["bbox"]
+    assert "cat" not in _substitutes(failure)  # a more general label is no substitute
     assert "needs confirmation" in failure.message
     labels = {row["label"]: row for row in failure.evidence["labels"]}
     assert labels["Cat"]["method"] == "hypernym" and labels["Cat"]["needs_confirmation"]
@@ -105,7 +127,7 @@ def test_a_more_general_label_is_a_candidate_to_confirm(ssd, model_store, chelse
     )
     strict = Perception(config, models=model_store)
     failure = _failure(find_object(strict, chelsea, "kitten"), FailureCode.NOT_FOUND)
-    assert not any("threshold" in h for h in failure.hints)
+    assert not _relax(failure) and not any("threshold" in h.text for h in failure.hints)
 
 
 def test_a_kind_of_the_query_is_found(ssd, chelsea):
@@ -116,30 +138,56 @@ def test_a_kind_of_the_query_is_found(ssd, chelsea):
 
 def test_substitutes_are_ordered_by_meaning_not_score(nanodet, coffee):
     failure = _failure(find_object(nanodet, coffee, "bowl"), FailureCode.NOT_FOUND)
-    substitutes = [h for h in failure.hints if h.startswith("substitute:")]
-    names = [re.findall(r"'([^']+)'", h)[0] for h in substitutes]
     # cup (3 steps from bowl) and wine glass (4) are related; toilet is not, and it
     # outscores the wine glass (0.32 against 0.21): the order is by meaning, not by score
-    assert names == ["cup", "wine glass", "toilet"]
-    assert all("a different object than 'bowl'" in h for h in substitutes)
-    assert not any("threshold" in h for h in failure.hints)
+    assert _substitutes(failure) == ["cup", "wine glass", "toilet"]
+    assert all(
+        "a different object than 'bowl'" in h.text
+        for h in failure.hints
+        if h.kind is HintKind.SUBSTITUTE
+    )
+    assert not _relax(failure)
     _assert_hints_name_only_what_is_in_view(failure, "bowl")
 
 
 def test_relax_the_threshold_only_for_a_label_the_query_means(strict_nanodet, coffee):
     low = _failure(find_object(strict_nanodet, coffee, "mug"), FailureCode.LOW_CONFIDENCE)
     assert low.evidence["candidates"][0]["label"] == "cup"  # a COCO cup box holds mugs
-    assert any(h.startswith("recover: relax the threshold") for h in low.hints)
+    # one detector alone is no independent support: relaxing is advice, not a recovery
+    assert not _relax(low)
+    assert low.evidence["candidates"][0]["seen_by_members"] == ["nanodet"]
+    assert any(h.action is HintAction.ADVICE and "threshold" in h.text for h in low.hints)
+    verify = next(h for h in low.hints if h.action is HintAction.VERIFY_CANDIDATE)
+    assert verify.kind is HintKind.RECOVERY and verify.args["description"] == "mug"
     # the cup is there below the threshold too, but a cup is not a bowl
     miss = _failure(find_object(strict_nanodet, coffee, "bowl"), FailureCode.NOT_FOUND)
-    assert not any("threshold" in h for h in miss.hints)
-    assert any(h.startswith("substitute: 'cup'") for h in miss.hints)
+    assert not _relax(miss) and not any("threshold" in h.text for h in miss.hints)
+    assert "cup" in _substitutes(miss)
+
+
+def test_relax_is_a_recovery_when_two_members_see_the_candidate(perception, coffee, astronaut):
+    """The fused default: the coffee cup is seen by NanoDet and the SSD (0.37 and 0.53), so
+    at a strict threshold relaxing is a recovery; the astronaut photo's "bottle" (the
+    shuttle) is seen by the SSD alone (0.17), so relaxing is only advice."""
+    strict = perception.derive(load_config(overrides=["detection.score_threshold=0.7"]))
+    low = _failure(find_object(strict, coffee, "cup"), FailureCode.LOW_CONFIDENCE)
+    (relax,) = _relax(low)
+    assert relax.kind is HintKind.RECOVERY
+    threshold = relax.args["set"]["detection.score_threshold"]
+    assert 0.15 <= threshold < low.evidence["candidates"][0]["score"]
+    assert low.evidence["candidates"][0]["seen_by_members"] == ["mobilenet_ssd", "nanodet"]
+    relaxed = strict.derive(load_config(overrides=[f"detection.score_threshold={threshold}"]))
+    found = find_object(relaxed, coffee, "cup")
+    assert isinstance(found, FindResult) and found.target.label == "cup"
+    bottle = _failure(find_object(perception, astronaut, "bottle"), FailureCode.LOW_CONFIDENCE)
+    assert not _relax(bottle)
+    assert bottle.evidence["candidates"][0]["seen_by_members"] == ["mobilenet_ssd"]
 
 
 def test_an_unknown_label_never_lists_the_vocabulary(ssd, coffee):
     failure = _failure(find_object(ssd, coffee, "teacup"), FailureCode.NOT_FOUND)
     assert "Mug" in failure.evidence["vocabulary"]  # evidence, not a hint
-    assert failure.hints[0].startswith("substitute: 'coffee cup' is in view")
+    assert _substitutes(failure)[0] == "coffee cup"
     _assert_hints_name_only_what_is_in_view(failure, "teacup")
 
 
@@ -173,7 +221,10 @@ def test_bike_with_both_meanings_in_view_is_ambiguous(bikes, motorcycle):
         "motorcycle": 1,
         "bicycle": 2,
     }
-    assert [h.split("'")[1] for h in failure.hints] == ["motorcycle", "bicycle"]
+    assert [(h.action, h.kind, h.args["query"]) for h in failure.hints] == [
+        (HintAction.CHANGE_QUERY, HintKind.CLARIFY, "motorcycle"),
+        (HintAction.CHANGE_QUERY, HintKind.CLARIFY, "bicycle"),
+    ]
     _assert_hints_name_only_what_is_in_view(failure, "the bike")
     # each meaning by name is found, and is never the other
     for query in ("motorcycle", "bicycle"):
