@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from vlaskills.bench import format_middlebury, middlebury_bench
+from vlaskills.bench.cli import bench_envelope
 from vlaskills.bench.measure import measure_staged, members_of
 from vlaskills.samples import MIDDLEBURY_CALIBRATION, middlebury_frame, sample_frame
 from vlaskills.timing import RunContext
@@ -88,3 +89,10 @@ def test_middlebury_bench_report(perception):
     assert miss["zoom"] is not None and miss["zoom"]["median_ms"] > 0  # the second look ran
     text = "\n".join(format_middlebury(report))
     assert "find / model" in text and "zoom pass" in text and "mobilenet_ssd model" in text
+
+
+def test_bench_json_is_the_projects_envelope():
+    report = {"stages": {"detect": {"median_ms": 1.0, "p95_ms": 1.2, "runs": 2}}, "pose_ms": 0.4}
+    answer = bench_envelope(report)
+    assert (answer["ok"], answer["skill"], answer["result"]) == (True, "bench", report)
+    assert "failure" not in answer

@@ -1,7 +1,8 @@
 """``vlaskills bench [--json]``: run the benchmark and print its report.
 
 With ``--json`` one envelope goes to stdout, ``{"ok": true, "skill": "bench",
-"result": REPORT}``, as every other command's; without it, the text report.
+"result": REPORT, ...}`` (:func:`vlaskills.jsonio.envelope`, as every other
+command's); without it, the text report.
 """
 
 from __future__ import annotations
@@ -10,9 +11,10 @@ import argparse
 import json
 from typing import Any
 
+from ..jsonio import envelope
 from .pipeline import format_report, run_bench
 
-__all__ = ["bench_report", "run_command"]
+__all__ = ["bench_envelope", "bench_report", "run_command"]
 
 
 def bench_report(args: argparse.Namespace, perception: Any) -> dict[str, Any]:
@@ -31,11 +33,16 @@ def bench_report(args: argparse.Namespace, perception: Any) -> dict[str, Any]:
     return report
 
 
+def bench_envelope(report: dict[str, Any]) -> dict[str, Any]:
+    """The JSON answer of ``vlaskills bench --json``: the report as a success's result."""
+    return envelope("bench", result=report)
+
+
 def run_command(args: argparse.Namespace, perception: Any) -> int:
     """Print the report (the JSON envelope with ``--json``); exit status 0."""
     report = bench_report(args, perception)
     if args.json:
-        print(json.dumps({"ok": True, "skill": "bench", "result": report}))
+        print(json.dumps(bench_envelope(report)))
         return 0
     print(format_report(report))
     if "mcp" in report:

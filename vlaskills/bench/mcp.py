@@ -84,9 +84,9 @@ async def _paired_runs(
     image: Path, config: str | None, overrides: list[str], serve_args: list[str], repeat: int
 ) -> tuple[dict[str, list[float]], bool]:
     from ..client import SkillClient, Source
-    from ..sources.files import load_frame
     from ..runtime import Perception
     from ..skills.registry import run_skill
+    from ..sources.files import load_frame
 
     perception = Perception.from_config(config, overrides)
     frame = load_frame(image)

@@ -153,7 +153,7 @@ def middlebury_bench(
 
 
 def _find_timed(perception: Perception, frame: Frame, query: str, timings: RunContext) -> Any:
-    return find_object(perception, frame, query, timings=timings)
+    return find_object(perception, frame, query, context=timings)
 
 
 def _cell(row: Mapping[str, Any] | None) -> str:

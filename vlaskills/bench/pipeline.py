@@ -97,7 +97,7 @@ def run_bench(
     signature = signature_graph_latency(max(3, repeat // 3), models=perception.models)
 
     timings = RunContext()
-    find_object(perception, photo, query, timings=timings)
+    find_object(perception, photo, query, context=timings)
     model_ms = stages.get("model", stages["detect"])["median_ms"]
     ratio = stages["find_box_masks"]["median_ms"] / model_ms
     report: dict[str, Any] = {

@@ -120,9 +120,9 @@ def ros_latency_bench(
     from rclpy.executors import SingleThreadedExecutor
     from vision_msgs.msg import Detection2DArray
 
-    from ..sources.conversions import stamp_to_nanoseconds
     from ..ros.sample_camera import SampleCamera
     from ..samples import sample_frame
+    from ..sources.conversions import stamp_to_nanoseconds
 
     frame = sample_frame()[0]
     detector_ms = _detector_ms(config_file, overrides, frame)
