@@ -29,6 +29,7 @@ from typing import Any
 from . import commands
 from .commands import SKILL_OF, report
 from .failures import FailureCode, InputError, SkillFailure, UsageError
+from .hints import Hint
 from .serving.status import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_USAGE, exit_status
 
 __all__ = ["Parser", "UsageError", "build_parser", "main", "run_command_line"]
@@ -207,7 +208,7 @@ def run_command_line(
             interrupted = SkillFailure(FailureCode.CANCELLED, "interrupted")
             return report(args, name, interrupted, EXIT_INTERRUPTED)
         except Exception as exc:  # the last line of defence: a structured failure
-            from .serving.execute import failure_of
+            from .serving import failure_of
 
             return report(args, name, failure_of(exc, name), exit_status(exc))
     except BrokenPipeError:
@@ -258,7 +259,8 @@ def _usage_failure(
     if "--json" in argv:  # a planner parsing stdout still gets one structured object
         from .jsonio import envelope
 
-        failure = SkillFailure(exc.code, exc.message, hints=exc.hints or ("see --help",))
+        hints = exc.hints or (Hint.fix_input("see --help"),)
+        failure = SkillFailure(exc.code, exc.message, hints=hints)
         print(json.dumps(envelope(skill, failure)))
     return EXIT_USAGE
 

@@ -160,7 +160,7 @@ def tree(args: argparse.Namespace) -> int:
     from .sources.files import load_frame
 
     frame = load_frame(args.image, args.depth, args.intrinsics, args.depth_scale, args.frame_id)
-    outcome = build_server(args).run_tree(spec, frame, args.query, timeout_s=args.timeout)
+    outcome = build_server(args).run_tree(spec, frame, query=args.query, timeout_s=args.timeout)
     if args.json:  # the same envelope as MCP's run_tree: the outcome, and any failure
         print(json.dumps(tree_envelope(outcome)))
         return exit_status(outcome.failure)

@@ -32,7 +32,7 @@ from ..failures import (
 )
 from ..hints import Hint
 from ..runtime import Perception
-from ..serving.envelope import CONTRACT_VERSION, envelope, tree_envelope
+from ..serving import CONTRACT_VERSION, envelope, tree_envelope
 from ..serving.server import SkillServer
 from ..skills.registry import SKILLS
 from ..sources import frame_ref
@@ -105,7 +105,7 @@ class SkillService:
             raise rejected(
                 UsageError(
                     f"unknown tool '{name[:80]}'; known: {', '.join(self.tools)}",
-                    hints=("call tools/list",),
+                    hints=(Hint.fix_input("call tools/list for the tool names", "name"),),
                 )
             )
         try:
@@ -156,8 +156,8 @@ class SkillService:
                 outcome = self.server.run_tree(
                     self.trees.spec(arguments["tree"]),
                     captured,
-                    arguments.get("query", ""),
-                    overrides,
+                    query=arguments.get("query", ""),
+                    overrides=overrides,
                     timeout_s=self.tree_timeout_s,
                     cancel=cancel,
                 )

@@ -33,7 +33,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 
 from ..config import FramesConfig
 from ..failures import FailureCode, SkillFailure
-from ..serving.envelope import envelope
+from ..serving import envelope
 from ..serving.server import SkillServer
 from ..skills.registry import SKILLS, Outcome
 from ..types import Frame

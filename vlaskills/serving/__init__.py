@@ -5,10 +5,10 @@ replay are thin adapters over this package:
 
 - :class:`SkillServer` (``server.py``): the runtime, its derived runtimes per
   override set, the inference lock, the run context; ``run``/``run_tree``/``detect``;
-- :func:`execute` (``execute.py``): one skill run, every exception mapped to the
+- :func:`execute` (``_execute.py``): one skill run, every exception mapped to the
   same structured failure by :func:`failure_of` (tree leaves call it directly);
-- :func:`envelope` (``envelope.py``): the one JSON answer of every face, with
-  :data:`CONTRACT_VERSION`;
+- :func:`envelope` (``_envelope.py``, built at the JSON edge): the one JSON answer of
+  every face, with :data:`CONTRACT_VERSION`;
 - :func:`exit_status` (``status.py``): failure → the same exit status everywhere.
 """
 
@@ -19,14 +19,16 @@ from typing import Any
 from .status import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, exit_status
 
 # the rest loads on first use: the exit table is all a command line needs before it
-# runs anything, and envelope.py/server.py import the tree runner, whose leaves import
-# execute from here (`from vlaskills.serving import execute` must not be a cycle)
+# runs anything, and _envelope.py/server.py import the tree runner, whose leaves import
+# execute from here (`from vlaskills.serving import execute` must not be a cycle). The
+# modules are private (_execute, not execute) so that importing one never rebinds the
+# package attribute of the same name to the module
 _LAZY = {
-    "execute": "execute",
-    "failure_of": "execute",
-    "CONTRACT_VERSION": "envelope",
-    "envelope": "envelope",
-    "tree_envelope": "envelope",
+    "execute": "_execute",
+    "failure_of": "_execute",
+    "CONTRACT_VERSION": "_envelope",
+    "envelope": "_envelope",
+    "tree_envelope": "_envelope",
     "SkillServer": "server",
 }
 

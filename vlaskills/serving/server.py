@@ -30,7 +30,7 @@ from ..timing import RunContext
 from ..tree.runner import TreeOutcome, run_tree
 from ..tree.spec import TreeSpec
 from ..types import Detections, Frame
-from .execute import execute, failure_of
+from ._execute import execute, failure_of
 
 __all__ = ["DEFAULT_CACHE_SIZE", "SkillServer"]
 
@@ -142,23 +142,17 @@ class SkillServer:
             return execute(skill, runtime, frame, args, context)
 
     def run_tree(
-        self,
-        spec: TreeSpec,
-        frame: Frame,
-        query: str = "",
-        overrides: Sequence[str] = (),
-        *,
-        timeout_s: float = 60.0,
-        cancel: threading.Event | None = None,
+        self, spec: TreeSpec, frame: Frame, *, overrides: Sequence[str] = (), **options: Any
     ) -> TreeOutcome:
-        """Tick tree ``spec`` on ``frame`` until it finishes (its leaves run the skills).
+        """Tick tree ``spec`` on ``frame`` until it finishes (its leaves run the skills);
+        ``options`` are :func:`vlaskills.tree.run_tree`'s (``query``, ``timeout_s``,
+        ``cancel``).
 
         A failing leaf's failure is the outcome's; misuse (a bad override, a spec
         that cannot build) raises, as it does for the faces' own argument checks.
         """
         with self.lock:
-            runtime = self.runtime_for(overrides)
-            return run_tree(spec, runtime, frame, query, timeout_s=timeout_s, cancel=cancel)
+            return run_tree(spec, self.runtime_for(overrides), frame, **options)
 
     def detect(self, frame: Frame) -> Detections | SkillFailure:
         """Every detection above the score threshold, after NMS (continuous mode, no query)."""

@@ -39,11 +39,13 @@ def execute(
     perception: Perception,
     frame: Frame,
     args: Mapping[str, Any],
-    context: RunContext | None = None,
+    context: RunContext,
 ) -> Outcome:
-    """Run ``skill``; a miss, misuse, a backend fault or a cancel comes back as a failure."""
+    """Run ``skill`` with the face's ``context`` (its cancel event and progress callback;
+    :meth:`SkillServer.context` makes one); a miss, misuse, a backend fault or a cancel
+    comes back as a failure."""
     try:
-        return run_skill(skill, perception, frame, args, context or RunContext())
+        return run_skill(skill, perception, frame, args, context)
     except Exception as exc:  # the boundary: every error becomes data
         failure = failure_of(exc, skill)
         if failure.code not in (FailureCode.CANCELLED, FailureCode.INVALID_INPUT):
