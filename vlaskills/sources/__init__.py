@@ -12,7 +12,7 @@ or topic>)"``, ``"ros:<n> (<topic>)"`` on the node). Modules, one concept each:
 - :mod:`.sync` — :class:`ApproximateSync`, the one colour/depth pairing policy
   (header stamps within a max skew), for live topics and bags alike;
 - :mod:`.bags` — :class:`BagReader`, the one ROS 2 bag reader (MCP bag cameras and
-  ``vlaskills replay``), and :class:`BagCamera`;
+  ``vlaskills replay``); :mod:`.bag_camera` — :class:`BagCamera`, a bag as a camera;
 - :mod:`.conversions` — sensor_msgs Image / CameraInfo ⇄ numpy (no rclpy to read).
 
 The MCP face (:mod:`vlaskills.mcp.sources`) adds file confinement on top; the ROS
@@ -20,7 +20,8 @@ face (:mod:`vlaskills.ros.inputs`) subscribes. Importing this package imports
 neither rclpy nor rosbags nor OpenCV.
 """
 
-from .bags import BagCamera, BagReader, is_bag
+from .bag_camera import BagCamera
+from .bags import BagReader, is_bag
 from .directory import DirectoryCamera
 from .files import load_frame, parse_intrinsics, read_depth, read_image
 from .protocol import FrameSource, frame_ref

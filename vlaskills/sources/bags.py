@@ -1,9 +1,10 @@
 """ROS 2 bags (mcap or sqlite3) as frames: one reader, one pairing policy.
 
 Read with the pure-Python ``rosbags`` package (no ROS install needed). The same
-:class:`BagReader` is behind an MCP bag camera (:class:`BagCamera`, stepping or
-at the recorded pace) and ``vlaskills replay`` (:func:`vlaskills.ros.bags.replay`,
-streaming), so both see the same frames.
+:class:`BagReader` is behind an MCP bag camera
+(:class:`vlaskills.sources.bag_camera.BagCamera`, stepping or at the recorded pace)
+and ``vlaskills replay`` (:func:`vlaskills.ros.bags.replay`, streaming), so both see
+the same frames.
 
 Topics (:func:`find_topics`, each may be named instead): the colour stream is a
 ``sensor_msgs/msg/Image`` topic, the depth stream the Image topic whose name says
@@ -29,10 +30,7 @@ those of :mod:`vlaskills.sources.conversions`.
 
 from __future__ import annotations
 
-import bisect
 import sys
-import threading
-import time
 from collections import deque
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -52,8 +50,8 @@ from .files import parse_intrinsics
 from .sync import ApproximateSync
 
 __all__ = [
+    "CAMERA_INFO",
     "DEFAULT_MAX_SKEW",
-    "BagCamera",
     "BagReader",
     "BagSet",
     "find_topics",
@@ -329,89 +327,6 @@ class BagReader:
         self._reader.close()
 
     def __enter__(self) -> BagReader:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-class BagCamera:
-    """A recorded camera: a :class:`BagReader`'s frames served as a FrameSource.
-
-    ``fps`` 0 steps through the frames, one per ``latest()`` (looping); ``fps`` > 0
-    replays at the recorded pace (the value only switches the mode). A frame with
-    depth but no intrinsics is InputError NO_CAMERA_INFO.
-    """
-
-    def __init__(
-        self,
-        path: str | Path,
-        name: str = "camera",
-        *,
-        fps: float = 0.0,
-        depth_scale: float = 0.001,
-        intrinsics: str | None = None,
-        max_skew: float = DEFAULT_MAX_SKEW,
-    ) -> None:
-        self.name, self.fps = name, fps
-        self.reader = BagReader(
-            path, name=name, depth_scale=depth_scale, max_skew=max_skew, intrinsics=intrinsics
-        )
-        try:
-            self._sets = self.reader.sets()
-            if not self._sets:
-                raise InputError(
-                    f"bag {self.reader.path} has no frame: no {self.reader.color_topic} image"
-                    + (
-                        f" with a {self.reader.depth_topic} image within {max_skew:g} s"
-                        if self.reader.depth_topic
-                        else ""
-                    )
-                )
-        except BaseException:
-            self.reader.close()
-            raise
-        self._times = [s.colour for s in self._sets]
-        self._lock = threading.Lock()
-        self._next, self._start = 0, time.time()
-
-    def latest(self) -> Frame:
-        with self._lock:
-            if self.fps > 0:  # recorded pace: the newest frame recorded by this point of replay
-                span = max(self._times[-1] - self._times[0], 1)
-                due = self._times[0] + int((time.time() - self._start) * 1e9) % span
-                index = max(bisect.bisect_right(self._times, due) - 1, 0)
-            else:
-                index, self._next = self._next, (self._next + 1) % len(self._sets)
-            frame = self.reader.frame(index)
-        if frame.depth is not None and frame.intrinsics is None:
-            why = next((p for p in self.reader.problems if p.startswith(f"frame {index}:")), "")
-            raise InputError(
-                f"bag {self.reader.path} has depth but no {CAMERA_INFO} that fits"
-                + (f" ({why})" if why else ""),
-                hints=("pass --intrinsics fx,fy,cx,cy",),
-                code=FailureCode.NO_CAMERA_INFO,
-            )
-        return frame
-
-    def describe(self) -> dict[str, Any]:
-        reader = self.reader
-        return {
-            "name": self.name,
-            "kind": "rosbag",
-            "path": str(reader.path),
-            "frames": len(self._sets),
-            "colour_topic": reader.color_topic,
-            "depth_topic": reader.depth_topic or None,
-            "max_skew_s": reader.max_skew,
-            "intrinsics": reader.has_camera_info or bool(reader.intrinsics_text),
-            "mode": "recorded pace" if self.fps > 0 else "next frame per call",
-        }
-
-    def close(self) -> None:
-        self.reader.close()
-
-    def __enter__(self) -> BagCamera:
         return self
 
     def __exit__(self, *exc: object) -> None:
