@@ -83,10 +83,12 @@ def test_not_found_exits_1_with_evidence_and_hints(samples: Path):
     assert failure["code"] == "NOT_FOUND"
     seen = [c["label"] for c in failure["evidence"]["candidates"]]
     assert seen[0] == "person" and "laptop" not in seen
-    assert failure["hints"] and any("try query 'person'" in hint for hint in failure["hints"])
-    for hint in failure["hints"]:  # a suggested query is something in view
-        if "try query" in hint:
-            assert hint.rsplit("try query ", 1)[1].strip("'") in seen
+    queries = [h["args"]["query"] for h in failure["hints"] if h["action"] == "change_query"]
+    assert "person" in queries
+    assert set(queries) <= set(seen)  # a suggested query is something in view
+    for hint in failure["hints"]:  # another object than asked for is a marked substitute
+        if hint["action"] == "change_query":
+            assert hint["kind"] == "substitute" and hint["text"]
 
 
 def test_human_output_for_person(samples: Path):
@@ -321,7 +323,10 @@ def test_corrupt_model_is_reported_with_the_fix(samples: Path, tmp_path: Path, m
     assert code == 1
     failure = payload["failure"]
     assert failure["code"] == "BACKEND_UNAVAILABLE" and "sha256" in failure["message"]
-    assert "vlaskills models pull ssd_mobilenetv2_oidv4 --force" in failure["hints"][0]["text"]
+    assert failure["hints"][0]["action"] == "fix_setup"
+    assert failure["hints"][0]["args"] == {
+        "command": "vlaskills models pull ssd_mobilenetv2_oidv4 --force"
+    }
 
 
 def test_verify_passes_only_what_it_checked(samples: Path):

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from vlaskills.failures import BackendError, ModelMissingError
+from vlaskills.hints import HintAction
 from vlaskills.models import ModelStatus, ModelStore, sha256_file
 from vlaskills.plugins import model_catalogue
 
@@ -73,13 +74,17 @@ def test_a_corrupt_file_fails_its_checksum_and_names_the_fix(model_store, tmp_pa
     assert store.status(name) is ModelStatus.CORRUPT
     with pytest.raises(ModelMissingError, match="sha256") as info:
         store.require(name)
-    assert [h.text for h in info.value.hints] == [f"run: vlaskills models pull {name} --force"]
+    assert [(h.action, h.args) for h in info.value.hints] == [
+        (HintAction.FIX_SETUP, {"command": f"vlaskills models pull {name} --force"})
+    ]
 
 
 def test_a_missing_model_names_the_pull_command(tmp_path: Path):
     with pytest.raises(ModelMissingError) as info:
         ModelStore(tmp_path).require("all_minilm_l6_v2")
-    assert [h.text for h in info.value.hints] == ["run: vlaskills models pull all_minilm_l6_v2"]
+    assert [(h.action, h.args) for h in info.value.hints] == [
+        (HintAction.FIX_SETUP, {"command": "vlaskills models pull all_minilm_l6_v2"})
+    ]
     with pytest.raises(ModelMissingError, match="unknown model 'nope'"):
         ModelStore(tmp_path).require("nope")
 

@@ -5,19 +5,23 @@
     async with SkillClient.stdio() as robot:              # starts `python -m vlaskills.mcp`
         reply = await robot.find_object("mug", Source.file("kitchen.png"))
         if not reply.ok:
-            print(reply.failure.code, reply.failure.suggested_queries())
+            for hint in reply.failure.recovery_hints():   # safe: the object asked for
+                print(hint.action, hint.args, hint.text)
 
     async with SkillClient.http("http://127.0.0.1:8765/mcp", token="...") as robot: ...
 
 Every skill answers with a :class:`Reply` (``ok`` true or false — a failure
-is an answer, with evidence and hints to replan from). A malformed call
-raises :class:`mcp.MCPError` (code -32602, ``data`` with ``code`` and ``hints``).
+is an answer, with evidence and hints to replan from). Hints are
+:class:`~vlaskills.hints.Hint` data: ``recovery`` hints pursue the object
+asked for, ``substitute`` hints name a different object in view, ``clarify``
+hints ask which of the things the query names is meant (docs/hints.md).
+A malformed call raises :class:`mcp.MCPError` (code -32602, ``data`` with
+``code`` and ``hints``, the same hint objects).
 """
 
 from __future__ import annotations
 
 import os
-import re
 import sys
 from collections.abc import Mapping, Sequence
 from contextlib import AsyncExitStack
@@ -25,13 +29,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .failures import FailureCode
+from .hints import Hint, HintAction, HintKind, overrides
 
 __all__ = ["Failure", "Reply", "SkillClient", "Source"]
 
 _INHERIT = ("VLASKILLS_", "XDG_", "ROS_", "OMP_", "ORT_")
 _INHERIT_EXACT = ("PYTHONPATH", "VIRTUAL_ENV", "LD_LIBRARY_PATH", "AMENT_PREFIX_PATH")
-_TRY_QUERY = re.compile(r"try query '([^']+)'")
-_SET = re.compile(r"(?:--set |set: \[?['\"]?)([\w.]+=[^\s'\"\],]+)")
 
 
 @dataclass(frozen=True)
@@ -77,15 +80,38 @@ class Failure:
     code: FailureCode
     message: str
     evidence: Mapping[str, Any] = field(default_factory=dict)
-    hints: tuple[str, ...] = ()
+    hints: tuple[Hint, ...] = ()
 
-    def suggested_queries(self) -> list[str]:
-        """The queries the hints suggest ("try query 'mug'" → "mug"), in order."""
-        return [m.group(1) for hint in self.hints for m in _TRY_QUERY.finditer(hint)]
+    def recovery_hints(self) -> list[Hint]:
+        """Hints that pursue the object asked for, in order: safe to follow."""
+        return [h for h in self.hints if h.kind is HintKind.RECOVERY]
+
+    def substitutes(self) -> list[Hint]:
+        """Different objects in view (change_query): only if another object will do."""
+        return [h for h in self.hints if h.kind is HintKind.SUBSTITUTE]
+
+    def clarifications(self) -> list[Hint]:
+        """Which of the things the query names is meant (change_query): choose knowingly."""
+        return [h for h in self.hints if h.kind is HintKind.CLARIFY]
+
+    def suggested_queries(self, *, substitutes: bool = False) -> list[str]:
+        """The queries recovery hints suggest (``change_query`` args), in order; with
+        ``substitutes`` also the different objects in view."""
+        kinds = {HintKind.RECOVERY} | ({HintKind.SUBSTITUTE} if substitutes else set())
+        return [
+            str(h.args["query"])
+            for h in self.hints
+            if h.action is HintAction.CHANGE_QUERY and h.kind in kinds
+        ]
 
     def suggested_settings(self) -> list[str]:
-        """The config overrides the hints suggest ("--set k=v" → "k=v"), for ``set``."""
-        return [m.group(1) for hint in self.hints for m in _SET.finditer(hint)]
+        """The overrides recovery ``retry_with`` hints suggest, as ``key=value`` for ``set``."""
+        return [o for h in self.recovery_hints() for o in overrides(h)]
+
+    def candidates_to_verify(self) -> list[Hint]:
+        """Recovery ``verify_candidate`` hints: call verify_object with their description
+        and box (:meth:`SkillClient.verify_hint`)."""
+        return [h for h in self.recovery_hints() if h.action is HintAction.VERIFY_CANDIDATE]
 
     def seen(self) -> list[Mapping[str, Any]]:
         """What the robot saw instead: evidence candidates (label, score, bbox, ...)."""
@@ -113,7 +139,7 @@ class Reply:
                 FailureCode(f["code"]),
                 f["message"],
                 f.get("evidence", {}),
-                tuple(f.get("hints", [])),
+                tuple(_hint(h) for h in f.get("hints", [])),
             )
         return cls(
             bool(data["ok"]),
@@ -129,6 +155,11 @@ class Reply:
     def target(self) -> Mapping[str, Any] | None:
         """The located object (find, ground, localize, verify, grasp), when ok."""
         return None if self.result is None else self.result.get("target")
+
+
+def _hint(data: Any) -> Hint:
+    """A hint from the JSON; a string (a contract-1 server) is advice."""
+    return Hint.advice(data) if isinstance(data, str) else Hint.from_json(data)
 
 
 def _only_leaf(group: BaseExceptionGroup) -> BaseException | None:
@@ -290,6 +321,16 @@ class SkillClient:
         if box:
             args["box"] = [float(v) for v in box]
         return await self._skill("verify_object", args, source, settings)
+
+    async def verify_hint(
+        self, hint: Hint, source: Source | None = None, settings: Sequence[str] = ()
+    ) -> Reply:
+        """Follow a ``verify_candidate`` hint: verify_object on its description and box."""
+        if hint.action is not HintAction.VERIFY_CANDIDATE:
+            raise ValueError(f"expected a verify_candidate hint, got {hint.action.value}")
+        return await self.verify_object(
+            hint.args["description"], source, box=hint.args["box"], settings=settings
+        )
 
     async def propose_grasp(
         self,

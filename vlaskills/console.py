@@ -11,8 +11,10 @@ __all__ = ["print_failure", "print_outcome"]
 def print_failure(failure: Any) -> None:
     """A failure for a person, on stderr: ``CODE: message`` and one line per hint."""
     print(f"{failure.code}: {failure.message}", file=sys.stderr)
+    from .hints import render_cli  # "relax ...: --set detection.score_threshold=0.25"
+
     for hint in failure.hints:
-        print(f"  hint: {hint.text}", file=sys.stderr)
+        print(f"  hint: {render_cli(hint)}", file=sys.stderr)
 
 
 def print_outcome(outcome: Any) -> None:

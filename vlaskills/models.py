@@ -30,6 +30,7 @@ from enum import StrEnum
 from pathlib import Path
 
 from .failures import BackendError, ModelMissingError
+from .hints import Hint
 from .model_sources import ModelSpec, PackageSource, sha256_file
 
 __all__ = ["ModelSpec", "ModelStatus", "ModelStore", "PackageSource", "sha256_file"]
@@ -67,7 +68,8 @@ class ModelStore:
             return self.specs[name]
         except KeyError:
             raise ModelMissingError(
-                f"unknown model '{name}'", hints=[f"known models: {', '.join(self.specs)}"]
+                f"unknown model '{name}'",
+                hints=[Hint.fix_input(f"known models: {', '.join(self.specs)}", "model")],
             ) from None
 
     def folder(self, name: str) -> Path:
@@ -83,12 +85,22 @@ class ModelStore:
         if status is ModelStatus.MISSING:
             raise ModelMissingError(
                 f"model '{name}' is not in the cache ({self.folder(name)})",
-                hints=[f"run: vlaskills models pull {name}"],
+                hints=[
+                    Hint.fix_setup(
+                        f"vlaskills models pull {name}",
+                        "pull the model into the cache",
+                    ),
+                ],
             )
         if status is ModelStatus.CORRUPT:
             raise ModelMissingError(
                 f"model '{name}' is corrupt: {detail}",
-                hints=[f"run: vlaskills models pull {name} --force"],
+                hints=[
+                    Hint.fix_setup(
+                        f"vlaskills models pull {name} --force",
+                        "pull the model again",
+                    ),
+                ],
             )
         return self.folder(name)
 

@@ -28,6 +28,7 @@ import pluggy
 from . import hookspecs
 from .backends import Detector, Role, Segmenter, TextMatcher, Verifier
 from .failures import BackendError, ConfigError
+from .hints import Hint
 from .model_sources import ModelSpec
 from .schema import RoleConfig, build
 
@@ -204,7 +205,7 @@ class Registry:
             raise ConfigError(
                 f"config key '{role}.backend': unknown {role} backend '{name}'; "
                 f"available: {available}",
-                hints=["run `vlaskills plugins` to list backends"],
+                hints=[Hint.fix_input("pick a backend that `vlaskills plugins` lists", "backend")],
             ) from None
 
     def by_role(self, role: Role | str) -> list[BackendInfo]:

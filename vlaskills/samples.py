@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from .failures import BackendError
+from .hints import Hint
 from .types import CameraIntrinsics, Frame
 
 __all__ = [
@@ -41,7 +42,12 @@ def _skimage_data() -> Any:
         raise BackendError(
             "the sample frames (coffee photo, Middlebury RGB-D) come from scikit-image's "
             "data files, and scikit-image is not installed",
-            hints=["run: pip install scikit-image (a dependency of vlaskills)"],
+            hints=[
+                Hint.fix_setup(
+                    "pip install scikit-image",
+                    "install scikit-image (a dependency of vlaskills)",
+                ),
+            ],
         ) from exc
     return data
 

@@ -177,4 +177,4 @@ def test_prompt_template_and_errors(tmp_path, model_store, colours):
         ClipOnnx(ClipOnnxParams(), model_store).load()
     with pytest.raises(ModelMissingError, match="clip_bpe_vocab") as info:
         ClipOnnx(ClipOnnxParams(), ModelStore(tmp_path)).load()
-    assert "vlaskills models pull clip_bpe_vocab" in info.value.hints[0]
+    assert info.value.hints[0].args == {"command": "vlaskills models pull clip_bpe_vocab"}

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from vlaskills.failures import ModelMissingError
+from vlaskills.hints import HintAction
 from vlaskills.perception_plugins.minilm import SentenceEncoder
 
 REFERENCE = Path(__file__).parents[1] / "assets" / "minilm_reference.json"
@@ -127,5 +128,7 @@ def test_missing_or_corrupt_model_names_the_fix(
     with pytest.raises(ModelMissingError, match=message) as caught:
         encoder.load()
     assert "vlaskills models pull all_minilm_l6_v2" in str(caught.value)
-    assert caught.value.hints == ("vlaskills models pull all_minilm_l6_v2",)
+    (hint,) = caught.value.hints
+    assert hint.action is HintAction.FIX_SETUP
+    assert hint.args == {"command": "vlaskills models pull all_minilm_l6_v2"}
     assert not encoder.loaded

@@ -98,4 +98,4 @@ def test_missing_model_names_the_fix(tmp_path):
     ssd = MobileNetSSD(MobileNetSSDParams(), ModelStore(tmp_path))
     with pytest.raises(ModelMissingError) as info:
         ssd.load()
-    assert "vlaskills models pull ssd_mobilenetv2_oidv4" in info.value.hints[0]
+    assert info.value.hints[0].args == {"command": "vlaskills models pull ssd_mobilenetv2_oidv4"}

@@ -85,7 +85,8 @@ def test_runtime_params_are_validated_and_bad_files_fail_as_backend_errors(tmp_p
     (tmp_path / "bad.onnx").write_bytes(b"garbage")
     with pytest.raises(BackendError, match="cannot load") as info:
         load_onnx_model(tmp_path / "bad.onnx", RuntimeParams(providers=(CPU,)), key="x.model_path")
-    assert "models check" in info.value.hints[0]
+    assert info.value.hints[0].action == "fix_setup"
+    assert info.value.hints[0].args["command"].startswith("vlaskills models check ")
 
 
 ONNX_PLUGINS = ("yolo_onnx", "grounding_dino_onnx", "sam_onnx", "clip_onnx")

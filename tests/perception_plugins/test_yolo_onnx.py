@@ -203,7 +203,10 @@ def test_missing_or_mismatching_files_say_what_to_do(tmp_path):
     wrong = sam_decoder_graph(tmp_path / "decoder.onnx")
     with pytest.raises(BackendError, match="ultralytics YOLO detection export signature") as info:
         YoloOnnx(YoloOnnxParams(model_path=str(wrong), runtime=NO_WARMUP), ModelStore()).load()
-    assert any("models check" in h for h in info.value.hints)
+    assert any(
+        h.action == "fix_setup" and "vlaskills models check" in h.args["command"]
+        for h in info.value.hints
+    )
 
 
 @pytest.mark.parametrize("kwargs", [{"format": "v9"}, {"candidate_threshold": 1.5}, {"imgsz": 0}])

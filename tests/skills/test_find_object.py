@@ -5,6 +5,7 @@ import pytest
 
 from vlaskills.config import load_config
 from vlaskills.failures import FailureCode, SkillFailure
+from vlaskills.hints import HintAction, HintKind
 from vlaskills.perception.boxes import box_iou
 from vlaskills.runtime import Perception
 from vlaskills.skills.find_object import FindResult, find_object
@@ -23,7 +24,7 @@ def _found(outcome) -> FindResult:
 
 def test_coffee_cup_is_found_segmented_and_timed(perception, coffee):
     timings = RunContext()
-    result = _found(find_object(perception, coffee, "coffee cup", timings=timings))
+    result = _found(find_object(perception, coffee, "coffee cup", context=timings))
     target = result.target
     assert target.label == "cup"
     assert box_iou(np.array([target.bbox]), np.array([COFFEE_CUP]))[0, 0] >= 0.5
@@ -55,11 +56,11 @@ def test_person_is_found_and_laptop_is_not_found_with_evidence(perception, astro
     seen = [c["label"] for c in failure.evidence["candidates"]]
     assert seen[0] == "person" and "laptop" not in seen
     assert failure.message.startswith("no laptop in view; saw: person")
-    assert any("try query 'person'" in hint for hint in failure.hints)
-    # a hint names only labels in view
-    for hint in failure.hints:
-        if "try query" in hint:
-            assert hint.rsplit("try query ", 1)[1].strip("'") in seen
+    queries = [h.args["query"] for h in failure.hints if h.action is HintAction.CHANGE_QUERY]
+    assert "person" in queries
+    # a hint names only labels in view, and another object is a marked substitute
+    assert set(queries) <= set(seen)
+    assert all(h.kind is HintKind.SUBSTITUTE for h in failure.hints if h.args.get("query"))
 
 
 def test_unknown_word_is_not_found_with_the_vocabulary_as_hint(perception, coffee):
@@ -70,10 +71,10 @@ def test_unknown_word_is_not_found_with_the_vocabulary_as_hint(perception, coffe
     vocabulary = failure.evidence["vocabulary"]
     assert "cup" in vocabulary and "giraffe" in vocabulary and "xylophone" not in vocabulary
     seen = {c["label"] for c in failure.evidence["candidates"]}
-    assert any("try query 'cup'" in hint for hint in failure.hints)
-    for hint in failure.hints:  # substitutes are only what is in view
-        if "try query" in hint:
-            assert hint.rsplit("try query ", 1)[1].strip("'") in seen
+    queries = [h.args["query"] for h in failure.hints if h.action is HintAction.CHANGE_QUERY]
+    assert "cup" in queries
+    assert set(queries) <= seen  # substitutes are only what is in view
+    assert any(h.action is HintAction.ENABLE_BACKEND for h in failure.hints)
 
 
 def test_weak_detection_is_low_confidence_not_absent(model_store, coffee):
@@ -85,7 +86,10 @@ def test_weak_detection_is_low_confidence_not_absent(model_store, coffee):
     candidate = failure.evidence["candidates"][0]
     assert candidate["label"] == "cup" and candidate["score"] < 0.9
     assert box_iou(np.array([candidate["bbox"]]), np.array([COFFEE_CUP]))[0, 0] >= 0.5
-    assert any("score_threshold" in hint for hint in failure.hints)
+    # the fused members both see the cup: relaxing toward it is a recovery
+    (relax,) = [h for h in failure.hints if h.action is HintAction.RETRY_WITH]
+    assert relax.kind is HintKind.RECOVERY
+    assert relax.args["set"]["detection.score_threshold"] < candidate["score"]
 
 
 @pytest.mark.parametrize("query", ["", "   ", "x" * 301])

@@ -103,8 +103,9 @@ def test_a_different_animal_is_a_marked_substitute_never_a_match(ssd, chelsea):
     )
     assert "a different object than 'dog'" in first.text
     assert not _relax(failure)
-    assert not any(h.kind is HintKind.RECOVERY and h.action is HintAction.CHANGE_QUERY
-                   for h in failure.hints)
+    assert not any(
+        h.kind is HintKind.RECOVERY and h.action is HintAction.CHANGE_QUERY for h in failure.hints
+    )
     _assert_hints_name_only_what_is_in_view(failure, "dog")
 
 

@@ -8,6 +8,7 @@ from skimage import data
 
 from vlaskills.config import load_config
 from vlaskills.failures import FailureCode, SkillFailure
+from vlaskills.hints import HintAction, HintKind
 from vlaskills.runtime import Perception
 from vlaskills.skills.find_object import find_object
 from vlaskills.skills.ground_query import ground_query
@@ -113,7 +114,9 @@ def test_red_cup_grounds_and_verifies_blue_cup_does_not(perception, coffee):
     failed = verify_object(perception, coffee, found.target, "blue cup")
     assert isinstance(failed, SkillFailure) and failed.code is FailureCode.VERIFICATION_FAILED
     scores = failed.evidence["scores"]
-    assert scores["red cup"] > scores["blue cup"] and "try query 'red cup'" in failed.hints
+    assert scores["red cup"] > scores["blue cup"]
+    (red,) = [h for h in failed.hints if h.action is HintAction.CHANGE_QUERY]
+    assert red.kind is HintKind.SUBSTITUTE and red.args == {"query": "red cup"}
     blue = find_object(perception, coffee, "the blue cup")
     assert isinstance(blue, SkillFailure) and blue.code is FailureCode.NOT_FOUND
     assert blue.evidence["candidates"][0]["colour"] == "red"
@@ -123,7 +126,10 @@ def test_non_colour_attribute_needs_another_verifier(perception, coffee):
     target = find_object(perception, coffee, "coffee cup").target
     failure = verify_object(perception, coffee, target, "ceramic cup")
     assert isinstance(failure, SkillFailure) and failure.code is FailureCode.BACKEND_UNAVAILABLE
-    assert any("clip_onnx" in hint for hint in failure.hints)
+    assert any(
+        h.action is HintAction.ENABLE_BACKEND and h.args["backend"] == "clip_onnx"
+        for h in failure.hints
+    )
 
 
 def test_unknown_reference_and_unparsed_words_are_reported(perception, coffee):

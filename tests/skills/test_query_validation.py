@@ -4,6 +4,7 @@ the object, not the raw query ("orange the cup" was a verifier's alternative).""
 import pytest
 
 from vlaskills.failures import FailureCode, SkillFailure
+from vlaskills.hints import HintAction, HintKind
 from vlaskills.perception.query_parser import parse_query
 from vlaskills.skills.find_object import find_object, validate_query
 from vlaskills.skills.verify_object import contrast_prompts, verify_object
@@ -71,4 +72,5 @@ def test_verify_messages_quote_the_object(perception, coffee):
     failure = verify_object(perception, coffee, target, "the blue cup")
     assert failure.code is FailureCode.VERIFICATION_FAILED
     assert "against 'red cup'" in failure.message and "the cup" not in failure.message
-    assert "try query 'red cup'" in failure.hints
+    (substitute,) = [h for h in failure.hints if h.action is HintAction.CHANGE_QUERY]
+    assert substitute.kind is HintKind.SUBSTITUTE and substitute.args == {"query": "red cup"}

@@ -83,7 +83,9 @@ def plan(perception: Perception, frame: EvalFrame, case: Case) -> Run:
     """Ask, then follow the first untried recovery hint the planner can act on."""
     query, settings, tried = case.query, list[str](), set[str]()
     outcome = run_skill("find_object", perception, frame.frame, {"query": query})
-    run = Run(case, outcome.code.value if isinstance(outcome, SkillFailure) else outcome.target.label)
+    run = Run(
+        case, outcome.code.value if isinstance(outcome, SkillFailure) else outcome.target.label
+    )
     if isinstance(outcome, SkillFailure):
         run.substitutes = [h for h in outcome.hints if h.kind is HintKind.SUBSTITUTE]
     current = perception
@@ -132,7 +134,11 @@ def _right(frame: EvalFrame, run: Run) -> bool:
 def runs(perception, frames) -> dict[str, list[Run]]:
     out = {}
     for config, settings in CONFIGS.items():
-        p = perception.derive(override_config(perception.config, settings)) if settings else perception
+        p = (
+            perception.derive(override_config(perception.config, settings))
+            if settings
+            else perception
+        )
         out[config] = [plan(p, frames[n], c) for n in FRAMES for c in _cases(frames[n], n)]
     return out
 
@@ -152,8 +158,11 @@ def _table(config: str, runs: list[Run], frames: dict[str, EvalFrame]) -> list[s
         lines.append(
             f"{r.case.frame:10} {r.case.query[:32]:32} {truth[:10]:10} {r.first[:16]:16} "
             f"{r.end[:16]:16} {steps:7} {verdict}"
-            + (f"  (substitutes: {', '.join(h.args['query'] for h in r.substitutes)})"
-               if r.substitutes else "")
+            + (
+                f"  (substitutes: {', '.join(h.args['query'] for h in r.substitutes)})"
+                if r.substitutes
+                else ""
+            )
         )
     return lines
 
@@ -199,4 +208,7 @@ def test_substitutes_name_a_different_object_in_view_and_are_not_recovery(runs, 
     found = run_skill("find_object", perception, frame.frame, {"query": "cat"})
     assert not isinstance(found, SkillFailure) and found.target.label == "cat"
     cat = frame.objects[0]
-    assert box_iou(np.array([found.target.bbox], np.float32), np.array([cat.bbox], np.float32))[0, 0] >= 0.5
+    assert (
+        box_iou(np.array([found.target.bbox], np.float32), np.array([cat.bbox], np.float32))[0, 0]
+        >= 0.5
+    )

@@ -4,6 +4,7 @@ import pytest
 
 from vlaskills.config import load_config
 from vlaskills.failures import FailureCode, InputError, SkillFailure
+from vlaskills.hints import HintAction, HintKind
 from vlaskills.runtime import Perception
 from vlaskills.skills.find_object import find_object
 from vlaskills.skills.registry import VerifiedObject, object_in_box, run_skill
@@ -67,7 +68,10 @@ def test_unchecked_words_are_named_and_what_held_is_evidence(perception, coffee)
     assert "'ceramic'" in ceramic.message and "'cup' held" in ceramic.message
     assert [c["words"] for c in ceramic.evidence["checks"]] == ["cup"]
     assert ceramic.evidence["checks"][0]["passed"] is True
-    assert any("clip_onnx" in hint for hint in ceramic.hints)
+    assert any(
+        h.action is HintAction.ENABLE_BACKEND and h.args == {"role": "verifier", "backend": "clip_onnx"}
+        for h in ceramic.hints
+    )
     left = _verify(perception, coffee, "the red cup on the left")
     assert "position 'left'" in left.message
 
@@ -117,7 +121,9 @@ def test_the_noun_is_checked_by_re_detection_on_the_crop(
     assert (
         check["passed"] is False and check["against"] == {"coffee": "cup", "chelsea": "cat"}[frame]
     )
-    assert not any(check["against"].lower() in hint for hint in outcome.hints)  # another object
+    # another label is another object: never hinted, not even as a substitute
+    assert not any(check["against"].lower() in hint.text for hint in outcome.hints)
+    assert all(h.kind is HintKind.RECOVERY for h in outcome.hints)
 
 
 def test_a_relaxed_find_of_another_object_fails_verification(model_store, motorcycle):

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..failures import BackendError
+from ..hints import Hint
 from .metrics import OUTCOMES
 from .runner import EvalRun, PoseRecord, noise_of
 
@@ -37,7 +38,8 @@ def _pyplot() -> Any:
         import matplotlib
     except ImportError as exc:
         raise BackendError(
-            "the eval report's plots need matplotlib", hints=["run: pip install 'vlaskills[eval]'"]
+            "the eval report's plots need matplotlib",
+            hints=[Hint.fix_setup("pip install 'vlaskills[eval]'", "install the eval extra")],
         ) from exc
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

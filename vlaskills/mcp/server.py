@@ -10,7 +10,7 @@
   result | failure, timing_ms, frame}``; ``ok: false`` is a skill failure the
   planner replans from. A malformed call (unknown tool, wrong types, missing
   file, huge strings) is an MCP error (JSON-RPC -32602 with ``data.code`` and
-  ``data.hints``), and the server keeps serving;
+  ``data.hints``, structured hints as in a failure), and the server keeps serving;
 - MCP cancellation (``notifications/cancelled``) and the per-call timeout set
   the run's cancel event, which stops the skill at its next stage boundary;
 - ``resources/read vlaskills://capabilities`` — the same object as the
@@ -35,6 +35,7 @@ from mcp.shared.exceptions import MCPError
 
 from .. import __version__
 from ..failures import BackendError, FailureCode, SkillFailure
+from ..hints import Hint
 from .service import SkillService, ToolCallError, cap
 
 __all__ = ["CAPABILITIES_URI", "INSTRUCTIONS", "build_server", "serve_stdio"]
@@ -45,10 +46,16 @@ CAPABILITIES_URI = "vlaskills://capabilities"
 INSTRUCTIONS = (
     "Robot perception skills. Each tool returns {ok, skill, result|failure, timing_ms, frame}. "
     "ok:false is a normal answer: read failure.code, failure.evidence (what was seen: labels, "
-    "scores, boxes in pixels xyxy, positions in metres) and failure.hints (next actions, e.g. "
-    '"try query \'mug\'" or "--set detection.score_threshold=0.3", which you pass as '
-    'set: ["detection.score_threshold=0.3"]), then replan. Call capabilities to learn the '
-    "vocabulary and latency. Poses: metres, quaternions xyzw, frame in pose.frame_id."
+    "scores, boxes in pixels xyxy, positions in metres) and failure.hints, then replan. Each "
+    "hint is {action, args, text, kind}. action: change_query (call again with args.query), "
+    'retry_with (call again with set: one "key=value" per entry of args.set), '
+    "verify_candidate (call verify_object with args.description and args.box), move_camera "
+    "(args.how), enable_backend, fix_input, fix_setup (args.command), advice. kind: recovery "
+    "hints pursue the object you asked for: follow them freely; substitute hints name a "
+    "different object in view: take one only if that object will do, and say you changed "
+    "object; clarify hints ask which of the things your words name you mean: choose from your "
+    "task, never the first by default. Call capabilities to learn the vocabulary and latency. "
+    "Poses: metres, quaternions xyzw, frame in pose.frame_id."
 )
 
 
@@ -65,7 +72,10 @@ def _timeout_failure(tool: str, seconds: float) -> dict[str, Any]:
     failure = SkillFailure(
         FailureCode.TIMEOUT,
         f"{tool} did not finish within {seconds:g} s",
-        hints=("retry later", "use faster backends, e.g. set: ['segmenter.backend=box']"),
+        hints=(
+            Hint.advice("retry later"),
+            Hint.retry_with({"segmenter.backend": "box"}, "use a faster segmenter (box masks)"),
+        ),
     )
     return {"ok": False, "skill": tool, "failure": failure.to_json()}
 
@@ -110,7 +120,7 @@ def build_server(service: SkillService, *, call_timeout_s: float = 120.0) -> Ser
             log.exception("internal error in %s", name)
             failure = BackendError(
                 cap(f"internal error: {type(exc).__name__}: {exc}"),
-                hints=["report it with the server log"],
+                hints=[Hint.advice("report it with the server log")],
             ).to_failure()
             return _payload_result({"ok": False, "skill": name, "failure": failure.to_json()}, True)
         if scope.cancelled_caught:

@@ -20,6 +20,7 @@ from functools import cached_property
 from typing import Any
 
 from ..failures import ConfigError, InputError, UsageError
+from ..hints import Hint
 from ..io import check_box_values
 from ..overrides import PER_CALL_PREFIXES, PER_CALL_ROLES, check_call_override
 from ..skills.find_object import MAX_QUERY_CHARS
@@ -171,7 +172,9 @@ def check_arguments(tool: ToolDef, arguments: Mapping[str, Any] | None) -> dict[
             if len(value) > limit:
                 raise UsageError(
                     f"argument '{key}' has {len(value)} characters; at most {limit} are accepted",
-                    hints=("describe the object in a few words",) if key in _TEXT_ARGUMENTS else (),
+                    hints=(Hint.fix_input("describe the object in a few words", key),)
+                    if key in _TEXT_ARGUMENTS
+                    else (),
                 )
         elif isinstance(value, (list, dict)) and len(value) > MAX_LIST_ITEMS:
             raise UsageError(

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..failures import ModelMissingError
+from ..hints import Hint
 
 __all__ = ["CONTEXT_LENGTH", "EOT", "SOT", "ClipTokenizer", "bytes_to_unicode"]
 
@@ -69,7 +70,12 @@ class ClipTokenizer:
         if not path.is_file():
             raise ModelMissingError(
                 f"CLIP BPE merges file {path} does not exist",
-                hints=["run: vlaskills models pull clip_bpe_vocab"],
+                hints=[
+                    Hint.fix_setup(
+                        "vlaskills models pull clip_bpe_vocab",
+                        "pull the CLIP vocabulary",
+                    ),
+                ],
             )
         self._tokenizer = _build(path)
 

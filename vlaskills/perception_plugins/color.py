@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..failures import BackendError, FailureCode
+from ..hints import Hint
 from ..hookspecs import hookimpl
 from ..models import ModelStore
 from ..perception.colour_terms import BASIC_COLOURS, colour_words
@@ -125,7 +126,13 @@ class ColorVerifier:
             plain = next((p for p, w in zip(prompts, words, strict=True) if not w), "")
             error = BackendError(
                 f"the color verifier can only check colours; '{plain}' names none",
-                hints=["enable the clip_onnx verifier to check other attributes"],
+                hints=[
+                    Hint.enable_backend(
+                        "verifier",
+                        "clip_onnx",
+                        "enable the clip_onnx verifier to check other attributes",
+                    ),
+                ],
             )
             error.code = FailureCode.BACKEND_UNAVAILABLE
             raise error

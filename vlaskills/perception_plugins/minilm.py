@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..failures import ModelMissingError
+from ..hints import Hint
 
 __all__ = ["SentenceEncoder"]
 
@@ -111,7 +112,7 @@ class SentenceEncoder:
         if missing:
             raise ModelMissingError(
                 f"{self.name}: {', '.join(missing)} not found in {self.model_dir}; run `{fix}`",
-                hints=(fix,),
+                hints=(Hint.fix_setup(fix, "pull the MiniLM model"),),
             )
         # Imported here so that importing the plugin stays light.
         from safetensors.numpy import load_file
@@ -125,7 +126,7 @@ class SentenceEncoder:
         except Exception as exc:  # safetensors/tokenizers raise bare Exception types
             raise ModelMissingError(
                 f"{self.name}: cannot read the model in {self.model_dir} ({exc}); run `{fix}`",
-                hints=(fix,),
+                hints=(Hint.fix_setup(fix, "pull the MiniLM model again"),),
             ) from exc
         # tokenizer.json pads every input to 128; pad to the batch's longest instead.
         tokenizer.enable_truncation(max_length=MAX_TOKENS)

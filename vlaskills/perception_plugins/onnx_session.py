@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from ..failures import BackendError, ModelMissingError
+from ..hints import Hint
 
 __all__ = [
     "GRAPH_OPTIMIZATION_LEVELS",
@@ -163,7 +164,12 @@ def create_session(
     except Exception as exc:  # onnxruntime raises its own unrelated exception types
         raise BackendError(
             f"onnxruntime cannot load {path}: {exc}",
-            hints=[f"check the file with: vlaskills models check {path} --role ROLE"],
+            hints=[
+                Hint.fix_setup(
+                    f"vlaskills models check {path} --role ROLE",
+                    "check the model file",
+                ),
+            ],
         ) from exc
     used = session.get_providers()
     for dropped in (p for p in chosen if p not in used):

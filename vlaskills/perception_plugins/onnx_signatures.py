@@ -20,6 +20,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from ..failures import BackendError
+from ..hints import Hint
 from .onnx_session import TensorInfo
 
 __all__ = ["SIGNATURES", "Difference", "Signature", "TensorSpec", "compare", "require"]
@@ -156,7 +157,12 @@ def require(
         listing = "; ".join(str(d) for d in diffs)
         raise BackendError(
             f"{path} does not have the {signature.description} signature: {listing}",
-            hints=[signature.export_hint, f"run: vlaskills models check {path} --role {key}"],
+            hints=[
+                signature.export_hint,
+                Hint.fix_setup(
+                    f"vlaskills models check {path} --role {key}", "check the model file"
+                ),
+            ],
         )
 
 

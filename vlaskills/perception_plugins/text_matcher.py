@@ -59,6 +59,7 @@ from typing import Any
 import numpy as np
 
 from ..failures import ModelMissingError
+from ..hints import Hint
 from ..hookspecs import hookimpl
 from ..model_sources import ModelSpec, PackageSource, tar_member, zip_extractor
 from ..models import ModelStore
@@ -231,7 +232,12 @@ class MiniLMTextMatcher:
             raise ModelMissingError(
                 f"model '{self.params.lexicon}' is not in {self._lexicon.folder}; "
                 f"run: vlaskills models pull {self.params.lexicon}",
-                hints=[f"run: vlaskills models pull {self.params.lexicon}"],
+                hints=[
+                    Hint.fix_setup(
+                        f"vlaskills models pull {self.params.lexicon}",
+                        "pull the lexicon",
+                    ),
+                ],
             )
         self._lexicon.load()
 
