@@ -104,6 +104,8 @@ class QueryCase:
 class EvalFrame:
     """One frame to evaluate, with everything known about it.
 
+    The frame itself says which image it is and when (``frame.source``,
+    ``frame.stamp_ns``); ``name`` is the dataset's name for the case, which reports use.
     feed: ground truth that replaces pipeline stages for the queries ("boxes": the
     labelled boxes through the ``annotations`` detector; "masks": the labelled masks
     instead of the segmenter). measure_detection: score the configured detector's
