@@ -4,7 +4,8 @@
 *visible surface*, which lies in front of a solid's volumetric centre (for a
 cylinder seen side-on by about pi/4 of its radius, for a sphere by 2/3 of it).
 Given the object's shape class (from its label: cups and bottles are cylinders,
-fruit spheres), these fits recover the centre from the same masked depth:
+fruit spheres), the fits of :mod:`vlaskills.perception.solids` recover the centre from the same
+masked depth:
 
 - sphere: algebraic least squares ``|p|^2 = 2 c.p + (r^2 - |c|^2)``, refit once
   without points off the sphere by more than 3 robust sigmas;
@@ -23,30 +24,14 @@ estimate_pose uses (valid range, median +- max(k sigma, half the width)).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..config import PoseConfig
-from ..perception.geometry import MAD_TO_SIGMA, backproject, robust_depth_inliers, valid_depth_mask
+from ..perception.geometry import backproject, robust_depth_inliers, valid_depth_mask
+from ..perception.solids import MIN_FIT_POINTS, ShapeFit, fit_centre
 from ..types import Frame
 
 __all__ = ["ShapeFit", "fit_centre", "surface_points"]
-
-_AXIAL_PERCENTILES = (1.0, 99.0)
-_MIN_POINTS = 30
-_MAX_FIT_POINTS = 800
-_MIN_BAND_M = 0.0005  # inlier band floor: exact depth has a zero MAD
-
-
-@dataclass(frozen=True)
-class ShapeFit:
-    """A fitted solid: centre (3,) metres, radius metres, axis (3,) unit (cylinders only)."""
-
-    centre: np.ndarray
-    radius: float
-    axis: np.ndarray | None = None
-    rms: float = 0.0  # metres, RMS radial residual of the inliers
 
 
 def surface_points(frame: Frame, mask: np.ndarray, config: PoseConfig) -> np.ndarray:
@@ -56,146 +41,10 @@ def surface_points(frame: Frame, mask: np.ndarray, config: PoseConfig) -> np.nda
         frame.depth, config.min_depth, config.max_depth
     )
     points = backproject(frame.depth, frame.intrinsics, valid)
-    if len(points) < _MIN_POINTS:
+    if len(points) < MIN_FIT_POINTS:
         return points
     v, u = np.nonzero(valid)
     span = max(int(u.max() - u.min()), int(v.max() - v.min())) + 1
     band = 0.5 * span / min(frame.intrinsics.fx, frame.intrinsics.fy)
     keep, _, _ = robust_depth_inliers(points[:, 2], config.outlier_mad_k, band)
     return np.asarray(points[keep])
-
-
-def _sphere(points: np.ndarray) -> ShapeFit | None:
-    keep = np.ones(len(points), dtype=bool)
-    centre, radius = np.zeros(3), 0.0
-    for _ in range(2):
-        p = points[keep]
-        a = np.column_stack([2 * p, np.ones(len(p))])
-        b = np.einsum("ij,ij->i", p, p)
-        solution, *_ = np.linalg.lstsq(a, b, rcond=None)
-        centre = solution[:3]
-        radius = float(np.sqrt(max(solution[3] + centre @ centre, 0.0)))
-        residual = np.linalg.norm(points - centre, axis=1) - radius
-        sigma = 1.4826 * float(np.median(np.abs(residual))) + 1e-6
-        keep = np.abs(residual) <= 3 * sigma
-        if keep.sum() < _MIN_POINTS:
-            return None
-    rms = float(np.sqrt(np.mean(residual[keep] ** 2)))
-    return ShapeFit(centre, radius, None, rms)
-
-
-def _circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
-    """Kåsa algebraic circle fit of (N, 2) points: centre (2,), radius."""
-    a = np.column_stack([2 * xy, np.ones(len(xy))])
-    b = np.einsum("ij,ij->i", xy, xy)
-    solution, *_ = np.linalg.lstsq(a, b, rcond=None)
-    centre = solution[:2]
-    return centre, float(np.sqrt(max(solution[2] + centre @ centre, 1e-12)))
-
-
-def _basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(axis, helper)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(axis, e1)
-
-
-class _CylinderModel:
-    """Residuals (and their Jacobian) of points to a cylinder near an initial axis ``guess``.
-
-    In the frame (e1, e2, guess) around the points' mean, the axis passes through
-    (x0, y0, 0) with direction (alpha, beta, 1); parameters (x0, y0, alpha, beta, r).
-    """
-
-    def __init__(self, points: np.ndarray, guess: np.ndarray) -> None:
-        self.mean = points.mean(axis=0)
-        self.e1, self.e2 = _basis(guess)
-        self.guess = guess
-        self.local = (points - self.mean) @ np.column_stack([self.e1, self.e2, guess])
-
-    def start(self) -> np.ndarray:
-        centre_2d, radius = _circle(self.local[:, :2])
-        return np.array([centre_2d[0], centre_2d[1], 0.0, 0.0, radius])
-
-    def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        """(axis (3,) unit, a point on the axis (3,), radius) in the camera frame."""
-        axis = x[2] * self.e1 + x[3] * self.e2 + self.guess
-        return axis / np.linalg.norm(axis), self.mean + x[0] * self.e1 + x[1] * self.e2, float(x[4])
-
-    def _parts(self, x: np.ndarray, subset: np.ndarray | None) -> tuple[np.ndarray, ...]:
-        q = self.local if subset is None else self.local[subset]
-        w = q - np.array([x[0], x[1], 0.0])
-        d = np.array([x[2], x[3], 1.0])
-        norm2 = float(d @ d)
-        along = w @ d
-        rho = np.sqrt(np.maximum(np.einsum("ij,ij->i", w, w) - along**2 / norm2, 1e-18))
-        return w, along, rho, np.asarray(norm2)
-
-    def residuals(self, x: np.ndarray, subset: np.ndarray | None = None) -> np.ndarray:
-        return np.asarray(self._parts(x, subset)[2] - x[4])
-
-    def jacobian(self, x: np.ndarray, subset: np.ndarray | None = None) -> np.ndarray:
-        w, along, rho, norm2 = self._parts(x, subset)
-        jac = np.empty((len(rho), 5))
-        jac[:, 0] = (-w[:, 0] + along * x[2] / norm2) / rho
-        jac[:, 1] = (-w[:, 1] + along * x[3] / norm2) / rho
-        jac[:, 2] = (-along * w[:, 0] / norm2 + x[2] * along**2 / norm2**2) / rho
-        jac[:, 3] = (-along * w[:, 1] / norm2 + x[3] * along**2 / norm2**2) / rho
-        jac[:, 4] = -1.0
-        return jac
-
-
-def _cylinder(all_points: np.ndarray, scale: float) -> ShapeFit | None:
-    from scipy.optimize import least_squares
-
-    stride = -(-len(all_points) // _MAX_FIT_POINTS)
-    points = all_points[::stride]  # a deterministic subsample keeps the fit to milliseconds
-    centred = points - points.mean(axis=0)
-    _, vectors = np.linalg.eigh(centred.T @ centred)
-    starts = []
-    for guess in vectors.T:  # a robust fit from each principal axis; keep the best
-        model = _CylinderModel(points, guess)
-        fit = least_squares(
-            model.residuals,
-            model.start(),
-            jac=model.jacobian,
-            loss="soft_l1",
-            f_scale=scale,
-            max_nfev=30,
-        )
-        cost = float(np.sum(np.minimum(fit.fun**2, (3 * scale) ** 2)))  # truncated squares
-        starts.append((cost, model, fit.x))
-    _, model, x = min(starts, key=lambda s: s[0])
-    for _ in range(3):  # refit on the points that lie on the side (cap points are off it)
-        residual = model.residuals(x)
-        sigma = MAD_TO_SIGMA * float(np.median(np.abs(residual)))
-        inliers = np.abs(residual) <= 2.5 * sigma + _MIN_BAND_M
-        if inliers.sum() < _MIN_POINTS:
-            return None
-        x = least_squares(model.residuals, x, jac=model.jacobian, args=(inliers,), max_nfev=10).x
-    axis, origin, radius = model.unpack(x)
-    residual = model.residuals(x)
-    inliers = np.abs(residual) <= 3 * scale
-    if not 0.0 < radius < 1.0 or inliers.sum() < _MIN_POINTS:
-        return None
-    # the side alone spans the full height, with an even spread along the axis
-    t = (points[inliers] - origin) @ axis
-    low, high = np.percentile(t, _AXIAL_PERCENTILES)
-    rms = float(np.sqrt(np.mean(residual[inliers] ** 2)))
-    return ShapeFit(origin + axis * (low + high) / 2, radius, axis, rms)
-
-
-def fit_centre(points: np.ndarray, shape: str, noise_scale: float = 0.003) -> ShapeFit | None:
-    """The centre of a ``shape`` ("cylinder" | "sphere") through (N, 3) points, or None.
-
-    noise_scale: metres, the residual below which a point counts as on the surface
-    (the soft-L1 scale of the cylinder fit). None for other shapes, too few points or
-    a fit that does not converge to a plausible radius.
-    """
-    if len(points) < _MIN_POINTS:
-        return None
-    if shape == "sphere":
-        return _sphere(points)
-    if shape == "cylinder":
-        return _cylinder(points, noise_scale)
-    return None

@@ -1,0 +1,313 @@
+"""Object candidates: the depth pixels off every support surface, grouped into solids.
+
+Connected components on the depth image (4-neighbours) with a depth-discontinuity
+rule: two neighbouring pixels belong together when their depths differ by at most
+
+    jump(z) = jump_m + tan(max_incidence_deg) * z / f + 3 * sqrt(2) * noise_at_1m * z**2
+
+metres, f the focal length in pixels at the working resolution: the middle term is
+the depth step between neighbouring pixels on a surface seen at ``max_incidence_deg``
+from its normal (steeper faces may split), so a box a few centimetres in front of a
+wall stands apart; the last term is three sigmas of the difference of two noisy
+readings. Pixels next to a jump are first left out (so a jump cuts a component even
+where noise fills a one-pixel gap), then given back to the neighbouring component
+closest in depth within the same rule.
+
+A component is a candidate when it has at least ``min_pixels`` pixels and its
+metric extent (2nd to 98th percentile of its points along x, y and z) lies in
+[``min_size_m``, ``max_size_m``]: smaller are specks and flying pixels, larger are
+scene structure (a motorcycle, a bench) rather than something a hand picks up.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .support import check_ranges
+
+__all__ = ["Cluster", "ClusterParams", "find_clusters"]
+
+
+@dataclass(frozen=True)
+class ClusterParams:
+    """How off-surface pixels are grouped (metres, pixels at the working resolution)."""
+
+    jump_m: float = 0.005  # depth step always allowed between neighbours
+    max_incidence_deg: float = 75.0  # surfaces seen more obliquely than this may split
+    min_pixels: int = 20  # fewer pixels: a speck
+    min_size_m: float = 0.02  # largest extent below this: a speck
+    max_size_m: float = 0.8  # largest extent above this: scene structure, not an object
+    min_width_m: float = 0.04  # thinner parts (frames, legs, lips, cables) join no solid
+    min_edge_px: int = 8  # discontinuities of fewer connected pixels are noise, not outlines
+    merge_ratio: float = 1.5  # parts touching along this share of the smaller's size: one solid
+    max_hole_px: int = 6  # missing readings in groups this small are dropouts inside a surface
+
+    def __post_init__(self) -> None:
+        check_ranges(
+            self,
+            {
+                "jump_m": (0.0, 1.0),
+                "max_incidence_deg": (0.0, 89.0),
+                "min_pixels": (1, 10_000_000),
+                "min_size_m": (0.0, 100.0),
+                "max_size_m": (0.0, 100.0),
+                "min_width_m": (0.0, 1.0),
+                "min_edge_px": (1, 10_000),
+                "merge_ratio": (0.0, 100.0),
+                "max_hole_px": (0, 1_000_000),
+            },
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Cluster:
+    """One candidate: its pixels (flat indices into the image), points and box.
+
+    points: (N, 3) metres, camera optical frame, in the order of ``pixels``.
+    xyxy: (4,) the pixel box (x1, y1, x2 + 1, y2 + 1). extent_m: (3,) robust x, y, z spans.
+    """
+
+    pixels: np.ndarray
+    points: np.ndarray
+    xyxy: tuple[float, float, float, float]
+    extent_m: np.ndarray
+    objectness: float = 1.0  # share of the outline in front of what lies beyond it
+
+
+_SHIFTS = ((0, 1), (0, -1), (1, 0), (-1, 0))
+
+
+def _shifted(a: np.ndarray, dy: int, dx: int, fill: float | int) -> np.ndarray:
+    """``a`` moved so that out[y, x] = a[y + dy, x + dx] (``fill`` outside)."""
+    out = np.full_like(a, fill)
+    h, w = a.shape
+    ys, yd = (slice(dy, h), slice(0, h - dy)) if dy >= 0 else (slice(0, h + dy), slice(-dy, h))
+    xs, xd = (slice(dx, w), slice(0, w - dx)) if dx >= 0 else (slice(0, w + dx), slice(-dx, w))
+    out[yd, xd] = a[ys, xs]
+    return out
+
+
+def _edges(z: np.ndarray, thr: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """(H, W) bool: pixels on either side of a depth discontinuity (0 depth: none).
+
+    A jump: neighbours differ by more than ``thr``. A step: the depth changes by more
+    than ``step`` against the slope on both sides while those slopes agree (two
+    parallel surfaces, one a little in front: a box set back behind a shelf's lip);
+    a crease, where the slope itself changes, is not a step.
+    """
+    edge = np.zeros(z.shape, bool)
+    for dy, dx in ((0, 1), (1, 0)):
+        zq = _shifted(z, dy, dx, 0.0)  # q = p + e
+        pair = (z > 0) & (zq > 0)
+        cut = pair & (np.abs(zq - z) > thr)
+        edge |= cut | _shifted(cut, -dy, -dx, False)
+        zb = _shifted(z, -dy, -dx, 0.0)  # p - e
+        before = z - zb
+        # a step over one pixel pair, or spread over two (a mixed reading between)
+        for span in (1, 2):
+            zs = _shifted(z, span * dy, span * dx, 0.0)
+            zf = _shifted(z, (span + 1) * dy, (span + 1) * dx, 0.0)
+            ok = (z > 0) & (zb > 0) & (zs > 0) & (zf > 0)
+            after = zf - zs
+            off = np.abs(zs - z - span * (before + after) / 2)
+            step_cut = ok & (off > step) & (np.abs(before - after) < off / 2)
+            for k in range(span + 1):
+                edge |= _shifted(step_cut, -k * dy, -k * dx, False)
+    return edge
+
+
+def _small_holes(valid: np.ndarray, max_px: int) -> np.ndarray:
+    """(H, W) bool: missing readings in connected groups of at most ``max_px`` pixels."""
+    import cv2
+
+    if max_px <= 0:
+        return np.zeros(valid.shape, bool)
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(
+        (~valid).astype(np.uint8), connectivity=4
+    )
+    small = stats[:, cv2.CC_STAT_AREA] <= max_px
+    small[0] = False
+    return np.asarray(small[np.asarray(labels, np.intp)])
+
+
+def _open_components(
+    core: np.ndarray,
+    holes: np.ndarray,
+    z: np.ndarray,
+    focal: float,
+    radius_m: float,
+    merge_ratio: float,
+) -> tuple[np.ndarray, int]:
+    """Components of ``core`` after a metric opening: parts thinner than 2 ``radius_m``
+    (a shelf upright, a board's front lip, a chair leg) no longer join the solids they
+    touch, and neither does a gap in a cut line narrower than that.
+
+    Seeds are the core pixels at least ``radius_m`` inside it (small ``holes``, missing
+    readings, count as inside: dropouts do not thin a solid); each core pixel within
+    ``radius_m`` (+1 px) of a seed joins the nearest seed's component. Noise can split
+    a small solid's seeds where its silhouette narrows: two components that touch
+    (4-neighbours, no depth edge between) along at least ``merge_ratio`` times the
+    smaller one's size (the square root of its area) are one solid again; a solid
+    and the lip it stands on, touching through a few pixels, are not.
+    """
+    import cv2
+
+    inside = cv2.distanceTransform((core | holes).astype(np.uint8), cv2.DIST_L2, 3)
+    radius_px = radius_m * focal / np.maximum(z, 1e-6)
+    seeds = core & (inside >= radius_px)
+    count, seed_labels = cv2.connectedComponents(seeds.astype(np.uint8), connectivity=4)
+    if count <= 1:
+        return np.zeros(core.shape, np.int32), 1
+    dist, nearest = cv2.distanceTransformWithLabels(
+        (~seeds).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL
+    )
+    # nearest: 1-based index of the closest seed pixel, in scan order of the seed pixels
+    seed_flat = np.flatnonzero(seeds)
+    source = seed_flat[np.maximum(nearest.reshape(-1), 1) - 1]
+    label_of = seed_labels.reshape(-1)[source].reshape(core.shape)
+    labels = np.where(core & (dist <= radius_px + 1.0), label_of, 0).astype(np.int32)
+    return _merge_touching(labels, count, merge_ratio), count
+
+
+def _merge_touching(labels: np.ndarray, count: int, ratio: float) -> np.ndarray:
+    """Relabel so that components touching along >= ratio * sqrt(smaller area) are one."""
+    pairs = []
+    for a, b in ((labels[:, :-1], labels[:, 1:]), (labels[:-1, :], labels[1:, :])):
+        touch = (a > 0) & (b > 0) & (a != b)
+        lo, hi = np.minimum(a[touch], b[touch]), np.maximum(a[touch], b[touch])
+        pairs.append(lo.astype(np.int64) * count + hi)
+    keys, contact = np.unique(np.concatenate(pairs), return_counts=True)
+    if len(keys) == 0:
+        return labels
+    area = np.bincount(labels.reshape(-1), minlength=count).astype(np.float64)
+    parent = np.arange(count)
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = int(parent[i])
+        return i
+
+    for key, n in zip(keys.tolist(), contact.tolist(), strict=True):
+        a, b = divmod(key, count)
+        if n >= ratio * math.sqrt(min(area[a], area[b])):
+            ra, rb = root(a), root(b)
+            if ra != rb:
+                parent[max(ra, rb)] = min(ra, rb)
+    roots = np.array([root(i) for i in range(count)])
+    return roots[labels].astype(np.int32)
+
+
+def _outline_evidence(
+    labels: np.ndarray, depth: np.ndarray, support: np.ndarray, step: np.ndarray, count: int
+) -> np.ndarray:
+    """(count,) share of each label's outline where it occludes what lies beyond.
+
+    From each outline pixel, outwards in each of the 4 directions, the first valid
+    reading within 4 pixels (stereo leaves holes beside occluding edges) is farther
+    (the label occludes it), nearer (it occludes the label) or level with it (a
+    continuation: the label was cut out of a larger surface). Readings on a support
+    surface are no evidence either way (an object touches what it stands on).
+    """
+    front = np.zeros(count, np.float64)
+    total = np.zeros(count, np.float64)
+    inside = labels > 0
+    for dy, dx in _SHIFTS:
+        outline = inside & (_shifted(labels, dy, dx, 0) != labels)
+        found = np.zeros(labels.shape, bool)
+        beyond = np.zeros(labels.shape, np.float32)
+        on_support = np.zeros(labels.shape, bool)
+        for k in range(1, 5):
+            zk = _shifted(depth, k * dy, k * dx, 0.0)
+            lk = _shifted(labels, k * dy, k * dx, 0)
+            take = outline & ~found & (zk > 0) & (lk != labels)
+            beyond[take] = zk[take]
+            on_support |= take & _shifted(support, k * dy, k * dx, False)
+            found |= take
+        use = found & ~on_support
+        lab = labels[use]
+        gap = beyond[use] - depth[use]
+        front += np.bincount(lab, weights=(gap > step[use]).astype(np.float64), minlength=count)
+        total += np.bincount(lab, minlength=count)
+    return front / np.maximum(total, 1.0)
+
+
+def find_clusters(
+    depth: np.ndarray,
+    candidates: np.ndarray,
+    rays: np.ndarray,
+    params: ClusterParams = ClusterParams(),
+    *,
+    noise_at_1m: float = 0.0,
+    focal: float,
+) -> list[Cluster]:
+    """The object candidates among the ``candidates`` pixels, largest first.
+
+    depth: (H, W) float32 metres. candidates: (H, W) bool (valid depth, on no surface).
+    rays: (H, W, 3) from :func:`vlaskills.perception.support.pixel_rays`.
+    noise_at_1m: the depth sigma at 1 m (metres), e.g. a surface's measured noise.
+    focal: pixels, the focal length at this resolution.
+    """
+    import cv2
+
+    h, w = depth.shape
+    z = np.where(candidates, depth, 0).astype(np.float32)
+    slope = math.tan(math.radians(params.max_incidence_deg)) / max(focal, 1e-6)
+    thr = params.jump_m + slope * z + 3 * math.sqrt(2) * noise_at_1m * z * z
+    # the step statistic mixes four readings: its noise sigma is sqrt(5) sigma(z)
+    step = params.jump_m + 4 * math.sqrt(5) * noise_at_1m * z * z
+    edge = _edges(z, thr, step)
+    if params.min_edge_px > 1:  # an outline is a line; a few isolated pixels are noise
+        _, edge_labels, stats, _ = cv2.connectedComponentsWithStats(
+            edge.astype(np.uint8), connectivity=8
+        )
+        long_enough = stats[:, cv2.CC_STAT_AREA] >= params.min_edge_px
+        long_enough[0] = False
+        edge = long_enough[np.asarray(edge_labels, np.intp)]
+    core = candidates & ~edge
+    if params.min_width_m > 0:
+        holes = _small_holes(depth > 0, params.max_hole_px)
+        labels, count = _open_components(
+            core, holes, z, focal, params.min_width_m / 2, params.merge_ratio
+        )
+    else:
+        count, labels = cv2.connectedComponents(core.astype(np.uint8), connectivity=4)
+    for _ in range(2):  # give the edge pixels back, to the closest neighbour in depth
+        todo = candidates & (labels == 0)
+        if not todo.any():
+            break
+        best = np.full((h, w), np.inf, np.float32)
+        chosen = np.zeros((h, w), labels.dtype)
+        for dy, dx in _SHIFTS:
+            ln = _shifted(labels, dy, dx, 0)
+            gap = np.abs(_shifted(z, dy, dx, 0.0) - z)
+            better = todo & (ln > 0) & (gap <= thr) & (gap < best)
+            best[better] = gap[better]
+            chosen[better] = ln[better]
+        labels = np.where(todo & (chosen > 0), chosen, labels)
+    flat = labels.reshape(-1)
+    sizes = np.bincount(flat, minlength=count)
+    valid = depth > 0
+    objectness = _outline_evidence(labels, depth, valid & ~candidates, step, count)
+    keep = np.flatnonzero(sizes >= params.min_pixels)
+    keep = keep[keep > 0]
+    if len(keep) == 0:
+        return []
+    order = np.argsort(flat, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    points_all = (rays * z[..., None]).reshape(-1, 3)
+    out = []
+    for label in keep[np.argsort(-sizes[keep], kind="stable")]:
+        pixels = order[starts[label] : starts[label + 1]]
+        points = points_all[pixels].astype(np.float64)
+        low, high = np.percentile(points, [2, 98], axis=0)
+        extent = high - low
+        if not params.min_size_m <= float(extent.max()) <= params.max_size_m:
+            continue
+        v, u = np.divmod(pixels, w)
+        box = (float(u.min()), float(v.min()), float(u.max() + 1), float(v.max() + 1))
+        out.append(Cluster(pixels, points, box, extent, float(objectness[label])))
+    return out

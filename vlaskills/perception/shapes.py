@@ -1,0 +1,246 @@
+"""Which solid a cluster of depth points is: box, cylinder, sphere, or just an object.
+
+Each primitive is fitted to the cluster's visible surface (points in metres, camera
+optical frame) and scored by its *share*: the fraction of the points within
+
+    tol(z) = band_m + 3 * noise_at_1m * z**2
+
+metres of the fitted surface (``band_m``: how far a real surface departs from the
+ideal solid — a cardboard box bulges, a cup has a rim; the z**2 term: three sigmas
+of the depth noise). The best primitive whose share reaches ``min_share`` names the
+shape; the share is its score. Fits are linear and take microseconds, so every
+candidate of a frame can be tried:
+
+- box: the footprint is the minimum-area rectangle (OpenCV ``minAreaRect``) of the
+  points projected along a candidate "up" axis, the height their range along it;
+  each point's residual is its distance to the nearest face of that cuboid. Axis
+  candidates: the scene's up (the normal of a horizontal support: boxes stand on
+  something) and the points' principal axes (a face normal, when one face shows).
+- cylinder: a circle (Kasa's algebraic fit) through the points projected along a
+  candidate axis: up (standing cups, cans, bottles), the longest horizontal extent
+  (a bottle lying down), the principal axes. Its diameter must match the visible
+  width across the axis within ``size_tolerance`` (a plane is a cylinder of huge
+  radius; that is not accepted).
+- sphere: :func:`vlaskills.perception.solids.fit_sphere`, with its diameter matching
+  the visible extent within ``size_tolerance``.
+
+A cluster no primitive explains is an "object": present, shape unknown, scored
+``object_score``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .solids import fit_sphere
+from .support import check_ranges
+
+__all__ = ["SHAPES", "ShapeEstimate", "ShapeParams", "classify_shape", "cuboid_residuals"]
+
+SHAPES = ("object", "box", "cylinder", "sphere")
+_MAX_POINTS = 600  # a deterministic subsample: enough for a share, fast to fit
+_NONE = np.zeros(0)
+_SPECIFIC = ("sphere", "cylinder", "box")  # on a tie, the more specific solid is named
+
+
+@dataclass(frozen=True)
+class ShapeParams:
+    """How shapes are fitted and accepted (metres unless said otherwise)."""
+
+    band_m: float = 0.005  # a real surface departs this far from its ideal solid
+    min_share: float = 0.8  # a primitive must explain this share of the points
+    size_tolerance: float = 0.35  # fitted diameter vs visible width: within this fraction
+    object_score: float = 0.5  # score of a solid no primitive explains
+    min_points: int = 30  # fewer points: "object" without trying
+    tie_cost: float = 0.01  # fits whose costs differ by less are a tie (the specific wins)
+
+    def __post_init__(self) -> None:
+        check_ranges(
+            self,
+            {
+                "band_m": (0.0, 0.1),
+                "min_share": (0.0, 1.0),
+                "size_tolerance": (0.0, 10.0),
+                "object_score": (0.0, 1.0),
+                "min_points": (4, 1_000_000),
+                "tie_cost": (0.0, 1.0),
+            },
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class ShapeEstimate:
+    """The chosen shape of one cluster.
+
+    centre: (3,) metres. size: (3,) metres along ``axes``' columns (box: edges;
+    cylinder: diameter, diameter, length along the axis, the axis being column 3;
+    sphere: the diameter thrice; object: the points' spread). shares: each tried
+    primitive's best share (0..1), for evidence.
+    """
+
+    shape: str
+    score: float
+    centre: np.ndarray
+    size: np.ndarray
+    axes: np.ndarray
+    shares: dict[str, float] = field(default_factory=dict)
+
+
+def _basis(axis: np.ndarray) -> np.ndarray:
+    """(3, 3) columns (e1, e2, axis), right-handed, for a unit ``axis``."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(axis, helper)
+    e1 /= np.linalg.norm(e1)
+    return np.column_stack([e1, np.cross(axis, e1), axis])
+
+
+def cuboid_residuals(
+    points: np.ndarray, centre: np.ndarray, axes: np.ndarray, size: np.ndarray
+) -> np.ndarray:
+    """(N,) distance (metres) of each point to the surface of a cuboid."""
+    q = np.abs((points - centre) @ axes) - size / 2
+    worst = q.max(axis=1)  # > 0 outside; inside, minus the distance to the nearest face
+    outside = np.linalg.norm(np.maximum(q, 0), axis=1)
+    return np.asarray(np.where(worst > 0, outside, -worst))
+
+
+_ANGLES = np.radians(np.arange(0.0, 90.0, 1.5))  # footprint orientations tried
+
+
+def _box(points: np.ndarray, axis: np.ndarray, tol: np.ndarray) -> tuple[np.ndarray, tuple]:
+    """The cuboid standing on ``axis`` whose faces hold the most points.
+
+    The footprint's orientation is searched (1.5 degree steps) for the most points on
+    a face, not for the least area: the minimum-area rectangle of an L (a front face
+    and a side face seen from above) runs diagonally, with both faces inside it.
+    The extents are the 1st and 99th percentiles, so a few stray readings do not
+    inflate the box.
+    """
+    frame = _basis(axis)
+    local = points @ frame
+    c, s = np.cos(_ANGLES)[:, None], np.sin(_ANGLES)[:, None]
+    xa = c * local[:, 0] + s * local[:, 1]  # (A, N)
+    xb = -s * local[:, 0] + c * local[:, 1]
+    lo_a, hi_a = np.quantile(xa, [0.01, 0.99], axis=1)
+    lo_b, hi_b = np.quantile(xb, [0.01, 0.99], axis=1)
+    lo_z, hi_z = np.quantile(local[:, 2], [0.01, 0.99])
+    height = np.minimum(np.abs(local[:, 2] - lo_z), np.abs(hi_z - local[:, 2]))
+    near = np.minimum(
+        np.minimum(np.abs(xa - lo_a[:, None]), np.abs(hi_a[:, None] - xa)),
+        np.minimum(np.abs(xb - lo_b[:, None]), np.abs(hi_b[:, None] - xb)),
+    )
+    near = np.minimum(near, height)
+    shares = np.mean(near <= tol, axis=1)
+    area = (hi_a - lo_a) * (hi_b - lo_b)
+    best = int(np.lexsort((area, -shares))[0])  # most points on faces, then the smallest
+    t = _ANGLES[best]
+    ua = np.cos(t) * frame[:, 0] + np.sin(t) * frame[:, 1]
+    ub = -np.sin(t) * frame[:, 0] + np.cos(t) * frame[:, 1]
+    axes = np.column_stack([ua, ub, axis])
+    mid = np.array(
+        [(lo_a[best] + hi_a[best]) / 2, (lo_b[best] + hi_b[best]) / 2, (lo_z + hi_z) / 2]
+    )
+    centre = axes @ mid
+    size = np.array([hi_a[best] - lo_a[best], hi_b[best] - lo_b[best], hi_z - lo_z])
+    return cuboid_residuals(points, centre, axes, size), (centre, size, axes)
+
+
+def _circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
+    """Kasa algebraic circle fit of (N, 2) points: centre (2,), radius."""
+    a = np.column_stack([2 * xy, np.ones(len(xy))])
+    b = np.einsum("ij,ij->i", xy, xy)
+    solution, *_ = np.linalg.lstsq(a, b, rcond=None)
+    centre = solution[:2]
+    return centre, float(np.sqrt(max(solution[2] + centre @ centre, 1e-12)))
+
+
+def _cylinder(points: np.ndarray, axis: np.ndarray, size_tol: float) -> tuple[np.ndarray, tuple]:
+    frame = _basis(axis)
+    local = points @ frame
+    centre2, radius = _circle(local[:, :2])
+    radial = np.linalg.norm(local[:, :2] - centre2, axis=1)
+    # the silhouette across the axis, seen from the camera, is the diameter
+    view = points.mean(axis=0)
+    across = np.cross(axis, view / np.linalg.norm(view))
+    norm = float(np.linalg.norm(across))
+    if norm < 0.3:  # looking along the axis: the width is a diameter in every direction
+        across = frame[:, 0]
+    else:
+        across /= norm
+    proj = points @ across
+    width = float(np.percentile(proj, 99) - np.percentile(proj, 1))
+    if not abs(2 * radius - width) <= size_tol * max(width, 1e-6):
+        return _NONE, ()
+    low, high = float(local[:, 2].min()), float(local[:, 2].max())
+    centre = frame[:, 0] * centre2[0] + frame[:, 1] * centre2[1] + axis * (low + high) / 2
+    return np.abs(radial - radius), (centre, np.array([2 * radius, 2 * radius, high - low]), frame)
+
+
+def _sphere(points: np.ndarray, size_tol: float) -> tuple[np.ndarray, tuple]:
+    fit = fit_sphere(points)
+    if fit is None:
+        return _NONE, ()
+    extent = np.percentile(points[:, :2], 99, axis=0) - np.percentile(points[:, :2], 1, axis=0)
+    width = float(extent.max())
+    if not abs(2 * fit.radius - width) <= size_tol * max(width, 1e-6):
+        return _NONE, ()
+    residual = np.abs(np.linalg.norm(points - fit.centre, axis=1) - fit.radius)
+    return residual, (fit.centre, np.full(3, 2 * fit.radius), np.eye(3))
+
+
+def classify_shape(
+    points: np.ndarray,
+    params: ShapeParams = ShapeParams(),
+    *,
+    up: np.ndarray | None = None,
+    noise_at_1m: float = 0.0,
+) -> ShapeEstimate:
+    """The shape of the solid whose visible surface is ``points`` ((N, 3) metres).
+
+    up: the scene's up (camera frame, unit), e.g. a horizontal support's normal
+    oriented away from gravity; None when unknown. noise_at_1m: the depth sigma at
+    1 m (metres), e.g. measured on the supports.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    centre0 = points.mean(axis=0) if len(points) else np.zeros(3)
+    spread = np.ptp(points, axis=0) if len(points) else np.zeros(3)
+    unknown = ShapeEstimate("object", params.object_score, centre0, spread, np.eye(3))
+    if len(points) < params.min_points:
+        return unknown
+    stride = -(-len(points) // _MAX_POINTS)
+    pts = points[::stride]
+    tol = params.band_m + 3 * noise_at_1m * pts[:, 2] ** 2
+    centred = pts - pts.mean(axis=0)
+    _, vectors = np.linalg.eigh(centred.T @ centred)
+    principal = [vectors[:, i] for i in (2, 1, 0)]  # largest spread first
+    axes = ([np.asarray(up, np.float64)] if up is not None else []) + principal
+    fits: dict[str, tuple[float, float, tuple]] = {}  # name: (cost, share, geometry)
+
+    def consider(name: str, residual: np.ndarray, geometry: tuple) -> None:
+        if not geometry:
+            return
+        ratio = residual / tol
+        cost = float(np.mean(np.minimum(ratio * ratio, 1.0)))  # truncated quadratic (MSAC)
+        if name not in fits or cost < fits[name][0]:
+            fits[name] = (cost, float(np.mean(ratio <= 1.0)), geometry)
+
+    for axis in axes:
+        consider("box", *_box(pts, axis, tol))
+    cylinder_axes = list(axes)
+    if up is not None and "box" in fits:  # a lying cylinder: its axis is the long footprint side
+        _, size, box_axes = fits["box"][2]
+        cylinder_axes.append(box_axes[:, int(np.argmax(size[:2]))])
+    for axis in cylinder_axes:
+        consider("cylinder", *_cylinder(pts, axis, params.size_tolerance))
+    consider("sphere", *_sphere(pts, params.size_tolerance))
+    shares = {name: round(fit[1], 4) for name, fit in fits.items()}
+    accepted = {n: f for n, f in fits.items() if f[1] >= params.min_share}
+    if not accepted:
+        return ShapeEstimate("object", params.object_score, centre0, spread, np.eye(3), shares)
+    # the lowest cost names the shape; within ``tie_cost`` of it, the more specific solid
+    best = min(f[0] for f in accepted.values())
+    name = next(n for n in _SPECIFIC if n in accepted and accepted[n][0] <= best + params.tie_cost)
+    _, share, (centre, size, frame) = accepted[name]
+    return ShapeEstimate(name, share, centre, size, frame, shares)

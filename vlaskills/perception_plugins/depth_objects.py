@@ -1,0 +1,265 @@
+"""``depth_objects`` detector: class-agnostic objects from registered depth, no model.
+
+Classic tabletop perception for the things an RGB vocabulary has no word for (a
+cardboard box, a can, "the thing on the table"): the scene's support surfaces are
+found (:mod:`vlaskills.perception.support`: tables, shelf boards, floor, walls),
+what stands off them is grouped into solids (:mod:`vlaskills.perception.clusters`)
+and each solid is fitted with a box, a cylinder and a sphere
+(:mod:`vlaskills.perception.shapes`). Labels: ``box``, ``cylinder``, ``sphere`` or
+``object`` (a solid no primitive explains); the score is the primitive's share of
+points on its fitted surface (``object_score`` for an object). Each detection
+carries its mask (``Detections.masks``, full resolution) and, in ``data``: ``shape``,
+``centre_m`` (x, y, z) and ``size_m`` (metres, camera optical frame), ``shares``
+(every primitive's share) and ``source``.
+
+The detector needs the frame's depth and intrinsics: it takes the optional
+``frame`` keyword of :meth:`vlaskills.backends.Detector.detect` (see
+:func:`vlaskills.backends.detect_frame`); without depth it raises
+:class:`~vlaskills.failures.InputError` with code NO_DEPTH. Work runs at
+1/``stride_px`` resolution (masks are brought back to full resolution against the
+full depth).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..failures import FailureCode, InputError
+from ..hookspecs import hookimpl
+from ..models import ModelStore
+from ..perception.clusters import Cluster, ClusterParams, find_clusters
+from ..perception.shapes import SHAPES, ShapeParams, classify_shape
+from ..perception.support import (
+    SupportParams,
+    Surface,
+    check_ranges,
+    depth_noise_at_1m,
+    find_supports,
+    pixel_rays,
+)
+from ..timing import RunContext
+from ..types import CameraIntrinsics, Detections, Frame
+
+__all__ = ["DepthObjectDetector", "DepthObjectsParams", "DepthObjectsResult"]
+
+
+@dataclass(frozen=True)
+class DepthObjectsParams:
+    """Config section ``detector.depth_objects`` (metres, degrees, pixels)."""
+
+    stride_px: int = 2  # work on every stride-th pixel (2: 320x240 for VGA)
+    min_depth: float = 0.1  # metres; nearer readings are sensor artefacts
+    max_depth: float = 10.0  # metres; farther readings are not used
+    up: tuple[float, ...] = (0.0, -1.0, 0.0)  # the world's up in the camera frame (a guess)
+    max_surfaces: int = 6  # support planes taken, largest first
+    surface_band_m: float = 0.01  # a support is flat to this (real boards, floors)
+    min_surface_area_m2: float = 0.15  # a support covers at least this much
+    jump_m: float = 0.005  # depth step between neighbours that always keeps them together
+    max_incidence_deg: float = 75.0  # surfaces seen more obliquely may split
+    min_width_m: float = 0.04  # thinner parts (frames, lips, legs) join no solid
+    min_size_m: float = 0.02  # smaller solids are specks
+    max_size_m: float = 0.8  # larger solids are scene structure
+    shape_band_m: float = 0.005  # a real surface departs this far from its ideal solid
+    min_share: float = 0.8  # a primitive must explain this share of the points
+    size_tolerance: float = 0.35  # fitted diameter vs visible width
+    object_score: float = 0.5  # score of a solid no primitive explains
+
+    def __post_init__(self) -> None:
+        check_ranges(
+            self,
+            {
+                "stride_px": (1, 8),
+                "min_depth": (0.0, 1000.0),
+                "max_depth": (0.0, 1000.0),
+            },
+        )
+        if len(self.up) != 3 or not all(math.isfinite(v) for v in self.up):
+            raise ValueError(f"up: expected [x, y, z], 3 finite numbers, got {list(self.up)}")
+        if not any(self.up):
+            raise ValueError("up: expected a non-zero vector, got [0, 0, 0]")
+        self.support_params()  # every sub-range is checked on construction
+        self.cluster_params()
+        self.shape_params()
+
+    def support_params(self) -> SupportParams:
+        return SupportParams(
+            max_surfaces=self.max_surfaces,
+            band_m=self.surface_band_m,
+            min_area_m2=self.min_surface_area_m2,
+        )
+
+    def cluster_params(self) -> ClusterParams:
+        return ClusterParams(
+            jump_m=self.jump_m,
+            max_incidence_deg=self.max_incidence_deg,
+            min_width_m=self.min_width_m,
+            min_size_m=self.min_size_m,
+            max_size_m=self.max_size_m,
+        )
+
+    def shape_params(self) -> ShapeParams:
+        return ShapeParams(
+            band_m=self.shape_band_m,
+            min_share=self.min_share,
+            size_tolerance=self.size_tolerance,
+            object_score=self.object_score,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class DepthObjectsResult:
+    """What one pass found: the detections, and the supports and noise behind them."""
+
+    detections: Detections
+    surfaces: tuple[Surface, ...]
+    noise_at_1m_m: float
+    up: np.ndarray | None
+
+
+def _working(frame: Frame, stride: int) -> tuple[np.ndarray, CameraIntrinsics]:
+    assert frame.depth is not None and frame.intrinsics is not None
+    k = frame.intrinsics
+    depth = frame.depth[::stride, ::stride]
+    # pixel (i, j) here is (stride i, stride j) there: the principal point scales exactly
+    small = CameraIntrinsics(
+        k.fx / stride, k.fy / stride, k.cx / stride, k.cy / stride, depth.shape[1], depth.shape[0]
+    )
+    return np.ascontiguousarray(depth), small
+
+
+def _scene_up(surfaces: Sequence[Surface], hint: np.ndarray) -> np.ndarray | None:
+    """The largest horizontal support's normal, turned to the hint's side; else None."""
+    flat = [s for s in surfaces if s.kind == "horizontal"]
+    if not flat:
+        return None
+    normal = max(flat, key=lambda s: s.area_m2).normal
+    return np.asarray(normal if normal @ hint >= 0 else -normal)
+
+
+def _full_mask(
+    cluster: Cluster, frame: Frame, small: np.ndarray, stride: int, jump: float
+) -> np.ndarray:
+    """The cluster's (H, W) mask at full resolution: each full pixel takes the working
+    pixel it falls in, kept where its own depth agrees with that pixel's within ``jump``."""
+    assert frame.depth is not None
+    h, w = frame.depth.shape
+    sh, sw = small.shape
+    mask_small = np.zeros(sh * sw, bool)
+    mask_small[cluster.pixels] = True
+    mask_small = mask_small.reshape(sh, sw)
+    x1, y1, x2, y2 = (int(v) for v in cluster.xyxy)
+    ys = slice(y1 * stride, min(y2 * stride, h))
+    xs = slice(x1 * stride, min(x2 * stride, w))
+    crop = mask_small[y1:y2, x1:x2]
+    zc = small[y1:y2, x1:x2]
+    up_mask = np.repeat(np.repeat(crop, stride, 0), stride, 1)
+    up_z = np.repeat(np.repeat(zc, stride, 0), stride, 1)
+    sub = frame.depth[ys, xs]
+    hh, ww = sub.shape
+    keep = up_mask[:hh, :ww] & (sub > 0) & (np.abs(sub - up_z[:hh, :ww]) <= jump + 0.02 * sub)
+    out = np.zeros((h, w), bool)
+    out[ys, xs] = keep
+    return out
+
+
+class DepthObjectDetector:
+    """Boxes, cylinders, spheres and other solids standing off the scene's surfaces."""
+
+    vocabulary: tuple[str, ...] | None = SHAPES
+
+    def __init__(self, params: DepthObjectsParams | None = None, models: ModelStore | None = None):
+        self.params = params or DepthObjectsParams()
+
+    def load(self) -> None:
+        """Nothing to load: no model."""
+
+    def detect(
+        self,
+        rgb: np.ndarray,
+        *,
+        prompts: Sequence[str] | None = None,
+        timings: RunContext | None = None,
+        frame: Frame | None = None,
+    ) -> Detections:
+        """Detections of ``frame`` (its depth and intrinsics); ``rgb`` is not used.
+
+        Raises InputError (code NO_DEPTH) when the frame has no depth or intrinsics.
+        """
+        if frame is None or frame.depth is None or frame.intrinsics is None:
+            raise InputError(
+                "the depth_objects detector needs a depth image and camera intrinsics",
+                hints=["pass a frame with depth and intrinsics, or choose an RGB detector"],
+                code=FailureCode.NO_DEPTH,
+            )
+        return self.run(frame, timings=timings).detections
+
+    def run(self, frame: Frame, *, timings: RunContext | None = None) -> DepthObjectsResult:
+        """The detections with the supports and noise found on the way."""
+        p = self.params
+        ctx = timings or RunContext()
+        stride = p.stride_px
+        with ctx.stage("depth_supports"):
+            depth, k = _working(frame, stride)
+            valid = np.isfinite(depth) & (depth >= p.min_depth) & (depth <= p.max_depth)
+            depth = np.where(valid, depth, 0).astype(np.float32)
+            rays = pixel_rays(k, *depth.shape)
+            hint = np.asarray(p.up, np.float64) / np.linalg.norm(p.up)
+            surfaces = find_supports(depth, k, p.support_params(), valid=valid, up=hint, rays=rays)
+            # the noise measured on the largest surface, else on the whole image
+            noise = (
+                max(surfaces, key=lambda s: s.area_m2).noise_at_1m_m
+                if surfaces
+                else depth_noise_at_1m(depth, valid)
+            )
+        with ctx.stage("depth_clusters"):
+            free = valid.copy()
+            for s in surfaces:
+                free &= ~s.mask
+            clusters = find_clusters(
+                depth, free, rays, p.cluster_params(), noise_at_1m=noise, focal=k.fx
+            )
+        with ctx.stage("depth_shapes"):
+            up = _scene_up(surfaces, hint)
+            shape_params = p.shape_params()
+            estimates = [
+                classify_shape(c.points, shape_params, up=up, noise_at_1m=noise) for c in clusters
+            ]
+            masks = [_full_mask(c, frame, depth, stride, p.jump_m) for c in clusters]
+        keep = [i for i, m in enumerate(masks) if m.any()]
+        boxes = []
+        for i in keep:
+            v, u = np.nonzero(np.any(masks[i], axis=1))[0], np.nonzero(np.any(masks[i], axis=0))[0]
+            boxes.append((u[0], v[0], u[-1] + 1, v[-1] + 1))
+        chosen = [estimates[i] for i in keep]
+        detections = Detections(
+            xyxy=np.array(boxes, np.float32).reshape(-1, 4),
+            scores=np.array([e.score for e in chosen], np.float32),
+            labels=tuple(e.shape for e in chosen),
+            masks=np.array([masks[i] for i in keep], bool).reshape(len(keep), *frame.depth.shape)
+            if frame.depth is not None
+            else None,
+            data={
+                "source": ("depth_objects",) * len(keep),
+                "shape": tuple(e.shape for e in chosen),
+                "centre_m": tuple(tuple(round(float(x), 4) for x in e.centre) for e in chosen),
+                "size_m": tuple(tuple(round(float(x), 4) for x in e.size) for e in chosen),
+                "shares": tuple(e.shares for e in chosen),
+                "objectness": tuple(round(clusters[i].objectness, 3) for i in keep),
+            },
+        )
+        return DepthObjectsResult(detections, tuple(surfaces), noise, up)
+
+
+@hookimpl
+def register_detectors(register: Any) -> None:
+    register(
+        "depth_objects",
+        DepthObjectDetector,
+        params=DepthObjectsParams,
+        description="class-agnostic boxes, cylinders, spheres and objects from depth (no model)",
+    )
