@@ -10,7 +10,8 @@ The rules:
 
 - the MCP face and the ROS face do not import each other;
 - the skills, the perception core, the plugins and the faces (mcp, ros, tree) do not
-  import the tooling (``vlaskills.bench``, ``vlaskills.eval``): it imports them;
+  import the tooling (``vlaskills.bench``, ``vlaskills.eval``) nor the test support
+  (``vlaskills.testing``): they import them;
 - the plugins do not import the faces (mcp, ros, tree, cli, commands);
 - no import cycles among vlaskills' modules.
 """
@@ -197,6 +198,7 @@ def test_mcp_and_ros_faces_do_not_import_each_other():
 def test_nothing_below_the_tooling_imports_bench_or_eval():
     lower = ("mcp", "ros", "tree", "skills", "perception", "perception_plugins")
     assert _violations(lower, ("bench", "eval")) == []
+    assert _violations(lower, ("testing",)) == []  # test support is not runtime code
 
 
 def test_plugins_do_not_import_the_faces():
