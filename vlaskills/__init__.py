@@ -42,7 +42,6 @@ from .timing import RunContext
 from .types import CameraIntrinsics, Detections, Frame, Pose6D, TextMatch
 
 if TYPE_CHECKING:  # resolved on first use by __getattr__ below
-    from .sources.files import load_frame
     from .skills.find_object import find_object
     from .skills.ground_query import ground_query
     from .skills.localize_pose import Localization, localize_pose
@@ -50,6 +49,7 @@ if TYPE_CHECKING:  # resolved on first use by __getattr__ below
     from .skills.registry import SKILLS, GraspPlan, VerifiedObject, run_skill
     from .skills.results import FindResult, FoundObject, Grounding
     from .skills.verify_object import Verification, verify_object
+    from .sources.files import load_frame
 
 # name → the module that defines it, imported on first access
 _LAZY = {
