@@ -11,6 +11,7 @@ import pytest
 
 from vlaskills.model_check import check_model, format_report
 from vlaskills.models import ModelStore
+from vlaskills.serving import CONTRACT_VERSION, EXIT_USAGE
 
 pytestmark = pytest.mark.model
 
@@ -32,7 +33,16 @@ def run_json(*args: str) -> tuple[int, dict]:
     payload = json.loads(lines[0])
     assert set(payload) >= {"ok", "skill"} and isinstance(payload["ok"], bool)
     assert ("result" in payload) is payload["ok"] and ("failure" in payload) is not payload["ok"]
+    assert payload["contract_version"] == CONTRACT_VERSION  # one builder: jsonio.envelope
     return proc.returncode, payload
+
+
+def test_a_usage_error_is_the_envelope_too():
+    code, payload = run_json("find", "photo.png", "--query", "cup", "--no-such-option")
+    assert code == EXIT_USAGE and payload["skill"] == "find_object"
+    assert payload["failure"]["code"] == "INVALID_INPUT"
+    assert "--no-such-option" in payload["failure"]["message"]
+    assert payload["failure"]["hints"][0]["text"] == "see --help"
 
 
 def test_plugins_json_is_the_envelope():

@@ -13,6 +13,7 @@ from mcp import Client, MCPError
 
 from vlaskills.mcp.tools import build_tools
 from vlaskills.mcp.trees import TreeBook
+from vlaskills.serving import CONTRACT_VERSION
 
 pytestmark = pytest.mark.model
 
@@ -45,6 +46,7 @@ def test_stdio_lists_generated_tools_and_finds_the_coffee_cup(samples: Path):
             assert {"bbox", "score", "label", "query", "mask_area", "mask_centroid"} <= set(target)
             assert payload["frame"]["id"] == f"file:{samples / 'coffee.png'}"
             assert payload["frame"]["stamp"] > 0 and "model" in payload["timing_ms"]
+            assert payload["contract_version"] == CONTRACT_VERSION
 
             missing = await client.call_tool(
                 "find_object", {"query": "laptop", "image": str(samples / "astronaut.png")}
@@ -56,6 +58,7 @@ def test_stdio_lists_generated_tools_and_finds_the_coffee_cup(samples: Path):
             assert seen[0] == "person" and "laptop" not in seen
 
             caps = (await client.call_tool("capabilities", {})).structured_content
+            assert caps["contract_version"] == CONTRACT_VERSION
             labels = caps["vocabulary"]["labels"]
             assert caps["vocabulary"]["open"] is False and "cup" in labels
             assert "Coffee cup" not in labels and "Mug" not in labels  # harmonised: one cup

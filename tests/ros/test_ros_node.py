@@ -17,6 +17,7 @@ from tests.ros.rosutil import BASE_FRAME, wait_until
 from tests.ros.test_ros_middlebury import MOTORCYCLE_ANNOTATION, hand_box_at, iou
 from vlaskills.jsonio import envelope
 from vlaskills.samples import sample_frame
+from vlaskills.serving import CONTRACT_VERSION
 from vlaskills.skills.registry import run_skill
 
 pytestmark = pytest.mark.usefixtures("skill_node")
@@ -79,7 +80,7 @@ FAILURES = {
 def test_action_equals_the_offline_result(ros_client, offline, skill, args, ok):
     status, result, stages = ros_client.run_goal(skill, ros_client.goal(skill, **args))
     payload = json.loads(result.result_json)
-    assert payload.pop("timing_ms")
+    assert payload.pop("timing_ms") and payload["contract_version"] == CONTRACT_VERSION
     close(payload, offline_envelope(offline, skill, args, result))
     assert result.success is ok and payload["ok"] is ok
     assert status == (SUCCEEDED if ok else ABORTED)

@@ -114,7 +114,9 @@ def run_command(args: argparse.Namespace) -> int:
         feed=_parse_feed(args.feed),
     )
     if args.json:
-        print(json.dumps({"ok": True, "skill": "eval", "result": summary}))
+        from ..jsonio import envelope
+
+        print(json.dumps(envelope("eval", result=summary)))
     else:
         print(to_markdown(summary))
     return 0 if summary.get("passed", True) else 1

@@ -36,6 +36,7 @@ from mcp.shared.exceptions import MCPError
 from .. import __version__
 from ..failures import BackendError, FailureCode, SkillFailure
 from ..hints import Hint
+from ..serving import envelope
 from .service import SkillService, ToolCallError, cap
 
 __all__ = ["CAPABILITIES_URI", "INSTRUCTIONS", "build_server", "serve_stdio"]
@@ -77,7 +78,7 @@ def _timeout_failure(tool: str, seconds: float) -> dict[str, Any]:
             Hint.retry_with({"segmenter.backend": "box"}, "use a faster segmenter (box masks)"),
         ),
     )
-    return {"ok": False, "skill": tool, "failure": failure.to_json()}
+    return envelope(tool, failure)
 
 
 def build_server(service: SkillService, *, call_timeout_s: float = 120.0) -> Server[Any]:
@@ -122,7 +123,7 @@ def build_server(service: SkillService, *, call_timeout_s: float = 120.0) -> Ser
                 cap(f"internal error: {type(exc).__name__}: {exc}"),
                 hints=[Hint.advice("report it with the server log")],
             ).to_failure()
-            return _payload_result({"ok": False, "skill": name, "failure": failure.to_json()}, True)
+            return _payload_result(envelope(name, failure), True)
         if scope.cancelled_caught:
             cancel.set()
             return _payload_result(_timeout_failure(name, call_timeout_s))

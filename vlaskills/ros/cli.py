@@ -15,10 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from ..failures import BackendError, FailureCode, InputError
+from ..serving.status import EXIT_FAILURE, EXIT_OK
 
 __all__ = ["HANDLERS", "add_parsers", "add_ros_arguments", "cmd_replay", "cmd_ros"]
 
-EXIT_OK, EXIT_FAILURE = 0, 1
 _ROS_MISSING = (
     "ROS 2 is not installed: pip install -e '.[ros]' then scripts/build_interfaces.sh "
     "(make setup does both)"
