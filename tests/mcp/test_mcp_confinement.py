@@ -50,7 +50,9 @@ async def _error(client: Client, tool: str, arguments: dict) -> MCPError:
     assert error.code == INVALID_PARAMS, (tool, error.message)
     assert error.data["code"] == "INVALID_INPUT", error.data
     assert "internal error" not in error.message
-    assert len(error.message) <= 600 and all(len(h) <= 600 for h in error.data["hints"])
+    assert len(error.message) <= 600 and all(
+        len(h["text"]) <= 600 and h["action"] for h in error.data["hints"]
+    )
     return error
 
 

@@ -15,15 +15,27 @@ pytestmark = pytest.mark.model
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "scripted_planner.py"
 
 
-def test_the_scripted_planner_follows_hints_until_it_finds_something():
-    proc = subprocess.run(
-        [sys.executable, str(EXAMPLE)], capture_output=True, text=True, timeout=180
+def _planner(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, str(EXAMPLE), *args], capture_output=True, text=True, timeout=180
     )
-    out = proc.stdout
-    assert proc.returncode == 0, out + proc.stderr
-    assert "find_object('blue bottle')" in out
-    assert "NOT_FOUND" in out and "saw " in out and "hint: try query" in out
-    assert "→ " in out and "✓ found" in out
+
+
+def test_the_scripted_planner_follows_recovery_hints_and_changes_object_only_when_allowed():
+    """Recovery only: the astronaut photo's lone "bottle" (the shuttle) fails verification,
+    the coffee photo has no bottle, and the planner reports that (exit 1). With
+    --substitutes it takes the cup in view, and says that it changed object."""
+    strict = _planner()
+    out = strict.stdout
+    assert strict.returncode == 1, out + strict.stderr
+    assert "find_object('blue bottle')" in out and "verify_object('blue bottle')" in out
+    assert "hint (recovery, verify_candidate)" in out and "✓ found" not in out
+    assert "CHANGED OBJECT" not in out
+    relaxed = _planner("--substitutes")
+    out = relaxed.stdout
+    assert relaxed.returncode == 0, out + relaxed.stderr
+    assert "NOT_FOUND" in out and "saw " in out and "hint (substitute, change_query)" in out
+    assert "CHANGED OBJECT from 'blue bottle' to 'cup'" in out and "✓ found cup" in out
     steps = [line for line in out.splitlines() if line.startswith("[")]
     assert 2 <= len(steps) <= 6  # it replanned, and it converged
 

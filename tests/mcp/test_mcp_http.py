@@ -71,12 +71,16 @@ def test_http_with_the_token_finds_the_cup_on_the_camera_and_replans(
             miss = await robot.find_object("laptop", Source.file(str(samples / "astronaut.png")))
             assert not miss.ok and miss.failure is not None
             assert miss.failure.code is FailureCode.NOT_FOUND
-            assert miss.failure.seen() and miss.failure.suggested_queries()[0] == "person"
+            # no recovery names another query: the person in view is a marked substitute
+            assert miss.failure.seen() and miss.failure.suggested_queries() == []
+            substitutes = miss.failure.suggested_queries(substitutes=True)
+            assert substitutes[0] == "person"
+            assert [h.args["query"] for h in miss.failure.substitutes()] == substitutes
             # every query a hint suggests is something the robot saw
             seen = {c["label"] for c in miss.failure.seen()}
-            assert set(miss.failure.suggested_queries()) <= seen and "laptop" not in seen
-            retry = await robot.find_object(
-                miss.failure.suggested_queries()[0], Source.file(str(samples / "astronaut.png"))
+            assert set(substitutes) <= seen and "laptop" not in seen
+            retry = await robot.find_object(  # a planner that chose another object knowingly
+                substitutes[0], Source.file(str(samples / "astronaut.png"))
             )
             assert retry.ok and retry.target is not None and retry.target["label"] == "person"
 

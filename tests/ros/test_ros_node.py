@@ -129,7 +129,12 @@ def test_not_found_comes_with_evidence(ros_client):
     labels = {c.label for c in failure.candidates}
     assert "motorcycle" in labels and "laptop" not in labels
     assert all(c.bbox[2] > c.bbox[0] and 0 < c.score <= 1 for c in failure.candidates)
-    assert any("try query" in h for h in failure.hints)
+    # Failure.msg keeps the sentences; result_json carries the hints as data
+    hints = json.loads(result.result_json)["failure"]["hints"]
+    assert list(failure.hints) == [h["text"] for h in hints]
+    substitutes = [h for h in hints if h["kind"] == "substitute"]
+    assert substitutes and substitutes[0]["action"] == "change_query"
+    assert {h["args"]["query"] for h in substitutes} <= {c.label for c in failure.candidates}
     evidence = json.loads(failure.evidence_json)
     assert [c["label"] for c in evidence["candidates"]] == [c.label for c in failure.candidates]
 

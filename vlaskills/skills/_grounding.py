@@ -38,7 +38,9 @@ def ground(
     if isinstance(detected, SkillFailure):
         return detected
     if len(detected.strong) == 0:
-        return miss_failure(parsed.noun, detected, perception.config)
+        return miss_failure(
+            parsed.noun, detected, perception.config, " ".join([*parsed.colours, parsed.noun])
+        )
     candidates = locate(perception, frame, detected.strong, query.text, context, with_pose)
     steps: list[str] = []
     unevaluated = [f"'{' '.join(parsed.unparsed)}': not understood"] if parsed.unparsed else []

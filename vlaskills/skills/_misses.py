@@ -164,7 +164,9 @@ def independently_seen(
     by_member = pool.data.get("member_scores")
     members: set[str] = set()
     for i in np.flatnonzero(overlap >= SUPPORT_IOU):
-        scores = by_member[i] if by_member is not None and by_member[i] else {single: pool.scores[i]}
+        scores = (
+            by_member[i] if by_member is not None and by_member[i] else {single: pool.scores[i]}
+        )
         members |= {name for name, score in scores.items() if float(score) >= floor}
     return members
 
@@ -276,7 +278,9 @@ def sense_ambiguity(query: str, detected: Detected) -> SkillFailure | None:
     )
 
 
-def miss_failure(query: str, detected: Detected, config: Config) -> SkillFailure:
+def miss_failure(
+    query: str, detected: Detected, config: Config, description: str = ""
+) -> SkillFailure:
     """NOT_FOUND or LOW_CONFIDENCE for a noun with no strong detection.
 
     LOW_CONFIDENCE only when a detection of a label the query *means* (not a
@@ -285,7 +289,8 @@ def miss_failure(query: str, detected: Detected, config: Config) -> SkillFailure
     (a re-detection on a closer crop that must reach the threshold); relax the
     threshold as a recovery only when every candidate the relaxed threshold
     admits was seen by two detector members (:func:`independently_seen`),
-    else say why not (advice); look closer.
+    else say why not (advice); look closer. ``description``: what verify_object
+    is to confirm ("blue bottle" when ``query`` is its noun), default the query's.
     """
     matches, relevant, seen = detected.matches, detected.relevant, detected.seen
     what = parse_query(query).phrase  # "the spoon" → "spoon": "no spoon in view"
@@ -294,7 +299,9 @@ def miss_failure(query: str, detected: Detected, config: Config) -> SkillFailure
     relevant = relevant[np.array([label in meant for label in relevant.labels], dtype=bool)]
     weak = _weak_evidence(seen, matches)
     if len(relevant):
-        return _low_confidence(query, what, detected, relevant, meant, config, label_evidence, weak)
+        return _low_confidence(
+            query, what, detected, relevant, meant, config, label_evidence, weak, description
+        )
     substitutes = _substitute_evidence(seen, matches, detected.lookup)
     message = f"no {what} in view; saw: {_seen_summary(seen)}"
     if weak:
@@ -310,7 +317,9 @@ def miss_failure(query: str, detected: Detected, config: Config) -> SkillFailure
         },
         hints=(
             *_try_hints(query, seen, matches, detected.lookup),
-            Hint.move_camera("elsewhere", f"look elsewhere for the {what}: turn the camera or move"),
+            Hint.move_camera(
+                "elsewhere", f"look elsewhere for the {what}: turn the camera or move"
+            ),
         ),
     )
 
@@ -324,6 +333,7 @@ def _low_confidence(
     config: Config,
     label_evidence: list[dict[str, object]],
     weak: list[dict[str, object]],
+    description: str = "",
 ) -> SkillFailure:
     settings = config.detection
     best = float(relevant.scores[0])
@@ -331,7 +341,10 @@ def _low_confidence(
     admitted = relevant[relevant.scores >= relaxed]
     support = [
         independently_seen(
-            admitted[np.array([i])], detected.raw, meant, settings.evidence_threshold,
+            admitted[np.array([i])],
+            detected.raw,
+            meant,
+            settings.evidence_threshold,
             config.detector.backend,
         )
         for i in range(len(admitted))
@@ -352,7 +365,7 @@ def _low_confidence(
             "unconfirmed, it may be another object"
         )
     parsed = parse_query(query)
-    description = " ".join([*parsed.colours, parsed.noun]) or what
+    description = description or " ".join([*parsed.colours, parsed.noun]) or what
     candidates = seen_evidence(relevant)
     for row, members in zip(candidates, support, strict=False):  # the admitted come first
         row["seen_by_members"] = sorted(members)
