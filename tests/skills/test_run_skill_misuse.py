@@ -29,8 +29,8 @@ from vlaskills.types import CameraIntrinsics
         (lambda p, f: run_skill(None, p, f, {"query": "cup"}), "unknown skill", "known:"),
         (lambda p, f: run_skill("os.system", p, f, {"query": "cup"}), "unknown skill", "known:"),
         (
-            lambda p, f: run_skill("find_object", p, f, {"query": "cup"}, timings="fast"),
-            "timings: expected",
+            lambda p, f: run_skill("find_object", p, f, {"query": "cup"}, context="fast"),
+            "context: expected",
             "str",
         ),
         (lambda p, f: run_skill("find_object", p, f, {"query": 3}), "query", "expected a string"),

@@ -69,7 +69,8 @@ def test_unchecked_words_are_named_and_what_held_is_evidence(perception, coffee)
     assert [c["words"] for c in ceramic.evidence["checks"]] == ["cup"]
     assert ceramic.evidence["checks"][0]["passed"] is True
     assert any(
-        h.action is HintAction.ENABLE_BACKEND and h.args == {"role": "verifier", "backend": "clip_onnx"}
+        h.action is HintAction.ENABLE_BACKEND
+        and h.args == {"role": "verifier", "backend": "clip_onnx"}
         for h in ceramic.hints
     )
     left = _verify(perception, coffee, "the red cup on the left")

@@ -71,7 +71,9 @@ def test_grasp_tree_verifies_a_plain_query_with_the_default_verifiers(model_stor
     verification = outcome.outputs["verification"]
     assert verification.passed and verification.checks[-1].verifier.endswith("re-detection")
     assert verification.description == query.removeprefix("the ")
-    grasp = outcome.outputs["grasp"]
+    plan = outcome.outputs["grasp"]  # the propose_grasp skill's GraspPlan
+    assert plan.localization.target.label == outcome.outputs["target"].label
+    grasp = plan.grasp
     assert 0.15 < grasp.pose.position[2] < 0.3 and grasp.width <= 0.085
 
 
@@ -179,7 +181,7 @@ def test_tree_cli_run_and_show(tmp_path):
     result = json.loads(run.stdout)["result"]
     outputs = result["outputs"]
     assert result["status"] == "SUCCESS"
-    assert outputs["grasp"]["strategy"] in ("side", "top_down")
+    assert outputs["grasp"]["grasp"]["strategy"] in ("side", "top_down")
     assert "pose" in outputs["localization"]
     assert outputs["localization"]["target"]["label"] == "cup"
     x1, y1, x2, y2 = outputs["localization"]["target"]["bbox"]

@@ -12,16 +12,22 @@ is there but below the threshold.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 from ..failures import SkillFailure
-from ..perception.geometry import estimate_pose
-from ..perception.query_parser import parse_query
 from ..runtime import Perception
 from ..timing import RunContext
-from ..types import Frame, Pose6D
-from ._detection import MAX_QUERY_CHARS, Detected, detect_noun, locate, validate_query
+from ..types import Frame
+from ._grounding import ground
 from ._misses import ambiguous_failure, is_tie, miss_failure, seen_evidence, sense_ambiguity
+from ._pipeline import (
+    MAX_QUERY_CHARS,
+    Detected,
+    Query,
+    detect_noun,
+    locate,
+    place,
+    read_query,
+    validate_query,
+)
 from .results import FindResult, FoundObject
 
 __all__ = [
@@ -41,49 +47,47 @@ def find_object(
     query: str,
     *,
     with_pose: bool = True,
-    timings: RunContext | None = None,
+    context: RunContext | None = None,
 ) -> FindResult | SkillFailure:
-    """Find ``query`` in ``frame``. With depth and intrinsics, the target gets a Pose6D."""
-    if failure := validate_query(query):
-        return failure
-    query = query.strip()
-    timings = timings or RunContext()
-    parsed = parse_query(query)
-    if (not parsed.is_plain or parsed.unparsed) and not _is_label(query, perception):
-        from .ground_query import ground_query
+    """Find ``query`` in ``frame``. With depth and intrinsics, the target gets a Pose6D
+    (or, in ``pose_failure``, the reason it has none)."""
+    read = read_query(query)
+    if isinstance(read, SkillFailure):
+        return read
+    context = context or RunContext()
+    if not read.is_plain and not _is_label(read.text, perception):
+        return ground(perception, frame, read, with_pose, context)
+    return _find(perception, frame, read, with_pose, context)
 
-        return ground_query(perception, frame, query, with_pose=with_pose, timings=timings)
-    detected = detect_noun(perception, frame, parsed.noun, timings, position=parsed.position)
+
+def _find(
+    perception: Perception, frame: Frame, query: Query, with_pose: bool, context: RunContext
+) -> FindResult | SkillFailure:
+    parsed = query.parsed
+    detected = detect_noun(perception, frame, parsed.noun, context, position=parsed.position)
     if isinstance(detected, SkillFailure):
         return detected
     if len(detected.strong) == 0:
-        return miss_failure(query, detected, perception.config)
+        return miss_failure(query.text, detected, perception.config)
     strong = detected.strong
-    if failure := sense_ambiguity(query, detected):
+    if failure := sense_ambiguity(query.text, detected):
         return failure
     if parsed.quantifier == "the" and is_tie(strong.scores, perception.config):
-        return ambiguous_failure(query, parsed.noun, seen_evidence(strong))
+        return ambiguous_failure(query.text, parsed.noun, seen_evidence(strong))
     # only the target gets a pose: candidates are alternatives, not destinations
-    candidates, _ = locate(perception, frame, detected.strong, query, timings, with_pose=False)
+    candidates = locate(perception, frame, strong, query.text, context, with_pose=False)
+    if with_pose:
+        candidates[0] = place(perception, frame, candidates[0], context)
     target = candidates[0]
-    pose_failure = None
-    if with_pose and frame.depth is not None:
-        with timings.stage("pose"):
-            pose = estimate_pose(frame, target.mask, perception.config.pose)
-        if isinstance(pose, SkillFailure):
-            pose_failure = pose
-        else:
-            target = with_pose_of(target, pose)
-            candidates[0] = target
     return FindResult(
-        query,
+        query.text,
         target,
         tuple(candidates),
         detected.matches,
         detected.seen,
         frame.frame_id,
         frame.stamp,
-        pose_failure,
+        target.pose_failure,
     )
 
 
@@ -92,7 +96,3 @@ def _is_label(query: str, perception: Perception) -> bool:
     vocabulary = perception.detector.vocabulary or ()
     words = [w for w in query.lower().split() if w not in ("the", "a", "an", "any")]
     return " ".join(words) in {label.lower() for label in vocabulary}
-
-
-def with_pose_of(found: FoundObject, pose: Pose6D) -> FoundObject:
-    return replace(found, pose=pose)

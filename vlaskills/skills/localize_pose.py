@@ -36,8 +36,15 @@ def base_transform(frames: FramesConfig, camera_frame: str) -> StaticTransform |
 def localize_pose(
     perception: Perception, frame: Frame, target: FoundObject
 ) -> Localization | SkillFailure:
-    """NO_DEPTH / NO_CAMERA_INFO / DEPTH_INVALID / OUT_OF_RANGE, or the pose."""
-    pose = target.pose or estimate_pose(frame, target.mask, perception.config.pose)
+    """NO_DEPTH / NO_CAMERA_INFO / DEPTH_INVALID / OUT_OF_RANGE, or the pose.
+
+    A target placed already (its ``pose``, or its ``pose_failure``) is not estimated again.
+    """
+    pose = (
+        target.pose
+        or target.pose_failure
+        or estimate_pose(frame, target.mask, perception.config.pose)
+    )
     if isinstance(pose, SkillFailure):
         return SkillFailure(
             pose.code, pose.message, {**pose.evidence, "target": target.evidence()}, pose.hints

@@ -15,23 +15,33 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from ..config import GraspConfig, build, field_rule
 from ..failures import ConfigError, FailureCode, InputError, SkillFailure
-from ..perception.query_parser import parse_query
+from ..hints import Hint
 from ..runtime import Perception
 from ..timing import RunContext
-from ..types import Detections, Frame
-from ._detection import locate
+from ..types import Frame
+from ._pipeline import BOX_LABEL, given_object, object_in_box
 from .find_object import find_object
 from .ground_query import ground_query
 from .localize_pose import Localization, base_transform, localize_pose
 from .propose_grasp import Grasp, propose_grasp
 from .results import FindResult, FoundObject
-from .verify_object import Verification, validate_description, verify_object
+from .verify_object import Verification, read_description, verify_object
 
-__all__ = ["SKILLS", "GraspPlan", "SkillSpec", "VerifiedObject", "args_schema", "run_skill"]
+__all__ = [
+    "BOX_LABEL",
+    "SKILLS",
+    "GraspArgs",
+    "GraspPlan",
+    "QueryArgs",
+    "SkillSpec",
+    "VerifiedObject",
+    "VerifyArgs",
+    "args_schema",
+    "object_in_box",
+    "run_skill",
+]
 
 
 def _help(text: str) -> dict[str, str]:
@@ -77,96 +87,66 @@ class SkillSpec:
     name: str
     summary: str  # one line for tool lists: what it answers
     args: type
+    # (perception, frame, typed args, context); an ObjectContext (``_pipeline``) hands
+    # verify / localize / grasp the object an earlier step found instead of its query
     run: Callable[[Perception, Frame, Any, RunContext], Outcome]
     needs_depth: bool = False
 
 
-def _find(perception: Perception, frame: Frame, args: QueryArgs, timings: RunContext) -> Outcome:
-    return find_object(perception, frame, args.query, timings=timings)
+def _find(perception: Perception, frame: Frame, args: QueryArgs, context: RunContext) -> Outcome:
+    return find_object(perception, frame, args.query, context=context)
 
 
-def _ground(perception: Perception, frame: Frame, args: QueryArgs, timings: RunContext) -> Outcome:
-    return ground_query(perception, frame, args.query, timings=timings)
+def _ground(perception: Perception, frame: Frame, args: QueryArgs, context: RunContext) -> Outcome:
+    return ground_query(perception, frame, args.query, context=context)
 
 
-def _localize(perception: Perception, frame: Frame, args: QueryArgs, timings: RunContext) -> Outcome:
+def _localize(
+    perception: Perception, frame: Frame, args: QueryArgs, context: RunContext
+) -> Outcome:
     if frame.depth is None:
         return SkillFailure(
             FailureCode.NO_DEPTH,
             "localizing needs a depth image",
-            hints=("pass a depth image registered to the colour image",),
+            hints=(Hint.fix_input("pass a depth image registered to the colour image", "depth"),),
         )
     if frame.intrinsics is None:
         return SkillFailure(
             FailureCode.NO_CAMERA_INFO,
             "localizing needs camera intrinsics",
-            hints=("pass the camera's fx, fy, cx, cy",),
+            hints=(Hint.fix_input("pass the camera's fx, fy, cx, cy", "intrinsics"),),
         )
-    found = find_object(perception, frame, args.query, timings=timings)
-    if isinstance(found, SkillFailure):
-        return found
-    with timings.stage("pose"):
-        return localize_pose(perception, frame, found.target)
-
-
-def _verify(perception: Perception, frame: Frame, args: VerifyArgs, timings: RunContext) -> Outcome:
-    """The object comes from ``box``, else from finding ``query`` (default: the noun alone,
-    so that "red cup" finds any cup and then checks that it is red)."""
-    description = validate_description(args.description)  # before any model runs
-    if args.box:
-        target = object_in_box(perception, frame, args.box, args.query or description)
-    else:
-        query = args.query or parse_query(description).noun
-        found = find_object(perception, frame, query, with_pose=False, timings=timings)
+    target = given_object(context)
+    if target is None:
+        found = find_object(perception, frame, args.query, context=context)
         if isinstance(found, SkillFailure):
             return found
         target = found.target
-    with timings.stage("verify"):
+    with context.stage("pose"):
+        return localize_pose(perception, frame, target)
+
+
+def _verify(perception: Perception, frame: Frame, args: VerifyArgs, context: RunContext) -> Outcome:
+    """The object comes from ``box``, else from the run's given object, else from finding
+    ``query`` (default: the noun alone, so that "red cup" finds any cup and then checks
+    that it is red)."""
+    description = read_description(args.description)  # before any model runs
+    target = given_object(context)
+    if args.box:
+        target = object_in_box(perception, frame, args.box, args.query or description.text)
+    elif target is None:
+        query = args.query or description.noun
+        found = find_object(perception, frame, query, with_pose=False, context=context)
+        if isinstance(found, SkillFailure):
+            return found
+        target = found.target
+    with context.stage("verify"):
         verdict = verify_object(perception, frame, target, description)
     return verdict if isinstance(verdict, SkillFailure) else VerifiedObject(target, verdict)
 
 
-def object_in_box(
-    perception: Perception, frame: Frame, box: tuple[float, ...], query: str
-) -> FoundObject:
-    """A FoundObject for a box the caller already knows (segmented, no detection).
-
-    The box is clipped to the image; one wholly outside it is INVALID_INPUT. Its
-    label is ``BOX_LABEL``: a box says where, not what (verification re-detects).
-    """
-    if len(box) != 4 or not all(np.isfinite(box)):
-        raise InputError(f"box: expected [x1, y1, x2, y2], 4 finite numbers, got {_short(box)}")
-    if not box[0] < box[2] or not box[1] < box[3]:
-        raise InputError(f"box: expected x1 < x2 and y1 < y2, got {_short(box)}")
-    clipped = np.clip(np.asarray(box, dtype=np.float64), 0, [frame.width, frame.height] * 2)
-    if not clipped[0] < clipped[2] or not clipped[1] < clipped[3]:
-        raise InputError(
-            f"box {_short(box)} lies outside the {frame.width}x{frame.height} image",
-            hints=["pass the box in the image's pixels: 0 <= x1 < x2 <= width, likewise y"],
-        )
-    xyxy = clipped.astype(np.float32)[None, :]
-    found, _ = locate(
-        perception,
-        frame,
-        Detections(xyxy, np.ones(1), (BOX_LABEL,)),
-        query,
-        RunContext(),
-        with_pose=False,
-    )
-    return found[0]
-
-
-BOX_LABEL = "given box"
-
-
-def _short(values: tuple[float, ...]) -> str:
-    """At most four values, for a message (a long box is never echoed in full)."""
-    shown = ", ".join(f"{float(v):.6g}" for v in values[:4])
-    return f"[{shown}, ... ({len(values)} values)]" if len(values) > 4 else f"[{shown}]"
-
-
-def _grasp(perception: Perception, frame: Frame, args: GraspArgs, timings: RunContext) -> Outcome:
-    located = _localize(perception, frame, QueryArgs(args.query), timings)
+def _grasp(perception: Perception, frame: Frame, args: GraspArgs, context: RunContext) -> Outcome:
+    located = _localize(perception, frame, QueryArgs(args.query), context)
     if not isinstance(located, Localization):
         return located
     config = perception.config.grasp
@@ -176,7 +156,7 @@ def _grasp(perception: Perception, frame: Frame, args: GraspArgs, timings: RunCo
         except ValueError as exc:
             raise InputError(f"propose_grasp: max_opening: {exc}") from None
     base = base_transform(perception.config.frames, frame.frame_id)
-    with timings.stage("grasp"):
+    with context.stage("grasp"):
         grasp = propose_grasp(located.pose, config, base)
     if isinstance(grasp, SkillFailure):
         return SkillFailure(
@@ -266,13 +246,13 @@ def run_skill(
     perception: Perception,
     frame: Frame,
     args: Mapping[str, Any],
-    timings: RunContext | None = None,
+    context: RunContext | None = None,
 ) -> Outcome:
     """Run skill ``name``; misuse raises InputError, misses return SkillFailure.
 
     Misuse: an unknown skill; ``perception`` not a :class:`~vlaskills.runtime.Perception`;
     ``frame`` not a :class:`~vlaskills.types.Frame`; ``args`` not a mapping, or an
-    argument unknown, mistyped or out of range; ``timings`` not a RunContext. Each error
+    argument unknown, mistyped or out of range; ``context`` not a RunContext. Each error
     says what was expected and what came ("expected X, got Y").
     """
     if not isinstance(name, str) or name not in SKILLS:
@@ -287,12 +267,12 @@ def run_skill(
             f"{name}: frame: expected a vlaskills.types.Frame (Frame(rgb=HxWx3 uint8 array)), "
             f"got {_kind(frame)}"
         )
-    if timings is not None and not isinstance(timings, RunContext):
+    if context is not None and not isinstance(context, RunContext):
         raise InputError(
-            f"{name}: timings: expected a vlaskills.timing.RunContext or None, got {_kind(timings)}"
+            f"{name}: context: expected a vlaskills.timing.RunContext or None, got {_kind(context)}"
         )
     spec = SKILLS[name]
-    return spec.run(perception, frame, parse_args(spec, args), timings or RunContext())
+    return spec.run(perception, frame, parse_args(spec, args), context or RunContext())
 
 
 _JSON_TYPES = {str: "string", float: "number", int: "integer", bool: "boolean"}

@@ -17,7 +17,11 @@ __all__ = ["FindResult", "FoundObject", "Grounding"]
 
 @dataclass(frozen=True, eq=False)
 class FoundObject:
-    """One located object. bbox: pixel xyxy; mask: HxW bool (not serialised)."""
+    """One located object. bbox: pixel xyxy; mask: HxW bool (not serialised).
+
+    ``pose``: its 6D pose when it was placed with depth; else ``pose_failure`` says why
+    it has none (DEPTH_INVALID, NO_CAMERA_INFO, ...), so no step estimates it twice.
+    """
 
     bbox: tuple[float, float, float, float]
     score: float
@@ -26,6 +30,7 @@ class FoundObject:
     mask: np.ndarray
     mask_source: str  # the segmenter that produced the mask ("box" after a fallback)
     pose: Pose6D | None = None
+    pose_failure: SkillFailure | None = None
 
     @property
     def mask_area(self) -> int:

@@ -29,20 +29,20 @@ VERIFICATION_FAILED with every score as evidence.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
-from ..failures import FailureCode, SkillFailure, VlaskillsError
+from ..failures import FailureCode, InputError, SkillFailure, VlaskillsError
+from ..hints import Hint
 from ..perception.boxes import box_iou, select
-from ..perception.colour_terms import BASIC_COLOURS, COLOUR_WORDS, colour_words
+from ..perception.colour_terms import COLOUR_WORDS
 from ..perception.query_parser import ParsedQuery, parse_query
 from ..perception.zoom import candidate_crops
 from ..runtime import Perception
 from ..types import Frame, TextMatch
-from ._detection import MAX_QUERY_CHARS
+from ._contrast import GRAMMAR_WORDS, Check, Verification, contrast_prompts, score_description
+from ._pipeline import MAX_QUERY_CHARS, Query
 from .results import FoundObject
 
 __all__ = [
@@ -52,6 +52,7 @@ __all__ = [
     "Verification",
     "contrast_prompts",
     "object_description",
+    "read_description",
     "score_description",
     "validate_description",
     "verify_object",
@@ -66,122 +67,7 @@ MIN_OVERLAP = 0.5
 # general label) and "embedding" (similar wording: "motorcycle" ~ Bicycle 0.47) do not.
 CONFIRMING_METHODS = frozenset({"exact", "synonym", "hyponym", "any"})
 _ANY_OBJECT = frozenset({"object", "objects", "thing", "things", "item", "items"})
-_GRAMMAR_WORDS = frozenset({"the", "a", "an", "any", "some", "of", "for", "with", "and", "or"})
-
-
-@dataclass(frozen=True)
-class Check:
-    """One part of a description and how it was checked.
-
-    words: the words of the description it covers ("red"); scores: what the
-    checker saw, best first (prompt or "<label> (re-detected)" → score).
-    """
-
-    words: str
-    verifier: str
-    passed: bool
-    probability: float
-    margin: float  # the checked words' score minus the best contrasting score
-    scores: tuple[tuple[str, float], ...]
-    against: str  # the best contrasting prompt or label ("" when nothing contrasted)
-
-
-@dataclass(frozen=True)
-class Verification:
-    """Scores of the description and its alternatives (probabilities, best first).
-
-    With several checks (colour, category, ...) ``probability`` and ``margin``
-    are the weakest check's, ``scores`` holds every check's scores and
-    ``checks`` each one on its own.
-    """
-
-    description: str
-    passed: bool
-    probability: float
-    margin: float  # description minus the best alternative
-    scores: tuple[tuple[str, float], ...]
-    verifier: str
-    checks: tuple[Check, ...] = ()
-
-    @property
-    def best_alternative(self) -> tuple[str, float] | None:
-        """The closest contender (prompt or label, score); None when nothing contrasted.
-
-        With checks: the weakest check's contender ("Table" against the noun).
-        """
-        if self.checks:
-            weakest = min(self.checks, key=lambda c: c.margin)
-            if not weakest.against:
-                return None
-            return weakest.against, round(weakest.probability - weakest.margin, 4)
-        return next(((p, s) for p, s in self.scores if p != self.description), None)
-
-
-def contrast_prompts(description: str, vocabulary: Sequence[str] | None = None) -> list[str]:
-    """The description followed by its alternatives.
-
-    With colour words: the same object in every other palette colour ("the
-    red cup" → "red cup", "orange cup", "blue cup", ...). Without: the
-    detector's other labels ("a mug" → "a mug", "bottle", ...), which only a
-    CLIP-like verifier scores.
-    """
-    asked = set(colour_words(description))
-    if asked:
-        words = re.findall(r"[a-z]+", description.lower())
-        base = " ".join(w for w in words if w not in COLOUR_WORDS and w not in _GRAMMAR_WORDS)
-        phrase = " ".join([*[w for w in words if w in COLOUR_WORDS], base]).strip()
-        return [phrase] + [f"{c} {base}".strip() for c in BASIC_COLOURS if c not in asked]
-    others = [v.lower() for v in vocabulary or () if v.lower() not in description.lower()]
-    return [description, *others]
-
-
-def score_description(
-    perception: Perception,
-    frame: Frame,
-    target: FoundObject,
-    description: str,
-    alternatives: Sequence[str] | None = None,
-) -> Verification:
-    """The configured verifier's contrastive scores; grounding uses this on every candidate.
-
-    Judges nothing but the margin: ``passed`` here means only that the
-    verifier preferred ``description``. Raises BACKEND_UNAVAILABLE when the
-    verifier cannot score the prompts (the color verifier and "ceramic").
-    """
-    verifier = perception.verifier
-    verifier.load()
-    vocabulary = perception.detector.vocabulary
-    prompts = _prompts(description, alternatives, vocabulary)
-    description = prompts[0]
-    probs = np.asarray(verifier.score(frame, np.asarray(target.bbox), target.mask, prompts))
-    order = np.argsort(-probs, kind="stable")
-    best_other = max((float(probs[i]) for i in range(1, len(prompts))), default=0.0)
-    margin = float(probs[0]) - best_other
-    return Verification(
-        description=description,
-        passed=margin >= perception.config.verification.min_margin,
-        probability=float(probs[0]),
-        margin=margin,
-        scores=tuple((prompts[i], round(float(probs[i]), 4)) for i in order),
-        verifier=perception.config.verifier.backend,
-    )
-
-
-def _prompts(
-    description: str, alternatives: Sequence[str] | None, vocabulary: Sequence[str] | None
-) -> list[str]:
-    if not alternatives:
-        return contrast_prompts(description, vocabulary)
-    own = _norm(description)
-    others = [a.strip() for a in alternatives if isinstance(a, str) and a.strip()]
-    others = list(dict.fromkeys(a for a in others if _norm(a) != own))
-    if not others:
-        raise _invalid(
-            "the alternatives must differ from the description: a description cannot be "
-            "contrasted with itself",
-            hint="pass alternatives such as 'blue cup' for 'red cup', or none",
-        )
-    return [description, *others]
+_GRAMMAR_WORDS = GRAMMAR_WORDS
 
 
 def object_description(query: str) -> str:
@@ -196,7 +82,7 @@ def verify_object(
     perception: Perception,
     frame: Frame,
     target: FoundObject,
-    description: str,
+    description: str | Query,
     alternatives: Sequence[str] | None = None,
 ) -> Verification | SkillFailure:
     """A passed Verification, VERIFICATION_FAILED with every score as evidence, or
@@ -207,9 +93,9 @@ def verify_object(
     detector's labels).
     """
     try:
-        text = validate_description(description)
+        read = description if isinstance(description, Query) else read_description(description)
+        text, parsed = read.text, read.parsed
         box = _box_in_frame(target.bbox, frame)
-        parsed = parse_query(text)
         checks, missing = _run_checks(perception, frame, target, box, parsed, alternatives)
     except VlaskillsError as exc:
         return exc.to_failure({"target": _target_evidence(target)})
@@ -223,7 +109,12 @@ def verify_object(
         return SkillFailure(
             FailureCode.INVALID_INPUT,
             f"'{text}' says nothing to check about the object",
-            hints=("describe what the object should be, e.g. 'red cup'",),
+            hints=(
+                Hint.fix_input(
+                    "describe what the object should be, e.g. 'red cup'",
+                    "description",
+                ),
+            ),
         )
     weakest = min(checks, key=lambda c: c.margin)
     return Verification(
@@ -410,6 +301,11 @@ def _category_check(
 
 def validate_description(description: object) -> str:
     """The stripped description, or InputError (INVALID_INPUT) saying what is wrong."""
+    return read_description(description).text
+
+
+def read_description(description: object) -> Query:
+    """The description, stripped and parsed once, or InputError (INVALID_INPUT)."""
     if not isinstance(description, str) or not description.strip():
         raise _invalid("the description to verify is empty", hint="pass one, e.g. 'red cup'")
     text = description.strip()
@@ -422,12 +318,13 @@ def validate_description(description: object) -> str:
         raise _invalid(
             "the description contains a control character", hint="pass plain words, e.g. 'mug'"
         )
-    if parse_query(text).implicit_noun:
+    parsed = parse_query(text)
+    if parsed.implicit_noun:
         raise _invalid(
             "the description names no object",
             hint="name what the object should be, e.g. 'red cup' or 'mug'",
         )
-    return text
+    return Query(text, parsed)
 
 
 def _box_in_frame(bbox: Sequence[float], frame: Frame) -> tuple[float, float, float, float]:
@@ -450,13 +347,7 @@ def _short(bbox: Sequence[float]) -> str:
 
 
 def _invalid(message: str, hint: str = "") -> VlaskillsError:
-    from ..failures import InputError
-
-    return InputError(message, hints=[hint] if hint else [])
-
-
-def _norm(text: str) -> str:
-    return " ".join(w for w in re.findall(r"[a-z0-9]+", text.lower()) if w not in _GRAMMAR_WORDS)
+    return InputError(message, hints=[Hint.fix_input(hint)] if hint else [])
 
 
 def _target_evidence(target: FoundObject) -> dict[str, object]:
@@ -502,7 +393,7 @@ def _failed(
     need = perception.config.verification.min_margin
     floor = perception.config.detection.score_threshold
     parts = []
-    hints: list[str] = []
+    hints: list[Hint] = []
     for c in failed:
         other = c.probability - c.margin  # the best contrasting score
         against = f" against '{c.against}' {other:.2f}" if c.against else ""
@@ -511,7 +402,11 @@ def _failed(
             if c.verifier.endswith("re-detection"):
                 continue  # another label is another object: never hinted
             # the same object as it looks ("try query 'red cup'"), when nothing else failed
-            hints.append(f"try query '{c.against}'")
+            hints.append(  # the object as it looks is not the object described: a substitute
+                Hint.change_query(
+                    c.against, f"it reads as {c.against}, not {c.words}", substitute=True
+                )
+            )
     return SkillFailure(
         FailureCode.VERIFICATION_FAILED,
         f"'{text}' not confirmed: {'; '.join(parts)} (needs a margin of {need:.2f}"
@@ -521,7 +416,10 @@ def _failed(
             else ")"
         ),
         evidence=_evidence(perception, target, checks, unchecked),
-        hints=(*hints, "look from another angle or under better light"),
+        hints=(
+            *hints,
+            Hint.move_camera("better_view", "look from another angle or under better light"),
+        ),
     )
 
 
@@ -538,15 +436,27 @@ def _unavailable(
     held = ", ".join(f"'{c.words}'" for c in checks)
     hints = []
     if "attribute" in kinds:
-        hints.append("enable the clip_onnx verifier to check other attributes")
+        hints.append(
+            Hint.enable_backend(
+                "verifier", "clip_onnx", "enable the clip_onnx verifier to check other attributes"
+            )
+        )
     if "noun" in kinds:
         hints.append(
-            f"select a detector with a label for '{parsed.noun}', or enable the clip_onnx verifier"
+            Hint.enable_backend(
+                "verifier",
+                "clip_onnx",
+                f"no detector label means '{parsed.noun}': enable the clip_onnx verifier, "
+                f"or select a detector with a label for it",
+            )
         )
     if "selector" in kinds:
         hints.append(
-            "selectors and relations ('largest', 'left of the laptop') are resolved by "
-            f"find_object / ground_query; verify '{object_description(text)}' instead"
+            Hint.fix_input(
+                "selectors and relations ('largest', 'left of the laptop') are resolved by "
+                f"find_object / ground_query; verify '{object_description(text)}' instead",
+                "description",
+            )
         )
     return SkillFailure(
         FailureCode.BACKEND_UNAVAILABLE,

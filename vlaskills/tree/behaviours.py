@@ -1,6 +1,9 @@
-"""py_trees behaviours over the skill functions — the same implementation, non-blocking.
+"""py_trees behaviours over the skill table — the same implementation, non-blocking.
 
-Lifecycle (py_trees' contract, kept strictly):
+Each leaf runs one :data:`~vlaskills.skills.registry.SKILLS` entry through
+:func:`vlaskills.serving.execute`, exactly as the CLI, MCP and ROS faces do; it
+only builds the skill's arguments from its own fields and the blackboard, and
+writes the outcome back. Lifecycle (py_trees' contract, kept strictly):
 
 - ``__init__`` only records configuration, so a tree can be drawn offline;
 - ``setup(perception=...)`` takes the perception runtime and loads the models
@@ -11,6 +14,12 @@ Lifecycle (py_trees' contract, kept strictly):
   :class:`SkillFailure` written to ``failure``;
 - ``terminate(INVALID)`` (an interrupt) cancels the work at its next stage.
 
+A leaf with no ``query`` of its own reads the blackboard's. verify_object,
+localize_pose and propose_grasp without a ``query`` of their own act on the
+blackboard's ``target`` when there is one (the skill gets it in an
+``ObjectContext``), so a tree's steps agree on the object its find chose (a
+relaxed retry's included); without a target they find the query themselves.
+
 Blackboard keys live in a per-tree namespace (``/<namespace>/...``) so two
 trees never share state by accident:
 
@@ -19,11 +28,14 @@ key                     who    value
 ======================  =====  ===========================================
 ``frame``               read   :class:`Frame` — the camera frame to use
 ``query``               read   str — what to find (when a leaf has none)
-``target``              write  :class:`FoundObject` — FindObject's choice
+``target``              both   :class:`FoundObject` — FindObject's choice,
+                               read by the leaves after it
 ``find_result``         write  :class:`FindResult` — FindObject, GroundQuery
 ``verification``        write  :class:`Verification` — VerifyObject
 ``localization``        write  :class:`Localization` — LocalizePose
-``grasp``               write  :class:`Grasp` — ProposeGrasp
+``grasp``               write  :class:`GraspPlan` — ProposeGrasp (target,
+                               pose, grasp, base-frame twins: the
+                               propose_grasp skill's result)
 ``failure``             write  :class:`SkillFailure` — the last failing leaf
 ======================  =====  ===========================================
 """
@@ -31,24 +43,23 @@ key                     who    value
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import replace
-from typing import Any
+from typing import Any, ClassVar
 
 import py_trees
 from py_trees.common import Access, Status
 
 from ..config import override_config
-from ..failures import BackendError, FailureCode, SkillFailure, VlaskillsError
+from ..failures import BackendError, SkillFailure
 from ..runtime import Perception
-from ..skills.find_object import find_object
-from ..skills.ground_query import ground_query
-from ..skills.localize_pose import Localization, base_transform, localize_pose
-from ..skills.propose_grasp import propose_grasp
-from ..skills.verify_object import object_description, verify_object
+from ..serving import execute
+from ..skills._pipeline import ObjectContext
+from ..skills.registry import GraspPlan, Outcome, VerifiedObject
+from ..skills.results import FindResult, FoundObject
+from ..skills.verify_object import object_description
 from ..timing import RunContext
-from ..types import Frame
 
 __all__ = [
     "FindObject",
@@ -64,20 +75,27 @@ _POOL = ThreadPoolExecutor(max_workers=2, thread_name_prefix="vlaskills-skill")
 
 
 class SkillBehaviour(py_trees.behaviour.Behaviour):
-    """Runs ``work(perception, inputs, timings)`` off the tick thread and polls it.
+    """Runs the skill table's ``skill`` off the tick thread and polls it.
 
-    Subclasses declare ``reads``/``writes`` (blackboard keys) and implement
-    :meth:`work`, returning the outputs to write, or a SkillFailure.
+    Subclasses name their ``skill``, declare ``reads``/``optional_reads``/``writes``
+    (blackboard keys) and say how the blackboard makes the skill's arguments
+    (:meth:`arguments`) and which keys its result fills (:meth:`outputs`).
+    ``fields`` are the leaf's own arguments (a YAML spec's keys besides ``name``
+    and ``overrides``: the skill's argument dataclass fields).
     """
 
+    skill: ClassVar[str] = ""
     reads: tuple[str, ...] = ("frame",)
     writes: tuple[str, ...] = ()
     optional_reads: tuple[str, ...] = ()
 
-    def __init__(self, name: str, namespace: str, overrides: Sequence[str] = ()) -> None:
+    def __init__(
+        self, name: str, namespace: str, overrides: Sequence[str] = (), **fields: Any
+    ) -> None:
         super().__init__(name)
         self.namespace = namespace
         self.overrides = tuple(overrides)  # config `key=value`s for this leaf only
+        self.fields = fields
         self.board = self.attach_blackboard_client(name=name, namespace=namespace)
         for key in self.reads:
             self.board.register_key(key=key, access=Access.READ)
@@ -113,21 +131,34 @@ class SkillBehaviour(py_trees.behaviour.Behaviour):
         inputs = {key: getattr(self.board, key) for key in self.reads}
         for key in self.optional_reads:
             inputs[key] = self.board.get(key) if self.board.exists(key) else None
-        self._future = _POOL.submit(self._run, self.perception, inputs, RunContext(self._cancel))
+        self._future = _POOL.submit(self._run, self.perception, inputs, self._cancel)
         if self._wake is not None:
             wake = self._wake
             self._future.add_done_callback(lambda _: wake.set())
         self.feedback_message = "running"
 
-    def _run(self, perception: Perception, inputs: dict[str, Any], timings: RunContext) -> Any:
-        try:
-            return self.work(perception, inputs, timings)
-        except VlaskillsError as exc:  # cancellation, missing models, bad input
-            return exc.to_failure()
-
-    def work(
-        self, perception: Perception, inputs: dict[str, Any], timings: RunContext
+    def _run(
+        self, perception: Perception, inputs: dict[str, Any], cancel: threading.Event
     ) -> dict[str, Any] | SkillFailure:
+        """The worker's part: the skill through the serving layer (every error a failure)."""
+        target = self.given(inputs)
+        context = RunContext(cancel) if target is None else ObjectContext(target, cancel)
+        outcome = execute(self.skill, perception, inputs["frame"], self.arguments(inputs), context)
+        return outcome if isinstance(outcome, SkillFailure) else self.outputs(outcome)
+
+    def query(self, inputs: dict[str, Any]) -> str:
+        """The leaf's own query, else the blackboard's ("" when neither: the skill says so)."""
+        return str(self.fields.get("query") or inputs.get("query") or "")
+
+    def given(self, inputs: dict[str, Any]) -> FoundObject | None:
+        """The object the skill acts on instead of finding one (None: it finds its query)."""
+        return None
+
+    def arguments(self, inputs: dict[str, Any]) -> dict[str, Any]:
+        """The skill's arguments: the leaf's fields, its query from the blackboard."""
+        return {**self.fields, "query": self.query(inputs)}
+
+    def outputs(self, outcome: Outcome) -> dict[str, Any]:
         raise NotImplementedError
 
     def update(self) -> Status:
@@ -164,34 +195,39 @@ class SkillBehaviour(py_trees.behaviour.Behaviour):
         self._future = None if new_status == Status.INVALID else self._future
 
 
+class _OnTarget(SkillBehaviour):
+    """A leaf that acts on the blackboard's ``target`` unless it names its own query."""
+
+    optional_reads = ("query", "target")
+
+    def given(self, inputs: dict[str, Any]) -> FoundObject | None:
+        return None if self.fields.get("query") else inputs.get("target")
+
+    def query(self, inputs: dict[str, Any]) -> str:
+        target = self.given(inputs)
+        return super().query(inputs) or ("" if target is None else target.query)
+
+
 class FindObject(SkillBehaviour):
     """Find ``query`` (or the blackboard's ``query``); writes ``target`` and ``find_result``."""
 
+    skill = "find_object"
     optional_reads = ("query",)
     writes = ("target", "find_result")
 
     def __init__(
         self, name: str, namespace: str, query: str = "", overrides: Sequence[str] = ()
     ) -> None:
-        super().__init__(name, namespace, overrides)
-        self.query = query
+        super().__init__(name, namespace, overrides, query=query)
 
     def load(self, perception: Perception) -> None:
         perception.detector.load()
         perception.segmenter.load()
         perception.text_matcher.load()
 
-    def skill(self) -> Callable[..., Any]:
-        return find_object
-
-    def work(
-        self, perception: Perception, inputs: dict[str, Any], timings: RunContext
-    ) -> dict[str, Any] | SkillFailure:
-        query = self.query or inputs["query"] or ""
-        result = self.skill()(perception, inputs["frame"], query, timings=timings)
-        if isinstance(result, SkillFailure):
-            return result
-        return {"target": result.target, "find_result": result}
+    def outputs(self, outcome: Outcome) -> dict[str, Any]:
+        assert isinstance(outcome, FindResult)
+        return {"target": outcome.target, "find_result": outcome}
 
     def describe(self, outputs: dict[str, Any]) -> str:
         target = outputs["target"]
@@ -201,11 +237,10 @@ class FindObject(SkillBehaviour):
 class GroundQuery(FindObject):
     """FindObject through GroundQuery explicitly (attributes, relations, selectors)."""
 
-    def skill(self) -> Callable[..., Any]:
-        return ground_query
+    skill = "ground_query"
 
 
-class VerifyObject(SkillBehaviour):
+class VerifyObject(_OnTarget):
     """Verify ``target`` against ``description``; writes ``verification``.
 
     Without a ``description`` the leaf verifies what the query says the object
@@ -214,91 +249,90 @@ class VerifyObject(SkillBehaviour):
     A target that a relaxed find picked under another label fails here.
     """
 
-    reads = ("frame", "target")
-    optional_reads = ("query",)
+    skill = "verify_object"
     writes = ("verification",)
 
     def __init__(
-        self, name: str, namespace: str, description: str = "", overrides: Sequence[str] = ()
+        self,
+        name: str,
+        namespace: str,
+        description: str = "",
+        overrides: Sequence[str] = (),
+        *,
+        query: str = "",
+        box: Sequence[float] = (),
     ) -> None:
-        super().__init__(name, namespace, overrides)
-        self.description = description
+        fields: dict[str, Any] = {"description": description, "query": query}
+        if box:
+            fields["box"] = tuple(float(v) for v in box)
+        super().__init__(name, namespace, overrides, **fields)
 
     def load(self, perception: Perception) -> None:
         perception.verifier.load()
         perception.detector.load()  # the noun is checked by re-detection
         perception.text_matcher.load()
 
-    def work(
-        self, perception: Perception, inputs: dict[str, Any], timings: RunContext
-    ) -> dict[str, Any] | SkillFailure:
-        description = self.description or object_description(
-            inputs["query"] or inputs["target"].query
-        )
-        with timings.stage("verify"):
-            verdict = verify_object(perception, inputs["frame"], inputs["target"], description)
-        return verdict if isinstance(verdict, SkillFailure) else {"verification": verdict}
+    def arguments(self, inputs: dict[str, Any]) -> dict[str, Any]:
+        query = self.query(inputs)
+        description = self.fields["description"] or (object_description(query) if query else "")
+        return {**self.fields, "description": description, "query": query}
+
+    def outputs(self, outcome: Outcome) -> dict[str, Any]:
+        assert isinstance(outcome, VerifiedObject)
+        return {"verification": outcome.verification}
 
     def describe(self, outputs: dict[str, Any]) -> str:
         v = outputs["verification"]
         return f"verified '{v.description}' (margin {v.margin:.2f})"
 
 
-class LocalizePose(SkillBehaviour):
-    """6D pose of ``target``; writes ``localization``."""
+class LocalizePose(_OnTarget):
+    """6D pose of ``target`` (or of ``query``, found); writes ``localization``."""
 
-    reads = ("frame", "target")
+    skill = "localize_pose"
     writes = ("localization",)
 
-    def load(self, perception: Perception) -> None:
-        pass  # pure geometry
+    def __init__(
+        self, name: str, namespace: str, overrides: Sequence[str] = (), *, query: str = ""
+    ) -> None:
+        super().__init__(name, namespace, overrides, query=query)
 
-    def work(
-        self, perception: Perception, inputs: dict[str, Any], timings: RunContext
-    ) -> dict[str, Any] | SkillFailure:
-        frame: Frame = inputs["frame"]
-        if frame.depth is None:
-            return SkillFailure(
-                FailureCode.NO_DEPTH,
-                "localizing needs a depth image",
-                hints=("pass a depth image registered to the colour image",),
-            )
-        with timings.stage("pose"):
-            located = localize_pose(perception, frame, inputs["target"])
-        return located if isinstance(located, SkillFailure) else {"localization": located}
+    def load(self, perception: Perception) -> None:
+        pass  # pure geometry on the target; a leaf that finds loads its models on first use
+
+    def outputs(self, outcome: Outcome) -> dict[str, Any]:
+        return {"localization": outcome}
 
     def describe(self, outputs: dict[str, Any]) -> str:
         p = outputs["localization"].pose.position
         return f"at [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}] m"
 
 
-class ProposeGrasp(SkillBehaviour):
-    """A parallel-gripper grasp for ``localization``; writes ``grasp``."""
+class ProposeGrasp(_OnTarget):
+    """A parallel-gripper grasp for ``target`` (or ``query``); writes ``grasp``, the
+    propose_grasp skill's :class:`GraspPlan`."""
 
-    reads = ("frame", "localization")
+    skill = "propose_grasp"
     writes = ("grasp",)
 
     def __init__(
-        self, name: str, namespace: str, max_opening: float = 0.0, overrides: Sequence[str] = ()
+        self,
+        name: str,
+        namespace: str,
+        max_opening: float = 0.0,
+        overrides: Sequence[str] = (),
+        *,
+        query: str = "",
     ) -> None:
-        super().__init__(name, namespace, overrides)
-        self.max_opening = max_opening
+        super().__init__(name, namespace, overrides, query=query, max_opening=float(max_opening))
 
     def load(self, perception: Perception) -> None:
         pass
 
-    def work(
-        self, perception: Perception, inputs: dict[str, Any], timings: RunContext
-    ) -> dict[str, Any] | SkillFailure:
-        located: Localization = inputs["localization"]
-        config = perception.config.grasp
-        if self.max_opening > 0:
-            config = replace(config, max_opening=self.max_opening)
-        base = base_transform(perception.config.frames, inputs["frame"].frame_id)
-        with timings.stage("grasp"):
-            grasp = propose_grasp(located.pose, config, base)
-        return grasp if isinstance(grasp, SkillFailure) else {"grasp": grasp}
+    def outputs(self, outcome: Outcome) -> dict[str, Any]:
+        assert isinstance(outcome, GraspPlan)
+        return {"grasp": outcome}
 
     def describe(self, outputs: dict[str, Any]) -> str:
-        g = outputs["grasp"]
+        g = outputs["grasp"].grasp
         return f"{g.strategy} grasp, open {g.width * 100:.1f} cm"

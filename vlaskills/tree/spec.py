@@ -15,16 +15,20 @@ A spec names a root node; a node is a one-key mapping ``{type: body}``::
 
 Composites: ``sequence`` and ``selector`` (fallback), with ``name``,
 ``children`` and ``memory`` (default true). Leaves: ``find_object``,
-``ground_query``, ``verify_object``, ``localize_pose``, ``propose_grasp``,
-each with an optional ``name`` and ``overrides`` (config ``key=value`` for
-that leaf only, from the per-call list of :mod:`vlaskills.overrides`: thresholds
-and role backends, never model paths or frames) plus its own fields. An empty
-``query`` reads the blackboard's.
+``ground_query``, ``verify_object``, ``localize_pose``, ``propose_grasp`` —
+the skill table's names — each with an optional ``name`` and ``overrides``
+(config ``key=value`` for that leaf only, from the per-call list of
+:mod:`vlaskills.overrides`: thresholds and role backends, never model paths or
+frames) plus the skill's own arguments (the fields of its args dataclass in
+:mod:`vlaskills.skills.registry`, all optional here). An empty ``query`` reads
+the blackboard's; verify's ``description`` defaults to what the query says.
 Every error names the file and the key path.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import typing
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,16 +40,20 @@ import yaml
 from ..config import Config, override_config
 from ..failures import ConfigError
 from ..overrides import check_call_overrides
-from .behaviours import FindObject, GroundQuery, LocalizePose, ProposeGrasp, VerifyObject
+from ..skills.registry import SKILLS
+from .behaviours import (
+    FindObject,
+    GroundQuery,
+    LocalizePose,
+    ProposeGrasp,
+    SkillBehaviour,
+    VerifyObject,
+)
 
-__all__ = ["TreeSpec", "build_tree", "load_spec"]
+__all__ = ["TreeSpec", "build_tree", "leaf_fields", "load_spec"]
 
-_LEAVES: dict[str, tuple[type, dict[str, type]]] = {
-    "find_object": (FindObject, {"query": str}),
-    "ground_query": (GroundQuery, {"query": str}),
-    "verify_object": (VerifyObject, {"description": str}),
-    "localize_pose": (LocalizePose, {}),
-    "propose_grasp": (ProposeGrasp, {"max_opening": float}),
+_LEAVES: dict[str, type[SkillBehaviour]] = {
+    leaf.skill: leaf for leaf in (FindObject, GroundQuery, VerifyObject, LocalizePose, ProposeGrasp)
 }
 _COMPOSITES = {"sequence": py_trees.composites.Sequence, "selector": py_trees.composites.Selector}
 
@@ -113,19 +121,13 @@ def _node(node: Any, where: str, source: str, namespace: str) -> py_trees.behavi
     if kind not in _LEAVES:
         known = ", ".join([*_COMPOSITES, *_LEAVES])
         raise ConfigError(f"{source}: {where}: unknown node type '{kind}'; known: {known}")
-    cls, fields = _LEAVES[kind]
+    fields = leaf_fields(kind)
     _check_keys(body, {"name", "overrides", *fields}, f"{where}.{kind}", source)
-    kwargs: dict[str, Any] = {}
-    for key, kind_of in fields.items():
-        if key in body:
-            value = body[key]
-            if kind_of is float and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
-            if not isinstance(value, kind_of):
-                raise ConfigError(
-                    f"{source}: {where}.{kind}.{key}: expected a {kind_of.__name__}, got {value!r}"
-                )
-            kwargs[key] = value
+    kwargs = {
+        key: _field_value(body[key], kind_of, help_text, f"{source}: {where}.{kind}.{key}")
+        for key, (kind_of, help_text) in fields.items()
+        if key in body
+    }
     overrides = body.get("overrides", [])
     if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
         raise ConfigError(f"{source}: {where}.{kind}.overrides: expected a list of key=value")
@@ -134,7 +136,36 @@ def _node(node: Any, where: str, source: str, namespace: str) -> py_trees.behavi
         override_config(Config(), overrides)
     except ConfigError as exc:
         raise ConfigError(f"{source}: {where}.{kind}.overrides: {exc.message}") from exc
-    return cls(str(body.get("name", kind)), namespace, overrides=overrides, **kwargs)
+    return _LEAVES[kind](str(body.get("name", kind)), namespace, overrides=overrides, **kwargs)
+
+
+def leaf_fields(kind: str) -> dict[str, tuple[Any, str]]:
+    """A leaf's own keys: its skill's argument fields, ``{name: (type, help)}``."""
+    args = SKILLS[kind].args
+    hints = typing.get_type_hints(args)
+    return {f.name: (hints[f.name], f.metadata.get("help", "")) for f in dataclasses.fields(args)}
+
+
+def _field_value(value: Any, kind_of: Any, help_text: str, where: str) -> Any:
+    """``value`` as the argument's type (an int for a float, a list for a tuple), or a
+    ConfigError saying what was expected."""
+    about = f" ({help_text})" if help_text else ""
+    if typing.get_origin(kind_of) is tuple:
+        item = typing.get_args(kind_of)[0]
+        if isinstance(value, list) and all(_is(v, item) for v in value):
+            return tuple(item(v) for v in value)
+        raise ConfigError(f"{where}: expected a list of {item.__name__}{about}, got {value!r}")
+    if not _is(value, kind_of):
+        raise ConfigError(f"{where}: expected a {kind_of.__name__}{about}, got {value!r}")
+    return kind_of(value)
+
+
+def _is(value: Any, kind_of: type) -> bool:
+    if isinstance(value, bool) and kind_of is not bool:
+        return False
+    if kind_of is float:
+        return isinstance(value, int | float)
+    return isinstance(value, kind_of)
 
 
 def _check_keys(body: Mapping[str, Any], allowed: set[str], where: str, source: str) -> None:

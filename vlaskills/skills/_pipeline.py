@@ -1,23 +1,29 @@
-"""The detection pass every query skill shares: validate, detect, keep what the noun means,
-zoom on a miss, segment and place the kept objects.
+"""The pipeline every query skill shares: read the query once, detect, keep what the noun
+means (zooming on a miss), segment and place the kept objects.
 
-Private to the skills (FindObject, GroundQuery, VerifyObject's re-detection use it);
-the faces call the skill table, never this module.
+Private to the skills: find_object, ground_query (through :mod:`._grounding`),
+verify_object and the skill table build on it and never on each other; the faces
+call the skill table, never this module.
+
+    read_query ─▶ Query (validated text + its parse, passed down, never re-read)
+    detect_noun ─▶ Detected (raw / seen / relevant / strong detections of the noun)
+    locate ─▶ FoundObject per detection, each with its pose or its ``pose_failure``
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..config import DetectionConfig
-from ..failures import FailureCode, SkillFailure
+from ..failures import FailureCode, InputError, SkillFailure
+from ..hints import Hint
 from ..perception.boxes import nms, select
 from ..perception.geometry import estimate_pose
 from ..perception.masks import box_masks
-from ..perception.query_parser import parse_query
+from ..perception.query_parser import ParsedQuery, parse_query
 from ..perception.zoom import candidate_crops, detect_tiles, plan_tiles
 from ..runtime import Perception
 from ..timing import RunContext
@@ -26,15 +32,49 @@ from ._misses import no_label_failure
 from .results import FoundObject
 
 if TYPE_CHECKING:
+    import threading
+    from collections.abc import Callable
+
     from ..perception_plugins.text_matcher import LabelLookup
 
-__all__ = ["MAX_QUERY_CHARS", "Detected", "detect_noun", "locate", "validate_query"]
+__all__ = [
+    "BOX_LABEL",
+    "MAX_QUERY_CHARS",
+    "Detected",
+    "ObjectContext",
+    "Query",
+    "detect_noun",
+    "given_object",
+    "locate",
+    "object_in_box",
+    "place",
+    "read_query",
+    "validate_query",
+]
 
 MAX_QUERY_CHARS = 300
+BOX_LABEL = "given box"  # a box says where, not what (verification re-detects)
 
 
-def validate_query(query: str) -> SkillFailure | None:
-    """INVALID_INPUT for a query no skill can act on, else None.
+@dataclass(frozen=True)
+class Query:
+    """A query that passed :func:`read_query`: its stripped text and how it parses."""
+
+    text: str
+    parsed: ParsedQuery
+
+    @property
+    def noun(self) -> str:
+        return self.parsed.noun
+
+    @property
+    def is_plain(self) -> bool:
+        """Nothing but a noun phrase: no attribute, relation or selector to resolve."""
+        return self.parsed.is_plain and not self.parsed.unparsed
+
+
+def read_query(query: object) -> Query | SkillFailure:
+    """The validated, parsed query, or INVALID_INPUT for a query no skill can act on.
 
     Refused: a non-string or empty query, more than ``MAX_QUERY_CHARS``
     characters, a control character (a NUL is refused, never truncated at), and
@@ -45,13 +85,13 @@ def validate_query(query: str) -> SkillFailure | None:
         return SkillFailure(
             FailureCode.INVALID_INPUT,
             "the query is empty; say what to look for",
-            hints=("pass a query such as 'coffee cup'",),
+            hints=(Hint.fix_input("pass a query such as 'coffee cup'", "query"),),
         )
     if len(query) > MAX_QUERY_CHARS:
         return SkillFailure(
             FailureCode.INVALID_INPUT,
             f"the query has {len(query)} characters; at most {MAX_QUERY_CHARS} are accepted",
-            hints=("describe the object in a few words",),
+            hints=(Hint.fix_input("describe the object in a few words", "query"),),
         )
     # C0/C1 control characters and DEL; tab, newline and carriage return read as spaces
     control = next(
@@ -62,16 +102,54 @@ def validate_query(query: str) -> SkillFailure | None:
         return SkillFailure(
             FailureCode.INVALID_INPUT,
             f"the query contains {name} at position {query.index(control)}; a query is plain words",
-            hints=("pass the object's name without control characters, e.g. 'coffee cup'",),
+            hints=(
+                Hint.fix_input(
+                    "pass the object's name without control characters, e.g. 'coffee cup'",
+                    "query",
+                ),
+            ),
         )
-    if parse_query(query).implicit_noun:
+    text = query.strip()
+    parsed = parse_query(text)
+    if parsed.implicit_noun:
         return SkillFailure(
             FailureCode.INVALID_INPUT,
             "the query names no object; say what to look for",
             evidence={"query": query if len(query) <= 80 else query[:77] + "..."},
-            hints=("name the object, e.g. 'the red cup'; say 'any object' for whatever is there",),
+            hints=(
+                Hint.fix_input(
+                    "name the object, e.g. 'the red cup'; say 'any object' for whatever is there",
+                    "query",
+                ),
+            ),
         )
-    return None
+    return Query(text, parsed)
+
+
+def validate_query(query: object) -> SkillFailure | None:
+    """INVALID_INPUT for a query no skill can act on (see :func:`read_query`), else None."""
+    read = read_query(query)
+    return read if isinstance(read, SkillFailure) else None
+
+
+class ObjectContext(RunContext):
+    """A run that continues from an object an earlier step found (a behaviour tree's
+    blackboard ``target``): verify_object, localize_pose and propose_grasp act on it
+    instead of finding their query again, so a tree's steps agree on one object."""
+
+    def __init__(
+        self,
+        target: FoundObject,
+        cancel: threading.Event | None = None,
+        on_stage: Callable[[str], None] | None = None,
+    ) -> None:
+        super().__init__(cancel, on_stage)
+        self.target = target
+
+
+def given_object(context: RunContext) -> FoundObject | None:
+    """The object an :class:`ObjectContext` carries; None for a plain run."""
+    return context.target if isinstance(context, ObjectContext) else None
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,7 +170,7 @@ def detect_noun(
     perception: Perception,
     frame: Frame,
     noun: str,
-    timings: RunContext,
+    context: RunContext,
     raw: Detections | None = None,
     position: str | None = None,
 ) -> Detected | SkillFailure:
@@ -105,19 +183,19 @@ def detect_noun(
     """
     config = perception.config.detection
     detector = perception.detector
-    with timings.stage("load"):
+    with context.stage("load"):
         detector.load()
     vocabulary = detector.vocabulary
     matches: tuple[TextMatch, ...] = ()
     lookup: LabelLookup | None = None
     zoomable = raw is None  # a reference noun reuses the target's pass, zoom included
     if vocabulary is None:  # open vocabulary: the detector reads the noun itself
-        raw = detector.detect(frame.rgb, prompts=[noun], timings=timings)
+        raw = detector.detect(frame.rgb, prompts=[noun], timings=context)
         wanted = set(raw.labels)
     else:
         if raw is None:
-            raw = detector.detect(frame.rgb, timings=timings)
-        with timings.stage("text_match"):
+            raw = detector.detect(frame.rgb, timings=context)
+        with context.stage("text_match"):
             if noun == "object":
                 matches = tuple(TextMatch(noun, v, 1.0, "any") for v in vocabulary)
             else:
@@ -128,7 +206,7 @@ def detect_noun(
                 else:
                     matches = perception.text_matcher.match(noun, vocabulary)
         wanted = {m.label for m in matches if not m.is_weak}
-    with timings.stage("select"):
+    with context.stage("select"):
         seen, relevant, strong = _select_wanted(raw, wanted, config)
         if vocabulary is not None and all(m.is_weak for m in matches):
             # only more general labels (or none): the detector has no label for the noun
@@ -141,14 +219,12 @@ def detect_noun(
         tiles = candidate_crops(faint.xyxy, frame.width, frame.height) + plan_tiles(
             frame.width, frame.height, zoom.grid, zoom.overlap, position
         )
-        with timings.stage("zoom"):  # its forward passes are counted here, not in "model"
-            zoomed = detect_tiles(
-                detector, frame.rgb, tiles, zoom.budget_ms, timings.fork()
-            )
+        with context.stage("zoom"):  # its forward passes are counted here, not in "model"
+            zoomed = detect_tiles(detector, frame.rgb, tiles, zoom.budget_ms, context.fork())
         # a tile sees part of the scene: only its answer to the query joins the evidence
         zoomed = zoomed.only(wanted)
         raw = Detections.merge([raw.with_data(zoom=(None,) * len(raw)), zoomed])
-        with timings.stage("select"):
+        with context.stage("select"):
             seen, relevant, strong = _select_wanted(raw, wanted, config)
     return Detected(noun, raw, seen, matches, relevant, strong, lookup)
 
@@ -171,35 +247,78 @@ def locate(
     frame: Frame,
     detections: Detections,
     query: str,
-    timings: RunContext,
+    context: RunContext,
     with_pose: bool,
-) -> tuple[list[FoundObject], dict[int, SkillFailure]]:
-    """Segment every detection; with depth, give each a pose (failures by index)."""
-    with timings.stage("segment"):
+) -> list[FoundObject]:
+    """Segment every detection; ``with_pose``, :func:`place` each one (its pose, or the
+    failure that says why it has none, in ``pose_failure``)."""
+    with context.stage("segment"):
         masks, sources = _segment(perception, frame, detections.xyxy)
-    found = []
-    failures: dict[int, SkillFailure] = {}
-    for i in range(len(detections)):
-        pose = None
-        if with_pose and frame.depth is not None:
-            with timings.stage("pose"):
-                outcome = estimate_pose(frame, masks[i], perception.config.pose)
-            if isinstance(outcome, Pose6D):
-                pose = outcome
-            else:
-                failures[i] = outcome
-        found.append(
-            FoundObject(
-                bbox=tuple(float(v) for v in detections.xyxy[i]),  # type: ignore[arg-type]
-                score=float(detections.scores[i]),
-                label=detections.labels[i],
-                query=query,
-                mask=masks[i],
-                mask_source=sources[i],
-                pose=pose,
-            )
+    found = [
+        FoundObject(
+            bbox=tuple(float(v) for v in detections.xyxy[i]),  # type: ignore[arg-type]
+            score=float(detections.scores[i]),
+            label=detections.labels[i],
+            query=query,
+            mask=masks[i],
+            mask_source=sources[i],
         )
-    return found, failures
+        for i in range(len(detections))
+    ]
+    return [place(perception, frame, f, context) for f in found] if with_pose else found
+
+
+def place(
+    perception: Perception, frame: Frame, found: FoundObject, context: RunContext
+) -> FoundObject:
+    """``found`` with its pose from depth, or with the pose failure (DEPTH_INVALID,
+    NO_CAMERA_INFO, ...); unchanged without depth or when already placed."""
+    if frame.depth is None or found.pose is not None or found.pose_failure is not None:
+        return found
+    with context.stage("pose"):
+        outcome = estimate_pose(frame, found.mask, perception.config.pose)
+    if isinstance(outcome, Pose6D):
+        return replace(found, pose=outcome)
+    return replace(found, pose_failure=outcome)
+
+
+def object_in_box(
+    perception: Perception,
+    frame: Frame,
+    box: tuple[float, ...],
+    query: str,
+    context: RunContext | None = None,
+) -> FoundObject:
+    """A FoundObject for a box the caller already knows (segmented, no detection).
+
+    The box is clipped to the image; one wholly outside it is INVALID_INPUT. Its
+    label is ``BOX_LABEL``: a box says where, not what (verification re-detects).
+    """
+    if len(box) != 4 or not all(np.isfinite(box)):
+        raise InputError(f"box: expected [x1, y1, x2, y2], 4 finite numbers, got {_short(box)}")
+    if not box[0] < box[2] or not box[1] < box[3]:
+        raise InputError(f"box: expected x1 < x2 and y1 < y2, got {_short(box)}")
+    clipped = np.clip(np.asarray(box, dtype=np.float64), 0, [frame.width, frame.height] * 2)
+    if not clipped[0] < clipped[2] or not clipped[1] < clipped[3]:
+        raise InputError(
+            f"box {_short(box)} lies outside the {frame.width}x{frame.height} image",
+            hints=[
+                Hint.fix_input(
+                    "pass the box in the image's pixels: 0 <= x1 < x2 <= width, likewise y",
+                    "box",
+                ),
+            ],
+        )
+    xyxy = clipped.astype(np.float32)[None, :]
+    detections = Detections(xyxy, np.ones(1), (BOX_LABEL,))
+    (found,) = locate(perception, frame, detections, query, context or RunContext(), False)
+    return found
+
+
+def _short(values: tuple[float, ...]) -> str:
+    """At most four values, for a message (a long box is never echoed in full)."""
+    shown = ", ".join(f"{float(v):.6g}" for v in values[:4])
+    return f"[{shown}, ... ({len(values)} values)]" if len(values) > 4 else f"[{shown}]"
 
 
 def _segment(
