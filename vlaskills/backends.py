@@ -8,6 +8,8 @@ and tree drawing work without models present.
 
 from __future__ import annotations
 
+import functools
+import inspect
 from collections.abc import Sequence
 from enum import StrEnum
 from typing import Protocol, runtime_checkable
@@ -17,7 +19,7 @@ import numpy as np
 from .timing import RunContext
 from .types import Detections, Frame, TextMatch
 
-__all__ = ["Detector", "Role", "Segmenter", "TextMatcher", "Verifier"]
+__all__ = ["Detector", "Role", "Segmenter", "TextMatcher", "Verifier", "detect_frame"]
 
 
 class Role(StrEnum):
@@ -33,6 +35,11 @@ class Detector(Protocol):
 
     ``vocabulary`` is the closed label set, or None for an open-vocabulary
     detector that accepts free-text prompts in ``detect(..., prompts=...)``.
+
+    A detector that needs more than colour (depth, intrinsics: the ``depth_objects``
+    detector) declares an optional keyword ``frame: Frame | None = None`` in its
+    ``detect``; callers run detectors through :func:`detect_frame`, which passes the
+    whole frame to such a detector and only the RGB image to the others.
     """
 
     vocabulary: tuple[str, ...] | None
@@ -88,3 +95,32 @@ class Verifier(Protocol):
     ) -> np.ndarray:
         """Returns (P,) probabilities over ``prompts`` (they sum to 1)."""
         ...
+
+
+@functools.cache
+def _takes_frame(kind: type) -> bool:
+    detect = getattr(kind, "detect", None)
+    if detect is None:
+        return False
+    try:
+        parameters = inspect.signature(detect).parameters
+    except (TypeError, ValueError):
+        return False
+    return "frame" in parameters or any(
+        p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()
+    )
+
+
+def detect_frame(
+    detector: Detector,
+    frame: Frame,
+    *,
+    prompts: Sequence[str] | None = None,
+    timings: RunContext | None = None,
+) -> Detections:
+    """``detector.detect`` on ``frame``: the whole frame (depth, intrinsics) to a detector
+    whose ``detect`` takes a ``frame`` keyword, only ``frame.rgb`` to the others."""
+    extra: dict[str, object] = {} if prompts is None else {"prompts": prompts}
+    if _takes_frame(type(detector)):
+        extra["frame"] = frame
+    return detector.detect(frame.rgb, timings=timings, **extra)  # type: ignore[arg-type]

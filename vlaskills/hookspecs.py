@@ -106,7 +106,9 @@ def register_detectors(register: Register) -> Any:
     Return candidates in pixel xyxy with scores in [0, 1]; the core applies
     the configured score threshold and class-aware NMS. A closed-set detector
     sets ``vocabulary`` to its labels; an open-vocabulary one sets it to None
-    and honours ``prompts``.
+    and honours ``prompts``. A detector that needs depth and intrinsics adds an
+    optional keyword ``frame=None`` (a :class:`vlaskills.types.Frame`) to
+    ``detect``; :func:`vlaskills.backends.detect_frame` passes it the frame.
     """
 
 

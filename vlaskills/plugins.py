@@ -45,6 +45,7 @@ DEFAULT_PLUGINS = (
     "vlaskills.perception_plugins.coco_detectors",
     "vlaskills.perception_plugins.fusion",
     "vlaskills.perception_plugins.annotations",
+    "vlaskills.perception_plugins.depth_objects",
     "vlaskills.perception_plugins.yolo_onnx",
     "vlaskills.perception_plugins.grounding_dino_onnx",
     "vlaskills.perception_plugins.u2netp",

@@ -13,14 +13,16 @@ candidate of a frame can be tried:
 
 - box: the footprint is the minimum-area rectangle (OpenCV ``minAreaRect``) of the
   points projected along a candidate "up" axis, the height their range along it;
-  each point's residual is its distance to the nearest face of that cuboid. Axis
+  each point's residual is its distance to the nearest face of that cuboid (the
+  footprint's orientation is searched for the most points on faces). Axis
   candidates: the scene's up (the normal of a horizontal support: boxes stand on
   something) and the points' principal axes (a face normal, when one face shows).
-- cylinder: a circle (Kasa's algebraic fit) through the points projected along a
-  candidate axis: up (standing cups, cans, bottles), the longest horizontal extent
-  (a bottle lying down), the principal axes. Its diameter must match the visible
-  width across the axis within ``size_tolerance`` (a plane is a cylinder of huge
-  radius; that is not accepted).
+- cylinder: a circle (Kasa's algebraic fit, refitted on the outer ring so a visible
+  cap does not shrink it) through the points projected along a candidate axis: up
+  (standing cups, cans, bottles), the longest horizontal extent (a bottle lying
+  down), the principal axes; residuals are distances to the closed cylinder (side
+  and caps). Its diameter must match the visible width across the axis within
+  ``size_tolerance`` (a plane is a cylinder of huge radius; that is not accepted).
 - sphere: :func:`vlaskills.perception.solids.fit_sphere`, with its diameter matching
   the visible extent within ``size_tolerance``.
 
@@ -40,7 +42,7 @@ from .support import check_ranges
 __all__ = ["SHAPES", "ShapeEstimate", "ShapeParams", "classify_shape", "cuboid_residuals"]
 
 SHAPES = ("object", "box", "cylinder", "sphere")
-_MAX_POINTS = 600  # a deterministic subsample: enough for a share, fast to fit
+_MAX_POINTS = 300  # a deterministic subsample: enough for a share, fast to fit
 _NONE = np.zeros(0)
 _SPECIFIC = ("sphere", "cylinder", "box")  # on a tie, the more specific solid is named
 
@@ -54,7 +56,7 @@ class ShapeParams:
     size_tolerance: float = 0.35  # fitted diameter vs visible width: within this fraction
     object_score: float = 0.5  # score of a solid no primitive explains
     min_points: int = 30  # fewer points: "object" without trying
-    tie_cost: float = 0.01  # fits whose costs differ by less are a tie (the specific wins)
+    tie_cost: float = 0.003  # fits whose costs differ by less are a tie (the specific wins)
 
     def __post_init__(self) -> None:
         check_ranges(
@@ -106,13 +108,14 @@ def cuboid_residuals(
     return np.asarray(np.where(worst > 0, outside, -worst))
 
 
-_ANGLES = np.radians(np.arange(0.0, 90.0, 1.5))  # footprint orientations tried
+_COARSE = np.radians(np.arange(0.0, 90.0, 7.5))  # footprint orientations tried first
+_FINE = np.radians(np.arange(-6.0, 7.5, 1.5))  # then these around the best
 
 
 def _box(points: np.ndarray, axis: np.ndarray, tol: np.ndarray) -> tuple[np.ndarray, tuple]:
     """The cuboid standing on ``axis`` whose faces hold the most points.
 
-    The footprint's orientation is searched (1.5 degree steps) for the most points on
+    The footprint's orientation is searched (7.5, then 1.5 degree steps) for the most points on
     a face, not for the least area: the minimum-area rectangle of an L (a front face
     and a side face seen from above) runs diagonally, with both faces inside it.
     The extents are the 1st and 99th percentiles, so a few stray readings do not
@@ -120,22 +123,32 @@ def _box(points: np.ndarray, axis: np.ndarray, tol: np.ndarray) -> tuple[np.ndar
     """
     frame = _basis(axis)
     local = points @ frame
-    c, s = np.cos(_ANGLES)[:, None], np.sin(_ANGLES)[:, None]
-    xa = c * local[:, 0] + s * local[:, 1]  # (A, N)
-    xb = -s * local[:, 0] + c * local[:, 1]
-    lo_a, hi_a = np.quantile(xa, [0.01, 0.99], axis=1)
-    lo_b, hi_b = np.quantile(xb, [0.01, 0.99], axis=1)
     lo_z, hi_z = np.quantile(local[:, 2], [0.01, 0.99])
     height = np.minimum(np.abs(local[:, 2] - lo_z), np.abs(hi_z - local[:, 2]))
-    near = np.minimum(
-        np.minimum(np.abs(xa - lo_a[:, None]), np.abs(hi_a[:, None] - xa)),
-        np.minimum(np.abs(xb - lo_b[:, None]), np.abs(hi_b[:, None] - xb)),
-    )
-    near = np.minimum(near, height)
-    shares = np.mean(near <= tol, axis=1)
-    area = (hi_a - lo_a) * (hi_b - lo_b)
+
+    def search(angles: np.ndarray, robust: bool) -> tuple[np.ndarray, ...]:
+        c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
+        xa = c * local[:, 0] + s * local[:, 1]  # (A, N)
+        xb = -s * local[:, 0] + c * local[:, 1]
+        if robust:
+            lo_a, hi_a = np.quantile(xa, [0.01, 0.99], axis=1)
+            lo_b, hi_b = np.quantile(xb, [0.01, 0.99], axis=1)
+        else:
+            lo_a, hi_a, lo_b, hi_b = xa.min(1), xa.max(1), xb.min(1), xb.max(1)
+        near = np.minimum(
+            np.minimum(np.abs(xa - lo_a[:, None]), np.abs(hi_a[:, None] - xa)),
+            np.minimum(np.abs(xb - lo_b[:, None]), np.abs(hi_b[:, None] - xb)),
+        )
+        shares = np.mean(np.minimum(near, height) <= tol, axis=1)
+        return shares, (hi_a - lo_a) * (hi_b - lo_b), lo_a, hi_a, lo_b, hi_b
+
+    # coarse (7.5 degrees) then fine (1.5 degrees) around the best coarse angle
+    shares, area, *_ = search(_COARSE, robust=False)
+    start = _COARSE[int(np.lexsort((area, -shares))[0])]
+    fine = start + _FINE
+    shares, area, lo_a, hi_a, lo_b, hi_b = search(fine, robust=True)
     best = int(np.lexsort((area, -shares))[0])  # most points on faces, then the smallest
-    t = _ANGLES[best]
+    t = fine[best]
     ua = np.cos(t) * frame[:, 0] + np.sin(t) * frame[:, 1]
     ub = -np.sin(t) * frame[:, 0] + np.cos(t) * frame[:, 1]
     axes = np.column_stack([ua, ub, axis])
@@ -157,10 +170,21 @@ def _circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def _cylinder(points: np.ndarray, axis: np.ndarray, size_tol: float) -> tuple[np.ndarray, tuple]:
+    """The closed cylinder along ``axis`` through the points: residuals to its surface.
+
+    The circle is refitted twice on the points of the outer ring (radius >= 0.8 r), so a
+    visible cap, whose points fill the disc, does not pull the radius in.
+    """
     frame = _basis(axis)
     local = points @ frame
-    centre2, radius = _circle(local[:, :2])
-    radial = np.linalg.norm(local[:, :2] - centre2, axis=1)
+    xy = local[:, :2]
+    centre2, radius = _circle(xy)
+    for _ in range(2):
+        ring = np.linalg.norm(xy - centre2, axis=1) >= 0.8 * radius
+        if ring.sum() < 10:
+            break
+        centre2, radius = _circle(xy[ring])
+    radial = np.linalg.norm(xy - centre2, axis=1)
     # the silhouette across the axis, seen from the camera, is the diameter
     view = points.mean(axis=0)
     across = np.cross(axis, view / np.linalg.norm(view))
@@ -173,9 +197,14 @@ def _cylinder(points: np.ndarray, axis: np.ndarray, size_tol: float) -> tuple[np
     width = float(np.percentile(proj, 99) - np.percentile(proj, 1))
     if not abs(2 * radius - width) <= size_tol * max(width, 1e-6):
         return _NONE, ()
-    low, high = float(local[:, 2].min()), float(local[:, 2].max())
+    low, high = np.quantile(local[:, 2], [0.01, 0.99])
+    side = radial - radius
+    caps = np.maximum(low - local[:, 2], local[:, 2] - high)
+    worst = np.maximum(side, caps)
+    outside = np.hypot(np.maximum(side, 0), np.maximum(caps, 0))
+    residual = np.where(worst > 0, outside, -worst)
     centre = frame[:, 0] * centre2[0] + frame[:, 1] * centre2[1] + axis * (low + high) / 2
-    return np.abs(radial - radius), (centre, np.array([2 * radius, 2 * radius, high - low]), frame)
+    return residual, (centre, np.array([2 * radius, 2 * radius, high - low]), frame)
 
 
 def _sphere(points: np.ndarray, size_tol: float) -> tuple[np.ndarray, tuple]:
@@ -215,7 +244,8 @@ def classify_shape(
     centred = pts - pts.mean(axis=0)
     _, vectors = np.linalg.eigh(centred.T @ centred)
     principal = [vectors[:, i] for i in (2, 1, 0)]  # largest spread first
-    axes = ([np.asarray(up, np.float64)] if up is not None else []) + principal
+    # with a known up, a box stands on it or shows one face (normal: least spread)
+    axes = [np.asarray(up, np.float64), principal[2]] if up is not None else principal
     fits: dict[str, tuple[float, float, tuple]] = {}  # name: (cost, share, geometry)
 
     def consider(name: str, residual: np.ndarray, geometry: tuple) -> None:
@@ -228,10 +258,10 @@ def classify_shape(
 
     for axis in axes:
         consider("box", *_box(pts, axis, tol))
-    cylinder_axes = list(axes)
-    if up is not None and "box" in fits:  # a lying cylinder: its axis is the long footprint side
+    cylinder_axes = principal
+    if up is not None and "box" in fits:  # standing on up, or lying along the footprint
         _, size, box_axes = fits["box"][2]
-        cylinder_axes.append(box_axes[:, int(np.argmax(size[:2]))])
+        cylinder_axes = [axes[0], box_axes[:, int(np.argmax(size[:2]))], principal[0]]
     for axis in cylinder_axes:
         consider("cylinder", *_cylinder(pts, axis, params.size_tolerance))
     consider("sphere", *_sphere(pts, params.size_tolerance))
