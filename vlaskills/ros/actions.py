@@ -64,10 +64,12 @@ def goal_arguments(skill: str, goal: Any) -> dict[str, Any]:
 class SkillHost(Protocol):
     """What the action servers read from the node at each goal (it changes on reconfigure)."""
 
-    runner: SkillServer | None
     inputs: CameraInputs | None
     outputs: Outputs | None
     settings: NodeSettings | None
+
+    @property
+    def runner(self) -> SkillServer | None: ...
 
     @property
     def active(self) -> bool: ...
