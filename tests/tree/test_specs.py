@@ -31,6 +31,11 @@ def test_shipped_specs_load(spec):
         ("root: {sequence: {children: [{grab: {}}]}}", "unknown node type 'grab'"),
         ("root: {find_object: {query: 3}}", "root.find_object.query: expected a str"),
         ("root: {find_object: {qeury: cup}}", "root.find_object.qeury: unknown key"),
+        ("root: {verify_object: {box: [1, a]}}", "root.verify_object.box: expected a list"),
+        (
+            "root: {propose_grasp: {max_opening: wide}}",
+            "propose_grasp.max_opening: expected a float",
+        ),
         ("root: {find_object: {overrides: [detection.bogus=1]}}", "detection.bogus"),
         ("name: x", "missing key 'root'"),
         ("roots: {}", "unknown key 'roots'"),
@@ -75,6 +80,17 @@ def test_grasp_tree_verifies_a_plain_query_with_the_default_verifiers(model_stor
     assert plan.localization.target.label == outcome.outputs["target"].label
     grasp = plan.grasp
     assert 0.15 < grasp.pose.position[2] < 0.3 and grasp.width <= 0.085
+
+
+@pytest.mark.model
+def test_a_lone_grasp_leaf_finds_the_query_itself(model_store, tmp_path):
+    """No find before it: the propose_grasp leaf runs the whole skill on the query."""
+    path = tmp_path / "grasp_only.yaml"
+    path.write_text("root: {propose_grasp: {name: grasp}}")
+    outcome = run_tree(load_spec(path), Perception(models=model_store), coffee_on_a_table(), "mug")
+    assert outcome.status == "SUCCESS", outcome.failure
+    plan = outcome.outputs["grasp"]
+    assert plan.localization.target.label == "cup" and plan.grasp.width <= 0.085
 
 
 def astronaut_against_a_wall() -> Frame:

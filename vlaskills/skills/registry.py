@@ -1,10 +1,18 @@
 """The skills as one table: typed arguments, one run function, one JSON shape.
 
-Every face of vlaskills reads this table — the CLI, the py_trees behaviours'
-query-level leaves, the ROS 2 actions and the MCP tools — so a skill is
-implemented once. ``args`` is a frozen dataclass whose fields (with a
-``help`` in their metadata) are the skill's parameters; :func:`args_schema`
-derives the JSON schema from it.
+Every face of vlaskills reads this table — the CLI, the py_trees leaves, the
+ROS 2 actions and the MCP tools — so a skill is implemented once. ``args`` is a
+frozen dataclass whose fields (with a ``help`` in their metadata) are the
+skill's parameters; :func:`args_schema` derives the JSON schema from it, and a
+tree spec's leaf keys are the same fields. A run given an :class:`ObjectContext`
+(a tree's later leaves) verifies, localizes or grasps that object instead of
+finding its query again.
+
+    find_object ─┬─ plain noun: detect → locate the target (pose or pose_failure)
+                 └─ more than a noun: grounding (as ground_query)
+    localize_pose = find_object (or the given object) → localize_pose
+    propose_grasp = localize_pose → grasp (camera frame, and base frame when set)
+    verify_object = box | given object | find_object(noun) → verify_object
 """
 
 from __future__ import annotations
@@ -21,7 +29,7 @@ from ..hints import Hint
 from ..runtime import Perception
 from ..timing import RunContext
 from ..types import Frame
-from ._pipeline import BOX_LABEL, given_object, object_in_box
+from ._pipeline import BOX_LABEL, ObjectContext, given_object, object_in_box
 from .find_object import find_object
 from .ground_query import ground_query
 from .localize_pose import Localization, base_transform, localize_pose
@@ -34,6 +42,7 @@ __all__ = [
     "SKILLS",
     "GraspArgs",
     "GraspPlan",
+    "ObjectContext",
     "QueryArgs",
     "SkillSpec",
     "VerifiedObject",

@@ -55,8 +55,7 @@ from ..config import override_config
 from ..failures import BackendError, SkillFailure
 from ..runtime import Perception
 from ..serving import execute
-from ..skills._pipeline import ObjectContext
-from ..skills.registry import GraspPlan, Outcome, VerifiedObject
+from ..skills.registry import GraspPlan, ObjectContext, Outcome, VerifiedObject
 from ..skills.results import FindResult, FoundObject
 from ..skills.verify_object import object_description
 from ..timing import RunContext
