@@ -129,7 +129,11 @@ class Hint:
         if substitute and clarify:
             raise ValueError("a hint is a substitute or a clarification, not both")
         kind = (
-            HintKind.SUBSTITUTE if substitute else HintKind.CLARIFY if clarify else HintKind.RECOVERY
+            HintKind.SUBSTITUTE
+            if substitute
+            else HintKind.CLARIFY
+            if clarify
+            else HintKind.RECOVERY
         )
         return cls(HintAction.CHANGE_QUERY, text, {"query": query}, kind)
 
@@ -138,9 +142,7 @@ class Hint:
         return cls(HintAction.RETRY_WITH, text, {"set": dict(settings)})
 
     @classmethod
-    def verify_candidate(
-        cls, description: str, box: Any, text: str, label: str = ""
-    ) -> Hint:
+    def verify_candidate(cls, description: str, box: Any, text: str, label: str = "") -> Hint:
         """Confirm that the candidate at ``box`` (pixels xyxy) is ``description``."""
         args: dict[str, Any] = {
             "description": description,
@@ -249,7 +251,9 @@ def _check_args(action: HintAction, args: Mapping[str, Any]) -> None:
     if action is HintAction.VERIFY_CANDIDATE and len(args["box"]) != 4:
         raise ValueError(f"verify_candidate hint: box: expected 4 numbers, got {len(args['box'])}")
     if action is HintAction.MOVE_CAMERA and args["how"] not in MOVES:
-        raise ValueError(f"move_camera hint: how: expected one of {sorted(MOVES)}, got {args['how']!r}")
+        raise ValueError(
+            f"move_camera hint: how: expected one of {sorted(MOVES)}, got {args['how']!r}"
+        )
 
 
 def _override_value(value: Any) -> str:

@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .failures import InputError
+from .hints import Hint
 
 __all__ = [
     "ANNOTATION_SUFFIXES",
@@ -78,7 +79,12 @@ def check_intrinsics_values(values: Sequence[object], what: str = "intrinsics") 
         if not low <= number <= high:
             raise InputError(
                 f"{what}: {name} = {number:g} px is outside [{low:g}, {high:g}] px",
-                hints=["pass the camera's calibrated focal lengths in pixels"],
+                hints=[
+                    Hint.fix_input(
+                        "pass the camera's calibrated focal lengths in pixels",
+                        "intrinsics",
+                    ),
+                ],
             )
     for name, number in zip(("cx", "cy"), out[2:], strict=True):
         if abs(number) > CENTRE_LIMIT_PX:
@@ -102,7 +108,7 @@ def check_box_values(values: Sequence[object], what: str = "box") -> list[float]
             raise InputError(
                 f"{what}: expected 4 finite pixel coordinates within ±{CENTRE_LIMIT_PX:g}, "
                 f"got {_short(str(value))}",
-                hints=["pass the box in pixels of this image, x1,y1,x2,y2"],
+                hints=[Hint.fix_input("pass the box in pixels of this image, x1,y1,x2,y2", "box")],
             )
         out.append(number)
     return out
@@ -117,7 +123,7 @@ def check_output_file(
     if path.suffix.lower() not in suffixes:
         raise InputError(
             f"{what}: {_short(str(path))} has no known image extension",
-            hints=[f"end the name with one of {', '.join(suffixes)}"],
+            hints=[Hint.fix_input(f"end the name with one of {', '.join(suffixes)}")],
         )
     try:
         info = os.stat(path)
@@ -159,13 +165,17 @@ def read_regular_file(path: str | Path, what: str, max_bytes: int) -> bytes:
         if not stat.S_ISREG(info.st_mode):
             raise InputError(
                 f"{what} path {_short(str(path))} is {_kind(info.st_mode)}, not a regular file",
-                hints=["pass a file saved on disk"],
+                hints=[Hint.fix_input("pass a file saved on disk")],
             )
         if info.st_size > max_bytes:
             raise InputError(
                 f"{what} file {_short(str(path))} has {info.st_size} bytes; "
                 f"at most {max_bytes} are read",
-                hints=[f"pass a {what} file under {max_bytes // (1024 * 1024)} MiB"],
+                hints=[
+                    Hint.fix_input(
+                        f"pass a {what} file under {max_bytes // (1024 * 1024)} MiB",
+                    ),
+                ],
             )
         os.set_blocking(fd, True)
         with os.fdopen(fd, "rb", closefd=True) as handle:
@@ -201,7 +211,7 @@ def check_yaml_text(data: bytes | str, what: str) -> None:
         except UnicodeDecodeError as exc:
             raise InputError(
                 f"{what} is not UTF-8 text (byte {exc.start} is not); a binary file?",
-                hints=["pass a YAML text file"],
+                hints=[Hint.fix_input("pass a YAML text file")],
             ) from None
     else:
         text = data
@@ -215,7 +225,11 @@ def check_yaml_text(data: bytes | str, what: str) -> None:
                 if depth > MAX_YAML_DEPTH:
                     raise InputError(
                         f"{what} nests deeper than {MAX_YAML_DEPTH} levels",
-                        hints=["a config or tree spec nests a few levels; check the file"],
+                        hints=[
+                            Hint.fix_input(
+                                "a config or tree spec nests a few levels; check the file",
+                            ),
+                        ],
                     )
             elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
                 depth -= 1

@@ -99,7 +99,10 @@ def test_service_answers_in_the_design_shape_and_refuses_misuse(perception, samp
     reply = Reply.from_json(payload)
     assert reply.ok is False and reply.failure is not None
     assert reply.failure.code is FailureCode.NOT_FOUND
-    assert "person" in reply.failure.suggested_queries()
+    # the person in view is another object: a substitute, never a recovery query
+    assert reply.failure.suggested_queries() == []
+    assert "person" in reply.failure.suggested_queries(substitutes=True)
+    assert all(h.args["query"] != "laptop" for h in reply.failure.substitutes())
     assert {"label", "score", "bbox"} <= set(reply.failure.seen()[0])
     assert reply.frame["id"] == f"file:{samples / 'astronaut.png'}" and reply.frame["stamp"] > 0
     with pytest.raises(ToolCallError, match="is absent or not a readable file"):

@@ -19,6 +19,8 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..hints import Hint
+
 __all__ = ["add_parser", "evaluate", "run_command"]
 
 log = logging.getLogger("vlaskills.eval")
@@ -135,7 +137,7 @@ def _check_output_folder(option: str, folder: str | None) -> None:
     if path.exists() and not path.is_dir():
         raise InputError(
             f"{option}: {folder[:200]} exists and is not a folder",
-            hints=[f"pass a new or existing folder to {option}"],
+            hints=[Hint.fix_input(f"pass a new or existing folder to {option}")],
         )
     parent = path if path.is_dir() else next((p for p in path.parents if p.exists()), Path("."))
     if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from ..failures import InputError
+from ..hints import Hint
 from ..sources.files import read_depth, read_image
 from ..types import CameraIntrinsics, Frame
 from .cases import Category, EvalFrame, ObjectTruth, PoseTruth, QueryCase
@@ -163,7 +164,9 @@ def load_dataset(path: str | Path) -> Dataset:
     elif path.is_dir():
         manifest_path, root = path / "dataset.json", path
     else:
-        raise InputError(f"dataset {path} does not exist", hints=["pass a folder (docs/eval.md)"])
+        raise InputError(
+            f"dataset {path} does not exist", hints=[Hint.fix_input("pass a folder (docs/eval.md)")]
+        )
     if not manifest_path.exists():
         if (root / "annotations.json").exists():
             return _checked(Dataset(root.name, root, (root,)))
@@ -171,7 +174,7 @@ def load_dataset(path: str | Path) -> Dataset:
         if not found:
             raise InputError(
                 f"{root} holds no dataset.json and no frame folder with annotations.json",
-                hints=["see docs/eval.md for the dataset format"],
+                hints=[Hint.fix_input("see docs/eval.md for the dataset format")],
             )
         return _checked(Dataset(root.name, root, found))
     manifest = _read_json(manifest_path)
@@ -187,7 +190,7 @@ def load_dataset(path: str | Path) -> Dataset:
             raise InputError(
                 f"{manifest_path}: 'frames' must be a list of frame folder names, "
                 f"got {type(frames).__name__}",
-                hints=["see docs/eval.md for the dataset format"],
+                hints=[Hint.fix_input("see docs/eval.md for the dataset format")],
             )
         dirs = tuple(root / f for f in frames)
     return _checked(

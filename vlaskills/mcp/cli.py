@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ..failures import InputError
+from ..hints import Hint
 
 __all__ = ["TOKEN_ENV", "add_parser", "run_serve"]
 
@@ -114,7 +115,10 @@ def run_serve(args: argparse.Namespace) -> int:
     if args.http and not is_loopback(args.host) and not token:
         raise InputError(
             f"--host {args.host} listens beyond loopback: a bearer token is required",
-            hints=[f"pass --token or set {TOKEN_ENV}", "or bind to 127.0.0.1"],
+            hints=[
+                Hint.fix_input(f"pass --token or set {TOKEN_ENV}", "token"),
+                Hint.fix_input("or bind to 127.0.0.1", "host"),
+            ],
         )
     from .server import build_server, serve_stdio
     from .service import SkillService

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from ..failures import InputError
+from ..hints import Hint
 from ..io import check_intrinsics_values
 from ..sources import BagCamera, DirectoryCamera, FrameSource, is_bag, load_frame
 from ..types import Frame
@@ -91,7 +92,7 @@ def camera_for(
             raise InputError(
                 "no frame: pass image (a file path)"
                 + (f" or camera (one of {', '.join(cameras)})" if cameras else ""),
-                hints=("pass image=/path/to/photo.png",),
+                hints=(Hint.fix_input("pass image=/path/to/photo.png", "image"),),
             )
         camera = next(iter(cameras))
     if camera not in cameras:
@@ -147,7 +148,7 @@ def _depth_scale(value: Any) -> float:
     if isinstance(value, bool) or not (0.0 < scale <= MAX_DEPTH_SCALE):
         raise InputError(
             f"depth_scale: expected a number > 0 and <= {MAX_DEPTH_SCALE:g}, got {short(value)}",
-            hints=("0.001 for a 16-bit PNG in millimetres",),
+            hints=(Hint.fix_input("0.001 for a 16-bit PNG in millimetres", "depth"),),
         )
     return scale
 
@@ -156,7 +157,7 @@ def _unreadable(what: str, sent: str) -> InputError:
     """The one answer for a file that is absent, unreadable, special or unresolvable."""
     return InputError(
         f"{what} file {short(sent)!r} is absent or not a readable file",
-        hints=("pass a path to an existing image file",),
+        hints=(Hint.fix_input("pass a path to an existing image file", "image"),),
     )
 
 
@@ -172,8 +173,11 @@ def checked_path(text: str, root: Path | None, what: str, *, allow_any_path: boo
         raise InputError(
             f"this server reads no {what} files: it was started without --image-root",
             hints=(
-                "use a camera (see capabilities)",
-                "restart the server with --image-root DIR to read files under DIR",
+                Hint.fix_input("use a camera (see capabilities)", "camera"),
+                Hint.fix_setup(
+                    "vlaskills serve --image-root DIR",
+                    "restart the server with --image-root DIR to read files under DIR",
+                ),
             ),
         )
     if "\x00" in text:
@@ -200,7 +204,7 @@ def checked_path(text: str, root: Path | None, what: str, *, allow_any_path: boo
 def _outside(what: str, text: str, root: Path) -> InputError:
     return InputError(
         f"{what} path {short(text)!r} is outside the server's image root",
-        hints=("pass a path relative to the image root",),
+        hints=(Hint.fix_input("pass a path relative to the image root", "image"),),
     )
 
 

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..failures import InputError
+from ..hints import Hint
 from ..hookspecs import hookimpl
 from ..models import ModelStore
 from ..timing import RunContext
@@ -53,7 +54,12 @@ class AnnotationsDetector:
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise InputError(
                 f"detector.annotations.path: cannot read labelled boxes from {path}: {exc}",
-                hints=['expected {"boxes": [{"label": ..., "bbox": [x1, y1, x2, y2]}]}'],
+                hints=[
+                    Hint.fix_input(
+                        'expected {"boxes": [{"label": ..., "bbox": [x1, y1, x2, y2]}]}',
+                        "detector.annotations.path",
+                    ),
+                ],
             ) from exc
         self._boxes = Detections(xyxy, scores, labels)
         self.vocabulary = tuple(sorted(set(labels) | set(self.params.labels)))

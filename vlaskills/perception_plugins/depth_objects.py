@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..failures import FailureCode, InputError
+from ..hints import Hint
 from ..hookspecs import hookimpl
 from ..models import ModelStore
 from ..perception.clusters import Cluster, ClusterParams, find_clusters
@@ -193,7 +194,12 @@ class DepthObjectDetector:
         if frame is None or frame.depth is None or frame.intrinsics is None:
             raise InputError(
                 "the depth_objects detector needs a depth image and camera intrinsics",
-                hints=["pass a frame with depth and intrinsics, or choose an RGB detector"],
+                hints=[
+                    Hint.fix_input(
+                        "pass a frame with depth and intrinsics, or choose an RGB detector",
+                        "depth",
+                    ),
+                ],
                 code=FailureCode.NO_DEPTH,
             )
         return self.run(frame, timings=timings).detections

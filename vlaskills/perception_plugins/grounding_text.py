@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from ..failures import ModelMissingError
+from ..hints import Hint
 
 __all__ = [
     "SPECIAL_TOKENS",
@@ -75,9 +76,14 @@ def load_bert_tokenizer(path: Path) -> Any:
     if not path.is_file():
         raise ModelMissingError(
             f"BERT tokenizer file {path} does not exist",
-            hints=["run: vlaskills models pull all_minilm_l6_v2 (its vocab.txt is BERT's), "
-                   "or set detector.grounding_dino_onnx.tokenizer to a tokenizer.json"],
-        )  # fmt: skip
+            hints=[
+                Hint.fix_setup(
+                    "vlaskills models pull all_minilm_l6_v2",
+                    "pull all_minilm_l6_v2 (its vocab.txt is BERT's), "
+                    "or set detector.grounding_dino_onnx.tokenizer to a tokenizer.json",
+                )
+            ],
+        )
     from tokenizers import BertWordPieceTokenizer, Tokenizer
 
     if path.suffix == ".json":

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..failures import BackendError, ModelMissingError
+from ..hints import Hint
 from ..hookspecs import hookimpl
 from ..model_sources import ModelSpec, PackageSource, convert_tflite, tar_member
 from ..models import ModelStore
@@ -200,14 +201,22 @@ def _load_caffe(prototxt: Path, caffemodel: Path) -> Any:
             raise ModelMissingError(
                 f"detector.mobilenet_ssd.{what}: file {path} does not exist",
                 hints=[
-                    "set both detector.mobilenet_ssd.prototxt and .caffemodel "
-                    "to the MobileNetSSD_deploy files"
+                    Hint.fix_setup(
+                        "",
+                        "set both detector.mobilenet_ssd.prototxt and .caffemodel "
+                        "to the MobileNetSSD_deploy files",
+                    )
                 ],
             )
     if not hasattr(cv2.dnn, "readNetFromCaffe"):
         raise BackendError(
             f"the installed OpenCV {cv2.__version__} has no Caffe importer (removed in 5.x)",
-            hints=["install opencv-python-headless<5 to run Caffe MobileNet-SSD models"],
+            hints=[
+                Hint.fix_setup(
+                    "pip install 'opencv-python-headless<5'",
+                    "install OpenCV to run Caffe MobileNet-SSD models",
+                ),
+            ],
         )
     try:
         return cv2.dnn.readNetFromCaffe(str(prototxt), str(caffemodel))

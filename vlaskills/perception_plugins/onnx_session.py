@@ -257,8 +257,13 @@ def load_onnx_model(path: str | Path, runtime: RuntimeParams, *, key: str) -> On
     if file is None or not file.is_file():
         raise ModelMissingError(
             f"{key}: " + (f"file {file} does not exist" if file else "no ONNX file is set"),
-            hints=[f"export the model to ONNX and set {key}=/path/to/model.onnx "
-                   "(see docs/gpu.md); check it with `vlaskills models check`"],
-        )  # fmt: skip
+            hints=[
+                Hint.fix_setup(
+                    "vlaskills models check",
+                    f"export the model to ONNX and set {key}=/path/to/model.onnx "
+                    "(see docs/gpu.md); check it with `vlaskills models check`",
+                )
+            ],
+        )
     session = create_session(file, runtime.providers, runtime.threads, runtime=runtime)
     return OnnxModel(session, file)

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from ..failures import BackendError, ModelMissingError
+from ..hints import Hint
 from ..hookspecs import hookimpl
 from ..model_sources import ModelSpec, PackageSource, zip_extractor
 from ..models import ModelStore
@@ -161,7 +162,12 @@ def detect_format(shape: Sequence[int], num_classes: int | None, nm: int = 0) ->
         raise BackendError(
             f"YOLO output {tuple(shape)} fits no layout for {num_classes} classes "
             f"(v8 [1,{4 + num_classes + nm},N], v5 [1,N,{5 + num_classes + nm}], end2end [1,K,6])",
-            hints=["set detector.yolo_onnx.names to the model's classes, or .format"],
+            hints=[
+                Hint.fix_input(
+                    "set detector.yolo_onnx.names to the model's classes, or .format",
+                    "detector.yolo_onnx.names",
+                ),
+            ],
         )
     if a < b:
         return "v8"

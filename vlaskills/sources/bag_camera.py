@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..failures import FailureCode, InputError
+from ..hints import Hint
 from ..types import Frame
 from .bags import CAMERA_INFO, DEFAULT_MAX_SKEW, BagReader
 
@@ -70,7 +71,7 @@ class BagCamera:
             raise InputError(
                 f"bag {self.reader.path} has depth but no {CAMERA_INFO} that fits"
                 + (f" ({why})" if why else ""),
-                hints=("pass --intrinsics fx,fy,cx,cy",),
+                hints=(Hint.fix_input("pass --intrinsics fx,fy,cx,cy", "intrinsics"),),
                 code=FailureCode.NO_CAMERA_INFO,
             )
         return frame

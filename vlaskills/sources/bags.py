@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from ..failures import FailureCode, InputError
+from ..hints import Hint
 from ..types import CameraIntrinsics, Frame
 from .conversions import (
     camera_info_to_intrinsics,
@@ -102,7 +103,7 @@ def find_topics(connections: Mapping[str, str]) -> tuple[str, str, str]:
     if not colours:
         raise InputError(
             f"no colour {IMAGE} topic in the bag; topics: {sorted(connections)}",
-            hints=("pass --color-topic",),
+            hints=(Hint.fix_input("pass --color-topic", "color_topic"),),
         )
     colour = colours[0]
     infos = sorted(t for t, kind in connections.items() if kind == CAMERA_INFO)
@@ -152,7 +153,8 @@ class BagReader:
             from rosbags.highlevel import AnyReader, AnyReaderError
         except ImportError as exc:
             raise InputError(
-                "reading a bag needs the rosbags package", hints=("pip install rosbags",)
+                "reading a bag needs the rosbags package",
+                hints=(Hint.fix_setup("pip install rosbags", "install the rosbags package"),),
             ) from exc
         if not name or ":" in name:
             raise InputError(f"bag camera name {name!r}: expected a name without ':'")
@@ -171,7 +173,12 @@ class BagReader:
         except (AnyReaderError, OSError, ValueError) as exc:
             raise InputError(
                 f"cannot read bag {self.path}: {exc}",
-                hints=("pass a rosbag2 directory (with metadata.yaml) or an .mcap/.db3 file",),
+                hints=(
+                    Hint.fix_input(
+                        "pass a rosbag2 directory (with metadata.yaml) or an .mcap/.db3 file",
+                        "bag",
+                    ),
+                ),
             ) from exc
         try:
             kinds = {c.topic: c.msgtype for c in self._reader.connections}

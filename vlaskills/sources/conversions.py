@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from ..failures import FailureCode, InputError
+from ..hints import Hint
 from ..types import CameraIntrinsics
 
 __all__ = [
@@ -90,7 +91,12 @@ def image_to_array(msg: Any) -> np.ndarray:
     if encoding not in _LAYOUT:
         raise InputError(
             f"unsupported image encoding '{encoding}'; expected one of {', '.join(_LAYOUT)}",
-            hints=("publish rgb8, bgr8 or mono8 colour and 16UC1 or 32FC1 depth",),
+            hints=(
+                Hint.fix_input(
+                    "publish rgb8, bgr8 or mono8 colour and 16UC1 or 32FC1 depth",
+                    "encoding",
+                ),
+            ),
         )
     dtype, channels = _LAYOUT[encoding]
     height, width, step = int(msg.height), int(msg.width), int(msg.step)
@@ -122,7 +128,7 @@ def rgb_from_image(msg: Any) -> np.ndarray:
     if encoding in DEPTH_ENCODINGS:
         raise InputError(
             f"a colour image was expected, got encoding '{encoding}'",
-            hints=("check the colour and depth topic parameters",),
+            hints=(Hint.fix_input("check the colour and depth topic parameters"),),
         )
     array = image_to_array(msg)
     if encoding == "rgb8":
@@ -171,7 +177,12 @@ def camera_info_to_intrinsics(msg: Any) -> CameraIntrinsics:
     except ValueError as exc:
         raise InputError(
             f"unusable CameraInfo: {exc}",
-            hints=("calibrate the camera: K must hold fx, fy > 0 and the image size",),
+            hints=(
+                Hint.fix_input(
+                    "calibrate the camera: K must hold fx, fy > 0 and the image size",
+                    "camera_info",
+                ),
+            ),
             code=FailureCode.NO_CAMERA_INFO,
         ) from exc
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..failures import FailureCode, InputError
+from ..hints import Hint
 from ..io import MAX_FRAME_FILE_BYTES, MAX_IMAGE_PIXELS, check_intrinsics_values, read_regular_file
 from ..types import CameraIntrinsics, Frame
 
@@ -41,7 +42,7 @@ def read_image(path: str | Path) -> np.ndarray:
     if image is None:
         raise InputError(
             f"{_short(str(path))} is not an image OpenCV can decode",
-            hints=["pass a PNG or JPEG file"],
+            hints=[Hint.fix_input("pass a PNG or JPEG file", "image")],
         )
     if image.size == 0:
         raise InputError(f"{_short(str(path))} has zero size")
@@ -78,7 +79,12 @@ def read_depth(path: str | Path, depth_scale: float = 0.001) -> np.ndarray:
         if not data.startswith(b"\x93NUMPY"):  # a zip/.npz, a pickle or text named .npy
             raise InputError(
                 f"{_short(str(path))} is not a .npy array file (no NumPy header)",
-                hints=["save the depth with numpy.save (one array, not savez)"],
+                hints=[
+                    Hint.fix_input(
+                        "save the depth with numpy.save (one array, not savez)",
+                        "depth",
+                    ),
+                ],
             )
         try:  # from the bytes already read: the path is opened once, and checked
             depth = np.load(io.BytesIO(data), allow_pickle=False)
@@ -98,7 +104,12 @@ def read_depth(path: str | Path, depth_scale: float = 0.001) -> np.ndarray:
         if depth is None:
             raise InputError(
                 f"{_short(str(path))} is not a depth image OpenCV can decode",
-                hints=["pass a 16-bit PNG in millimetres or a .npy in metres"],
+                hints=[
+                    Hint.fix_input(
+                        "pass a 16-bit PNG in millimetres or a .npy in metres",
+                        "depth",
+                    ),
+                ],
             )
     if depth.ndim == 3 and depth.shape[2] == 1:
         depth = depth[:, :, 0]
@@ -159,7 +170,12 @@ def load_frame(
             raise InputError(
                 f"depth is {depth_m.shape[1]}x{depth_m.shape[0]} but the image is "
                 f"{width}x{height}; they must be registered to the same pixels",
-                hints=["register the depth to the colour camera, or pass the matching pair"],
+                hints=[
+                    Hint.fix_input(
+                        "register the depth to the colour camera, or pass the matching pair",
+                        "depth",
+                    ),
+                ],
             )
     k = None
     if isinstance(intrinsics, CameraIntrinsics):
@@ -169,7 +185,7 @@ def load_frame(
     if depth_m is not None and k is None:
         raise InputError(
             "depth was given without camera intrinsics; 3D needs fx,fy,cx,cy",
-            hints=["pass --intrinsics fx,fy,cx,cy"],
+            hints=[Hint.fix_input("pass --intrinsics fx,fy,cx,cy", "intrinsics")],
             code=FailureCode.NO_CAMERA_INFO,
         )
     return Frame(
@@ -207,7 +223,7 @@ def _check_pixels(data: bytes, path: str | Path, what: str) -> None:
         raise InputError(
             f"{what} file {_short(str(path))} claims {claimed}; at most "
             f"{MAX_IMAGE_PIXELS // 1_000_000} MP are decoded",
-            hints=["pass a camera frame (resize large images first)"],
+            hints=[Hint.fix_input("pass a camera frame (resize large images first)", "image")],
         )
 
 
