@@ -349,7 +349,9 @@ def test_failures(frame: Frame, mask: np.ndarray, code: FailureCode, message: st
         fraction = result.evidence["valid_depth_fraction"]
         assert fraction == pytest.approx(result.evidence["valid_points"] / mask.sum(), abs=1e-4)
         if fraction < CONFIG.min_valid_fraction:
-            assert f"only {fraction:.0%} of the object's pixels have depth" in result.hints[0]
+            closer = result.hints[0]
+            assert closer.action == "move_camera" and closer.args == {"how": "closer"}
+            assert f"only {fraction:.0%} of the object's pixels have depth" in closer.text
 
 
 def test_mask_of_the_wrong_shape_is_a_bug() -> None:

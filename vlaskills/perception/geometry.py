@@ -22,6 +22,7 @@ import numpy as np
 
 from ..config import PoseConfig
 from ..failures import FailureCode, SkillFailure
+from ..hints import Hint
 from ..types import CameraIntrinsics, Frame, Pose6D
 
 __all__ = [
@@ -224,8 +225,10 @@ def _too_little_depth(
         f"{seen} ({need})",
         evidence,
         (
-            f"move closer or change viewpoint: {seen}",
-            f"check the object is {config.min_depth}-{config.max_depth} m from the camera",
+            Hint.move_camera("closer", f"move closer or change viewpoint: {seen}"),
+            Hint.advice(
+                f"check the object is {config.min_depth}-{config.max_depth} m from the camera"
+            ),
         ),
     )
 
@@ -247,14 +250,14 @@ def estimate_pose(frame: Frame, mask: np.ndarray, config: PoseConfig) -> Pose6D 
             FailureCode.NO_DEPTH,
             "the frame has no depth image, so no 3D pose can be computed",
             {"frame_id": frame.frame_id},
-            ("enable the depth stream (aligned to the colour image)",),
+            (Hint.fix_input("enable the depth stream (aligned to the colour image)", "depth"),),
         )
     if frame.intrinsics is None:
         return SkillFailure(
             FailureCode.NO_CAMERA_INFO,
             "the frame has no camera intrinsics, so depth cannot be turned into 3D points",
             {"frame_id": frame.frame_id},
-            ("publish camera_info for the colour camera",),
+            (Hint.fix_input("publish camera_info for the colour camera", "intrinsics"),),
         )
     depth = frame.depth
     mask = np.asarray(mask)
@@ -267,7 +270,7 @@ def estimate_pose(frame: Frame, mask: np.ndarray, config: PoseConfig) -> Pose6D 
             FailureCode.INVALID_INPUT,
             "the object mask is empty",
             {"mask_pixels": 0},
-            ("detect or segment the object again",),
+            (Hint.fix_input("detect or segment the object again", "mask"),),
         )
     z = depth.reshape(-1)[flat_index]
     valid = valid_depth_mask(z, config.min_depth, config.max_depth)
@@ -292,7 +295,7 @@ def estimate_pose(frame: Frame, mask: np.ndarray, config: PoseConfig) -> Pose6D 
                 f"the object is about {distance:.2f} m away, beyond the {config.max_depth:.1f} m "
                 f"working range",
                 {**evidence, "depth_median_m": round(distance, 3)},
-                ("move closer to the object",),
+                (Hint.move_camera("closer", "move closer to the object"),),
             )
         return _too_little_depth(fraction, valid_points, mask_pixels, config, evidence)
     flat_index, z = flat_index[valid], z[valid]
@@ -311,7 +314,11 @@ def estimate_pose(frame: Frame, mask: np.ndarray, config: PoseConfig) -> Pose6D 
             f"only {kept} of {valid_points} depth points are consistent with the median "
             f"depth {median:.3f} m (need {config.min_points})",
             {**evidence, "kept_points": kept, "depth_median_m": median},
-            ("change viewpoint: the depth under the mask is scattered",),
+            (
+                Hint.move_camera(
+                    "better_view", "change viewpoint: the depth under the mask is scattered"
+                ),
+            ),
         )
     if kept < valid_points:
         u, v, z = u[keep], v[keep], z[keep]

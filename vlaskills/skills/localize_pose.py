@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from ..config import FramesConfig
 from ..failures import FailureCode, SkillFailure
+from ..hints import Hint
 from ..perception.geometry import estimate_pose
 from ..perception.transforms import StaticTransform
 from ..runtime import Perception
@@ -55,7 +56,7 @@ def localize_pose(
             FailureCode.OUT_OF_RANGE,
             f"the {target.label} is {pose.position[2]:.2f} m away, beyond {max_depth:.1f} m",
             {"target": target.evidence(), "position": list(pose.position)},
-            ("move closer to the object",),
+            (Hint.move_camera("closer", "move closer to the object"),),
         )
     transform = base_transform(perception.config.frames, frame.frame_id)
     return Localization(target, pose, None if transform is None else transform.pose(pose))

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..config import GraspConfig
 from ..failures import FailureCode, SkillFailure
+from ..hints import Hint
 from ..perception.geometry import quaternion_to_rotation, rotation_to_quaternion
 from ..perception.transforms import StaticTransform
 from ..types import Pose6D
@@ -73,7 +74,7 @@ def propose_grasp(
             FailureCode.GRASP_INFEASIBLE,
             "the object has no measured extent",
             evidence,
-            ("localize the object with depth first",),
+            (Hint.fix_input("localize the object with depth first", "depth"),),
         )
     if config.max_reach > 0 and base is not None and pose.frame_id == base.child:
         reach = float(np.linalg.norm(base.point(centre)))
@@ -83,7 +84,7 @@ def propose_grasp(
                 f"the object is {reach:.2f} m from the base, beyond the "
                 f"{config.max_reach:.2f} m reach",
                 {**evidence, "reach": round(reach, 3)},
-                ("move the robot closer to the object",),
+                (Hint.move_camera("closer", "move the robot closer to the object"),),
             )
     if tilt <= config.upright_tolerance_deg:
         strategy = "side"
@@ -117,8 +118,8 @@ def propose_grasp(
             f"opens {config.max_opening * 100:.1f} cm",
             {**evidence, "needed_opening": round(opening, 4), "strategy": strategy},
             (
-                "use a wider gripper or a two-handed grasp",
-                "push the object to turn its narrow side",
+                Hint.fix_setup("", "use a wider gripper or a two-handed grasp"),
+                Hint.advice("push the object to turn its narrow side"),
             ),
         )
     x_axis = np.cross(closing, approach)
