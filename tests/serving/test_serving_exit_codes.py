@@ -4,18 +4,20 @@
 processes: an unknown option and a config file with an unknown key are usage errors
 (2); a model cache with no models in it is a broken set-up (1) — for the MCP server
 when ``--warmup`` loads the models, for the ROS node when autostart activates it.
+Ctrl-C reaching a command is 130.
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from vlaskills.serving import EXIT_FAILURE, EXIT_USAGE
+from vlaskills.serving import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_USAGE
 
 try:
     import rclpy  # noqa: F401  (a cheap import: the ROS entry point needs it)
@@ -77,3 +79,30 @@ def test_every_entry_point_exits_with_the_same_status(case: str, samples: Path, 
     assert len(set(statuses.values())) == 1, statuses
     if not HAVE_ROS:
         pytest.skip("rclpy is not installed: the ROS entry point was not run")
+
+
+@pytest.mark.parametrize("module", [["vlaskills", "serve"], ["vlaskills.mcp"]], ids=" ".join)
+def test_ctrl_c_ends_a_serving_command_with_130(module: list[str]):
+    """Ctrl-C reaching the command is CANCELLED: 130 (the ROS node handles SIGINT itself as
+    its stop request and exits 0; docs/contract.md)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", *module],
+        stdin=subprocess.PIPE,  # open: the stdio server waits for a client
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stderr is not None
+        seen = []
+        while not seen or "file access" not in seen[-1]:  # logged just before serving
+            seen.append(proc.stderr.readline())
+            assert seen[-1], "".join(seen)  # EOF: the server ended before serving
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == EXIT_INTERRUPTED, stderr[-2000:]
+    assert "CANCELLED: interrupted" in stderr and "Traceback" not in stderr
