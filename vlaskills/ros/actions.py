@@ -33,6 +33,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 
 from ..config import FramesConfig
 from ..failures import FailureCode, SkillFailure
+from ..hints import Hint
 from ..serving import envelope
 from ..serving.server import SkillServer
 from ..skills.registry import SKILLS, Outcome
@@ -170,8 +171,11 @@ class SkillActions:
                 "the skill server is not active",
                 {"state": "inactive"},
                 (
-                    f"activate it: ros2 lifecycle set {self.node.get_fully_qualified_name()} "
-                    "activate",
+                    Hint.fix_setup(
+                        f"ros2 lifecycle set {self.node.get_fully_qualified_name()} activate",
+                        f"activate it: ros2 lifecycle set {self.node.get_fully_qualified_name()} "
+                        "activate",
+                    ),
                 ),
             )
         else:

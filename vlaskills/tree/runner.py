@@ -17,6 +17,7 @@ import py_trees
 from py_trees.common import Access, Status
 
 from ..failures import FailureCode, SkillFailure
+from ..hints import Hint
 from ..runtime import Perception
 from ..types import Frame
 from .spec import TreeSpec, build_tree
@@ -93,7 +94,10 @@ def run_tree(
                     FailureCode.TIMEOUT,
                     f"tree '{name}' did not finish within {timeout_s:.1f} s",
                     {"running": running},
-                    ("allow a longer timeout", "use faster backends"),
+                    (
+                        Hint.fix_input("allow a longer timeout", "timeout"),
+                        Hint.retry_with({"segmenter.backend": "box"}, "use faster backends"),
+                    ),
                 )
                 return _outcome(name, "FAILURE", board, root, ticks, start, timed_out)
             wake.wait(tick_period_s)
