@@ -245,3 +245,29 @@ def test_the_fused_default_detector_keeps_vehicle_weak(perception, motorcycle):
     assert methods["motorcycle"] == "exact"
     assert "bicycle" not in methods
     assert all(m.is_weak for m in result.label_matches if m.label != "motorcycle")
+
+
+def test_the_x_among_several_gets_clarify_hints_never_a_recovery(tmp_path, model_store, coffee):
+    """Two cups scoring alike: "the cup" is AMBIGUOUS; each hint narrows to cups, and the
+    planner must say which (clarify), so a recovery-only planner stops here."""
+    path = tmp_path / "boxes.json"
+    rows = [
+        {"label": "cup", "bbox": [10, 10, 200, 200], "score": 0.8},
+        {"label": "cup", "bbox": [380, 150, 590, 390], "score": 0.78},
+    ]
+    path.write_text(json.dumps({"boxes": rows}))
+    config = load_config(
+        overrides=["detector.backend=annotations", f"detector.annotations.path={path}"]
+    )
+    failure = _failure(
+        find_object(Perception(config, models=model_store), coffee, "the cup"),
+        FailureCode.AMBIGUOUS,
+    )
+    assert [(h.action, h.kind) for h in failure.hints] == [
+        (HintAction.CHANGE_QUERY, HintKind.CLARIFY)
+    ] * 3
+    assert [h.args["query"] for h in failure.hints] == [
+        "the cup on the left",
+        "the nearest cup",
+        "any cup",
+    ]
