@@ -91,6 +91,20 @@ def test_not_found_exits_1_with_evidence_and_hints(samples: Path):
             assert hint["kind"] == "substitute" and hint["text"]
 
 
+def test_a_relax_hint_is_rendered_as_the_set_flag_that_does_it(samples: Path):
+    """At a strict threshold both fused members see the cup: the CLI prints the recovery
+    with its --set flag, and that flag finds the cup."""
+    strict = ("--set", "detection.score_threshold=0.7")
+    code, _, err = run("find", str(samples / "coffee.png"), "--query", "cup", *strict)
+    assert code == 1 and "LOW_CONFIDENCE" in err, err
+    (line,) = [ln for ln in err.splitlines() if "hint: relax the score threshold" in ln]
+    flag = line.rsplit("--set ", 1)[1].strip()
+    assert flag.startswith("detection.score_threshold=0.")
+    code, payload, _ = run("find", str(samples / "coffee.png"), "--query", "cup", *strict,
+                           "--set", flag, "--json")  # fmt: skip
+    assert code == 0 and payload["result"]["target"]["label"] == "cup"
+
+
 def test_human_output_for_person(samples: Path):
     proc = subprocess.run(
         [
