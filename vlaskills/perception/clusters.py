@@ -74,7 +74,7 @@ class Cluster:
     points: np.ndarray
     xyxy: tuple[float, float, float, float]
     extent_m: np.ndarray
-    objectness: float = 1.0  # share of the outline in front of what lies beyond it
+    occluded: float = 0.0  # share of the outline hidden behind something nearer
 
 
 _SHIFTS = ((0, 1), (0, -1), (1, 0), (-1, 0))
@@ -201,18 +201,19 @@ def _merge_touching(labels: np.ndarray, count: int, ratio: float) -> np.ndarray:
     return roots[labels].astype(np.int32)
 
 
-def _outline_evidence(
-    labels: np.ndarray, depth: np.ndarray, support: np.ndarray, step: np.ndarray, count: int
+def _occluded_share(
+    labels: np.ndarray, depth: np.ndarray, support: np.ndarray, thr: np.ndarray, count: int
 ) -> np.ndarray:
-    """(count,) share of each label's outline where it occludes what lies beyond.
+    """(count,) share of each label's outline hidden behind something nearer.
 
     From each outline pixel, outwards in each of the 4 directions, the first valid
-    reading within 4 pixels (stereo leaves holes beside occluding edges) is farther
-    (the label occludes it), nearer (it occludes the label) or level with it (a
-    continuation: the label was cut out of a larger surface). Readings on a support
-    surface are no evidence either way (an object touches what it stands on).
+    reading within 4 pixels (stereo leaves holes beside occluding edges) is nearer by
+    more than the jump rule (an occluder: the label's outline there is not its own),
+    or not. Readings on a support surface are left out (an object touches what it
+    stands on; the lip of a shelf board may stand a little in front of it).
+    A patch of wall seen between two objects is hidden almost all round.
     """
-    front = np.zeros(count, np.float64)
+    hidden = np.zeros(count, np.float64)
     total = np.zeros(count, np.float64)
     inside = labels > 0
     for dy, dx in _SHIFTS:
@@ -229,10 +230,10 @@ def _outline_evidence(
             found |= take
         use = found & ~on_support
         lab = labels[use]
-        gap = beyond[use] - depth[use]
-        front += np.bincount(lab, weights=(gap > step[use]).astype(np.float64), minlength=count)
+        nearer = (depth[use] - beyond[use]) > thr[use]
+        hidden += np.bincount(lab, weights=nearer.astype(np.float64), minlength=count)
         total += np.bincount(lab, minlength=count)
-    return front / np.maximum(total, 1.0)
+    return hidden / np.maximum(total, 1.0)
 
 
 def find_clusters(
@@ -291,7 +292,7 @@ def find_clusters(
     flat = labels.reshape(-1)
     sizes = np.bincount(flat, minlength=count)
     valid = depth > 0
-    objectness = _outline_evidence(labels, depth, valid & ~candidates, step, count)
+    occluded = _occluded_share(labels, depth, valid & ~candidates, thr, count)
     keep = np.flatnonzero(sizes >= params.min_pixels)
     keep = keep[keep > 0]
     if len(keep) == 0:
@@ -309,5 +310,5 @@ def find_clusters(
             continue
         v, u = np.divmod(pixels, w)
         box = (float(u.min()), float(v.min()), float(u.max() + 1), float(v.max() + 1))
-        out.append(Cluster(pixels, points, box, extent, float(objectness[label])))
+        out.append(Cluster(pixels, points, box, extent, float(occluded[label])))
     return out

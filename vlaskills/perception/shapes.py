@@ -14,9 +14,9 @@ candidate of a frame can be tried:
 - box: the footprint is the minimum-area rectangle (OpenCV ``minAreaRect``) of the
   points projected along a candidate "up" axis, the height their range along it;
   each point's residual is its distance to the nearest face of that cuboid (the
-  footprint's orientation is searched for the most points on faces). Axis
-  candidates: the scene's up (the normal of a horizontal support: boxes stand on
-  something) and the points' principal axes (a face normal, when one face shows).
+  footprint's orientation is searched for the most points on faces). The axis is
+  the scene's up when known (the normal of a horizontal support: a box rests on a
+  face, so a tapered bin or a tilted panel fits poorly), else each principal axis.
 - cylinder: a circle (Kasa's algebraic fit, refitted on the outer ring so a visible
   cap does not shrink it) through the points projected along a candidate axis: up
   (standing cups, cans, bottles), the longest horizontal extent (a bottle lying
@@ -244,8 +244,9 @@ def classify_shape(
     centred = pts - pts.mean(axis=0)
     _, vectors = np.linalg.eigh(centred.T @ centred)
     principal = [vectors[:, i] for i in (2, 1, 0)]  # largest spread first
-    # with a known up, a box stands on it or shows one face (normal: least spread)
-    axes = [np.asarray(up, np.float64), principal[2]] if up is not None else principal
+    # with a known up, a box rests on a face: its axis is up (a box leaning at an angle
+    # is not told from a tapered bin); without, any principal axis may be its edge
+    axes = [np.asarray(up, np.float64)] if up is not None else principal
     fits: dict[str, tuple[float, float, tuple]] = {}  # name: (cost, share, geometry)
 
     def consider(name: str, residual: np.ndarray, geometry: tuple) -> None:

@@ -16,6 +16,11 @@ of an object standing on a board is not swallowed by the board.
 A plane counts as a surface when its inliers cover at least ``min_area_m2`` of
 metric area (each pixel covers (z / f)**2 / |cos(incidence)| square metres): a
 table, a shelf board or a wall does; a box face, even a large one, does not.
+A plane that is not horizontal must also be the farthest thing where it is seen (a
+wall, a back panel): at most ``max_behind_share`` of the readings within ``RING_M``
+around its inliers may lie behind it. A shelf's front frame and the box fronts flush
+with it are coplanar and large, but the back panel shows behind them: they are left
+to the objects.
 ``kind`` says how the plane lies relative to ``up`` (a camera-frame unit vector,
 the world's up when the robot knows its camera pose; by default the camera's -y):
 "horizontal" (table, board, floor) within ``horizontal_deg``, "vertical" (wall,
@@ -44,6 +49,7 @@ __all__ = [
 
 MAD_TO_SIGMA = 1.4826  # MAD of a Gaussian times this is its standard deviation
 _MIN_SAMPLE = 200  # fewer valid grid samples left: stop looking for planes
+RING_M = 0.03  # a plane's surround, for telling a wall from a frame in front of one
 
 
 def check_ranges(params: object, ranges: dict[str, tuple[float, float]]) -> None:
@@ -72,7 +78,7 @@ class SupportParams:
     sample_reach_px: float = 40.0  # a hypothesis' 2nd and 3rd points lie this close to its 1st
     horizontal_deg: float = 45.0  # normal within this of up: horizontal (a camera pitched
     # down by up to 45 degrees still sees its table as horizontal with the default up)
-    max_behind_share: float = 0.5  # a wall has at most this share of its surround behind it
+    max_behind_share: float = 0.1  # a wall has at most this share of its surround behind it
     seed: int = 0  # RANSAC draws are deterministic for a given seed
 
     def __post_init__(self) -> None:
@@ -209,16 +215,21 @@ def _behind_share(
     mask: np.ndarray,
     normal: np.ndarray,
     offset: float,
+    focal: float,
 ) -> float:
     """Share of the readings around a plane's inliers that lie behind the plane.
 
-    A wall or back panel is behind what stands before it: around its inliers the
-    readings are nearer (objects) or on it. Coplanar box fronts and a shelf frame
-    are in front of the panel behind them: the readings around them are farther.
+    A wall or back panel is the farthest thing there: around its inliers the readings
+    are nearer (objects) or on it (measured on Middlebury's back panel: 0 of 7,000).
+    Coplanar box fronts and a shelf frame are in front of the panel behind them:
+    about a third of the readings around them are farther.
     """
     import cv2
 
-    ring = cv2.dilate(mask.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    # the surround: readings within RING_M (metres, at the plane's median depth) of it
+    reach = int(math.ceil(RING_M * focal / max(float(np.median(depth[mask])), 1e-3)))
+    size = 2 * max(reach, 2) + 1
+    ring = cv2.dilate(mask.astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
     ring &= valid & ~mask
     if not ring.any():
         return 0.0
@@ -227,9 +238,7 @@ def _behind_share(
         z_plane = np.where(toward < 0, -offset / toward, np.inf)
     z = depth[ring]
     margin = 0.02 + 0.02 * z  # metres: clearly off the plane, not its noise
-    behind = int(np.count_nonzero(z > z_plane + margin))
-    front = int(np.count_nonzero(z < z_plane - margin))
-    return behind / (behind + front) if behind + front else 0.0
+    return float(np.count_nonzero(z > z_plane + margin)) / len(z)
 
 
 def find_supports(
@@ -318,9 +327,9 @@ def find_supports(
         if area < params.min_area_m2:
             continue  # the largest plane left is too small: an object face, not a surface
         kind = _kind(normal, up_vector, params.horizontal_deg)
-        if kind != "horizontal" and _behind_share(depth, valid, rays, mask, normal, offset) > (
-            params.max_behind_share
-        ):
+        if kind != "horizontal" and _behind_share(
+            depth, valid, rays, mask, normal, offset, intrinsics.fx
+        ) > (params.max_behind_share):
             continue  # in front of what lies around it: a frame or flush faces, not a wall
         free &= ~mask
         surfaces.append(

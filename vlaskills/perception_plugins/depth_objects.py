@@ -49,6 +49,14 @@ from ..types import CameraIntrinsics, Detections, Frame
 __all__ = ["DepthObjectDetector", "DepthObjectsParams", "DepthObjectsResult"]
 
 
+# the sub-parameters whose names differ in this section, per builder
+_FLAT_NAMES = {
+    "support_params": {"band_m": "surface_band_m", "min_area_m2": "min_surface_area_m2"},
+    "cluster_params": {},
+    "shape_params": {"band_m": "shape_band_m"},
+}
+
+
 @dataclass(frozen=True)
 class DepthObjectsParams:
     """Config section ``detector.depth_objects`` (metres, degrees, pixels)."""
@@ -83,9 +91,13 @@ class DepthObjectsParams:
             raise ValueError(f"up: expected [x, y, z], 3 finite numbers, got {list(self.up)}")
         if not any(self.up):
             raise ValueError("up: expected a non-zero vector, got [0, 0, 0]")
-        self.support_params()  # every sub-range is checked on construction
-        self.cluster_params()
-        self.shape_params()
+        for build in (self.support_params, self.cluster_params, self.shape_params):
+            try:  # every sub-range is checked on construction, named by this section's key
+                build()
+            except ValueError as exc:
+                inner, _, reason = str(exc).partition(": ")
+                names = _FLAT_NAMES[build.__name__]
+                raise ValueError(f"{names.get(inner, inner)}: {reason}") from exc
 
     def support_params(self) -> SupportParams:
         return SupportParams(
@@ -255,7 +267,7 @@ class DepthObjectDetector:
                 "centre_m": tuple(tuple(round(float(x), 4) for x in e.centre) for e in chosen),
                 "size_m": tuple(tuple(round(float(x), 4) for x in e.size) for e in chosen),
                 "shares": tuple(e.shares for e in chosen),
-                "objectness": tuple(round(clusters[i].objectness, 3) for i in keep),
+                "occluded": tuple(round(clusters[i].occluded, 3) for i in keep),
             },
         )
         return DepthObjectsResult(detections, tuple(surfaces), noise, up)
