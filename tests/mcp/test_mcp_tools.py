@@ -9,7 +9,7 @@ import pytest
 from jsonschema import Draft202012Validator
 
 from vlaskills.client import Reply
-from vlaskills.failures import FailureCode, InputError
+from vlaskills.failures import FailureCode, InputError, UsageError
 from vlaskills.mcp.service import SkillService, ToolCallError
 from vlaskills.mcp.tools import ArgumentError, build_tools, check_arguments, token_estimate
 from vlaskills.skills.registry import SKILLS, args_schema
@@ -74,6 +74,14 @@ def test_malformed_arguments_are_refused_with_the_argument_named(tool, arguments
         check_arguments(tools[tool], arguments)
     assert message in err.value.message
     assert len(err.value.message) < 400  # a huge value is never echoed back
+
+
+def test_one_usage_error_class_behind_the_old_names():
+    # a malformed call is the same exception at every face: exit 2 on a command line,
+    # MCP error -32602 with data {code, hints} here
+    assert ToolCallError is ArgumentError is UsageError
+    err = UsageError("argument 'box': expected 4 items", hints=("pass [x1, y1, x2, y2]",))
+    assert err.data() == {"code": "INVALID_INPUT", "hints": [err.hints[0].to_json()]}
 
 
 @pytest.mark.parametrize(
