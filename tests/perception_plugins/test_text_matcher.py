@@ -281,7 +281,8 @@ def test_generic_and_shape_labels_never_satisfy_a_specific_noun(
     vocabulary = ("object", "cylinder", "box", "bottle", "thing")
     bottle = matcher.match("a bottle", vocabulary)
     assert labels(m for m in bottle if not m.is_weak) == ["bottle"]
-    assert {m.label for m in bottle if m.is_weak} <= {"object", "thing"}  # more general: weak
+    # more general: weak (a bottle is a cylinder: label_overrides.EXTRA_HYPERNYMS)
+    assert {m.label for m in bottle if m.is_weak} <= {"object", "thing", "cylinder"}
     assert labels(matcher.match("a cardboard box", vocabulary))[:1] == ["box"]
     assert labels(matcher.match("object", vocabulary))[:1] == ["object"]
     for query in ("a bottle", "cup", "tetrapak", "soda can", "thermos"):

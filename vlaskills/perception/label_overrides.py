@@ -27,6 +27,7 @@ from collections.abc import Mapping
 
 __all__ = [
     "BUILTIN_LABELS",
+    "SHAPE_LABELS",
     "COCO80_LABELS",
     "DROPPED_HYPERNYMS",
     "EXTRA_HYPERNYMS",
@@ -56,8 +57,12 @@ COCO80_LABELS = (
     "keyboard", "cell phone", "microwave", "oven", "toaster", "sink", "refrigerator", "book",
     "clock", "vase", "scissors", "teddy bear", "hair drier", "toothbrush",
 )  # fmt: skip
+# The depth_objects detector's class-agnostic vocabulary (vlaskills.perception.shapes).
+SHAPE_LABELS = ("object", "box", "cylinder", "sphere")
 # The labels the pulled table covers (keys are label_key spellings).
-BUILTIN_LABELS = tuple(dict.fromkeys(label.lower() for label in OIDV4_LABELS + COCO80_LABELS))
+BUILTIN_LABELS = tuple(
+    dict.fromkeys(label.lower() for label in OIDV4_LABELS + COCO80_LABELS + SHAPE_LABELS)
+)
 
 
 def label_key(label: str) -> str:
@@ -161,6 +166,12 @@ LABEL_SYNSETS: Mapping[str, tuple[str, ...]] = {
     "teddy bear": ("teddy_bear.n.01",),
     "hair drier": ("hair_drier.n.01",),
     "toothbrush": ("toothbrush.n.01",),
+    # depth_objects: solids, not things (a box is the Open Images label's box.n.01).
+    # "object" is the catch-all: no synset, so no word but "object" itself names it
+    # (object.n.01 is an ancestor of every thing: it would relate to every noun)
+    "object": (),
+    "cylinder": ("cylinder.n.01", "cylinder.n.02"),  # the solid, the surface
+    "sphere": ("sphere.n.02", "sphere.n.05"),  # a spherical artifact, the solid
 }
 
 LABEL_PARENTS: Mapping[str, tuple[str, ...]] = {
@@ -173,6 +184,13 @@ EXTRA_HYPERNYMS: tuple[tuple[str, str], ...] = (
     ("mug.n.04", "cup.n.01"),
     ("kitten.n.01", "cat.n.01"),
     ("puppy.n.01", "dog.n.01"),
+    # shapes a depth detector sees: a can, a bottle, a cup is a cylinder; a ball a
+    # sphere; a package a box (from the word's side the shape label is more general)
+    ("can.n.01", "cylinder.n.01"),
+    ("bottle.n.01", "cylinder.n.01"),
+    ("cup.n.01", "cylinder.n.01"),
+    ("ball.n.01", "sphere.n.05"),
+    ("package.n.02", "box.n.01"),
 )
 
 # WordNet files wheeled vehicles under "container" too: bicycles would be cousins of cups.
