@@ -171,6 +171,7 @@ class VlaskillsNode(LifecycleNode):
     # --- lifecycle -----------------------------------------------------------------------
     @_logged
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.failure = None
         try:
             values = self._values()
             settings = NodeSettings.from_values(values)
