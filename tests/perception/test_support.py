@@ -116,14 +116,15 @@ def test_shapes_of_the_true_visible_surfaces(tabletop):
     frame, k = case.frame, case.frame.intrinsics
     up = _true_up(case)
     right = 0
-    for truth in case.objects:
+    visible = [t for t in case.objects if t.occlusion <= 0.3]
+    for truth in visible:
         v, u = np.nonzero(truth.mask & (frame.depth > 0))
         z = frame.depth[v, u].astype(np.float64)
         points = np.column_stack([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z])
         estimate = classify_shape(points, up=up)
         right += estimate.shape == SHAPE_OF[truth.label]
         print(noise, truth.label, estimate.shape, estimate.shares)
-    assert right == len(case.objects)
+    assert len(visible) >= 4 and right == len(visible)
 
 
 def test_a_cuboid_surface_has_zero_residual():

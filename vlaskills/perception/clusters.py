@@ -74,7 +74,6 @@ class Cluster:
     points: np.ndarray
     xyxy: tuple[float, float, float, float]
     extent_m: np.ndarray
-    occluded: float = 0.0  # share of the outline hidden behind something nearer
 
 
 _SHIFTS = ((0, 1), (0, -1), (1, 0), (-1, 0))
@@ -201,41 +200,6 @@ def _merge_touching(labels: np.ndarray, count: int, ratio: float) -> np.ndarray:
     return roots[labels].astype(np.int32)
 
 
-def _occluded_share(
-    labels: np.ndarray, depth: np.ndarray, support: np.ndarray, thr: np.ndarray, count: int
-) -> np.ndarray:
-    """(count,) share of each label's outline hidden behind something nearer.
-
-    From each outline pixel, outwards in each of the 4 directions, the first valid
-    reading within 4 pixels (stereo leaves holes beside occluding edges) is nearer by
-    more than the jump rule (an occluder: the label's outline there is not its own),
-    or not. Readings on a support surface are left out (an object touches what it
-    stands on; the lip of a shelf board may stand a little in front of it).
-    A patch of wall seen between two objects is hidden almost all round.
-    """
-    hidden = np.zeros(count, np.float64)
-    total = np.zeros(count, np.float64)
-    inside = labels > 0
-    for dy, dx in _SHIFTS:
-        outline = inside & (_shifted(labels, dy, dx, 0) != labels)
-        found = np.zeros(labels.shape, bool)
-        beyond = np.zeros(labels.shape, np.float32)
-        on_support = np.zeros(labels.shape, bool)
-        for k in range(1, 5):
-            zk = _shifted(depth, k * dy, k * dx, 0.0)
-            lk = _shifted(labels, k * dy, k * dx, 0)
-            take = outline & ~found & (zk > 0) & (lk != labels)
-            beyond[take] = zk[take]
-            on_support |= take & _shifted(support, k * dy, k * dx, False)
-            found |= take
-        use = found & ~on_support
-        lab = labels[use]
-        nearer = (depth[use] - beyond[use]) > thr[use]
-        hidden += np.bincount(lab, weights=nearer.astype(np.float64), minlength=count)
-        total += np.bincount(lab, minlength=count)
-    return hidden / np.maximum(total, 1.0)
-
-
 def find_clusters(
     depth: np.ndarray,
     candidates: np.ndarray,
@@ -291,8 +255,6 @@ def find_clusters(
         labels = np.where(todo & (chosen > 0), chosen, labels)
     flat = labels.reshape(-1)
     sizes = np.bincount(flat, minlength=count)
-    valid = depth > 0
-    occluded = _occluded_share(labels, depth, valid & ~candidates, thr, count)
     keep = np.flatnonzero(sizes >= params.min_pixels)
     keep = keep[keep > 0]
     if len(keep) == 0:
@@ -310,5 +272,5 @@ def find_clusters(
             continue
         v, u = np.divmod(pixels, w)
         box = (float(u.min()), float(v.min()), float(u.max() + 1), float(v.max() + 1))
-        out.append(Cluster(pixels, points, box, extent, float(occluded[label])))
+        out.append(Cluster(pixels, points, box, extent))
     return out

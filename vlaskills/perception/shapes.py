@@ -90,12 +90,28 @@ class ShapeEstimate:
     shares: dict[str, float] = field(default_factory=dict)
 
 
+def _trimmed(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ~1st and ~99th percentiles along the last axis (np.partition: a tenth of the
+    cost of np.quantile on a few hundred points)."""
+    n = x.shape[-1]
+    k = n // 100
+    part = np.partition(x, (k, n - 1 - k), axis=-1)
+    return part[..., k], part[..., n - 1 - k]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for two 3-vectors (np.cross costs ~20 times more for one pair)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
 def _basis(axis: np.ndarray) -> np.ndarray:
     """(3, 3) columns (e1, e2, axis), right-handed, for a unit ``axis``."""
     helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(axis, helper)
+    e1 = _cross(axis, helper)
     e1 /= np.linalg.norm(e1)
-    return np.column_stack([e1, np.cross(axis, e1), axis])
+    return np.column_stack([e1, _cross(axis, e1), axis])
 
 
 def cuboid_residuals(
@@ -123,7 +139,7 @@ def _box(points: np.ndarray, axis: np.ndarray, tol: np.ndarray) -> tuple[np.ndar
     """
     frame = _basis(axis)
     local = points @ frame
-    lo_z, hi_z = np.quantile(local[:, 2], [0.01, 0.99])
+    lo_z, hi_z = _trimmed(local[:, 2])
     height = np.minimum(np.abs(local[:, 2] - lo_z), np.abs(hi_z - local[:, 2]))
 
     def search(angles: np.ndarray, robust: bool) -> tuple[np.ndarray, ...]:
@@ -131,8 +147,8 @@ def _box(points: np.ndarray, axis: np.ndarray, tol: np.ndarray) -> tuple[np.ndar
         xa = c * local[:, 0] + s * local[:, 1]  # (A, N)
         xb = -s * local[:, 0] + c * local[:, 1]
         if robust:
-            lo_a, hi_a = np.quantile(xa, [0.01, 0.99], axis=1)
-            lo_b, hi_b = np.quantile(xb, [0.01, 0.99], axis=1)
+            lo_a, hi_a = _trimmed(xa)
+            lo_b, hi_b = _trimmed(xb)
         else:
             lo_a, hi_a, lo_b, hi_b = xa.min(1), xa.max(1), xb.min(1), xb.max(1)
         near = np.minimum(
@@ -162,42 +178,46 @@ def _box(points: np.ndarray, axis: np.ndarray, tol: np.ndarray) -> tuple[np.ndar
 
 def _circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
     """Kasa algebraic circle fit of (N, 2) points: centre (2,), radius."""
-    a = np.column_stack([2 * xy, np.ones(len(xy))])
-    b = np.einsum("ij,ij->i", xy, xy)
-    solution, *_ = np.linalg.lstsq(a, b, rcond=None)
-    centre = solution[:2]
-    return centre, float(np.sqrt(max(solution[2] + centre @ centre, 1e-12)))
+    # normal equations of [2x 2y 1] s = x^2 + y^2, centred for conditioning
+    mean = xy.mean(axis=0)
+    d = xy - mean
+    a = np.column_stack([2 * d, np.ones(len(d))])
+    try:
+        solution = np.linalg.solve(a.T @ a, a.T @ np.einsum("ij,ij->i", d, d))
+    except np.linalg.LinAlgError:
+        return mean, 0.0
+    offset = solution[:2]
+    return offset + mean, float(np.sqrt(max(solution[2] + offset @ offset, 1e-12)))
 
 
 def _cylinder(points: np.ndarray, axis: np.ndarray, size_tol: float) -> tuple[np.ndarray, tuple]:
     """The closed cylinder along ``axis`` through the points: residuals to its surface.
 
-    The circle is refitted twice on the points of the outer ring (radius >= 0.8 r), so a
+    The circle is refitted once on the points of the outer ring (radius >= 0.8 r), so a
     visible cap, whose points fill the disc, does not pull the radius in.
     """
     frame = _basis(axis)
     local = points @ frame
     xy = local[:, :2]
     centre2, radius = _circle(xy)
-    for _ in range(2):
-        ring = np.linalg.norm(xy - centre2, axis=1) >= 0.8 * radius
-        if ring.sum() < 10:
-            break
+    ring = np.linalg.norm(xy - centre2, axis=1) >= 0.8 * radius
+    if ring.sum() >= 10:
         centre2, radius = _circle(xy[ring])
     radial = np.linalg.norm(xy - centre2, axis=1)
     # the silhouette across the axis, seen from the camera, is the diameter
     view = points.mean(axis=0)
-    across = np.cross(axis, view / np.linalg.norm(view))
+    across = _cross(axis, view / np.linalg.norm(view))
     norm = float(np.linalg.norm(across))
     if norm < 0.3:  # looking along the axis: the width is a diameter in every direction
         across = frame[:, 0]
     else:
         across /= norm
     proj = points @ across
-    width = float(np.percentile(proj, 99) - np.percentile(proj, 1))
+    lo_w, hi_w = _trimmed(proj)
+    width = float(hi_w - lo_w)
     if not abs(2 * radius - width) <= size_tol * max(width, 1e-6):
         return _NONE, ()
-    low, high = np.quantile(local[:, 2], [0.01, 0.99])
+    low, high = _trimmed(local[:, 2])
     side = radial - radius
     caps = np.maximum(low - local[:, 2], local[:, 2] - high)
     worst = np.maximum(side, caps)
@@ -208,10 +228,13 @@ def _cylinder(points: np.ndarray, axis: np.ndarray, size_tol: float) -> tuple[np
 
 
 def _sphere(points: np.ndarray, size_tol: float) -> tuple[np.ndarray, tuple]:
+    lo, hi = _trimmed(points[:, :2].T)
+    extent = hi - lo
+    if extent.max() > 2 * max(float(extent.min()), 1e-6):
+        return _NONE, ()  # even a third hidden, a sphere's outline is roundish: no fit needed
     fit = fit_sphere(points)
     if fit is None:
         return _NONE, ()
-    extent = np.percentile(points[:, :2], 99, axis=0) - np.percentile(points[:, :2], 1, axis=0)
     width = float(extent.max())
     if not abs(2 * fit.radius - width) <= size_tol * max(width, 1e-6):
         return _NONE, ()

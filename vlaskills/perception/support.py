@@ -186,7 +186,8 @@ def depth_noise_at_1m(depth: np.ndarray, valid: np.ndarray) -> float:
     depth edges that a median would not fully reject. Quantised depth whose steps are
     rarer than one pixel in four reads as ~0 here: the band floor covers it.
     """
-    d = depth.astype(np.float64)
+    d = depth[::2].astype(np.float64)  # every other row is plenty
+    valid = valid[::2]
     both = valid[:, :-2] & valid[:, 1:-1] & valid[:, 2:]
     second = (d[:, :-2] - 2 * d[:, 1:-1] + d[:, 2:])[both]
     if second.size < 100:
@@ -274,7 +275,8 @@ def find_supports(
     grid_index[grid_valid] = np.arange(len(grid_points))
     reach = max(2, int(round(params.sample_reach_px / s)))
     full_points = rays * np.where(valid, depth, 0)[..., None]  # (H, W, 3) float32
-    pixel_area = (depth.astype(np.float64) / intrinsics.fx) * (depth / intrinsics.fy)
+    pixel_area = (depth / intrinsics.fx) * (depth / intrinsics.fy)
+    cell = s * s / (intrinsics.fx * intrinsics.fy)  # a grid sample's area at 1 m, facing
     ray_norm = np.linalg.norm(rays, axis=2)
     free = valid.copy()
     remaining = np.ones(len(grid_points), dtype=bool)
@@ -317,15 +319,20 @@ def find_supports(
             inl = np.abs(residual) <= _band(pts[:, 2], params.band_m, noise)
             if inl.sum() < 3:
                 break
+        taken = np.flatnonzero(remaining)[inl]
+        remaining[taken] = False
+        # the metric area its grid samples stand for (each covers (z s / f)^2 / cos)
+        cos_inc = np.abs(pts[inl] @ normal) / np.linalg.norm(pts[inl], axis=1)
+        grid_area = float(np.sum(pts[inl, 2] ** 2 / np.maximum(cos_inc, 0.05))) * cell
+        if grid_area < 0.5 * params.min_area_m2:
+            break  # RANSAC takes the largest plane first: none left is a surface
         # full-resolution inliers among the pixels no earlier surface took
         dist = np.abs(full_points @ normal.astype(np.float32) + offset)
         mask = free & (dist <= _band(depth, params.band_m, noise))
-        incidence = np.abs(rays @ normal.astype(np.float32)) / ray_norm
-        area = float(np.sum(pixel_area[mask] / np.maximum(incidence[mask], 0.05)))
-        taken = np.flatnonzero(remaining)[inl]
-        remaining[taken] = False
+        incidence = np.abs(rays[mask] @ normal.astype(np.float32)) / ray_norm[mask]
+        area = float(np.sum(pixel_area[mask] / np.maximum(incidence, 0.05)))
         if area < params.min_area_m2:
-            continue  # the largest plane left is too small: an object face, not a surface
+            continue  # too small: an object face, not a surface
         kind = _kind(normal, up_vector, params.horizontal_deg)
         if kind != "horizontal" and _behind_share(
             depth, valid, rays, mask, normal, offset, intrinsics.fx

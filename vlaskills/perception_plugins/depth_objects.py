@@ -267,7 +267,6 @@ class DepthObjectDetector:
                 "centre_m": tuple(tuple(round(float(x), 4) for x in e.centre) for e in chosen),
                 "size_m": tuple(tuple(round(float(x), 4) for x in e.size) for e in chosen),
                 "shares": tuple(e.shares for e in chosen),
-                "occluded": tuple(round(clusters[i].occluded, 3) for i in keep),
             },
         )
         return DepthObjectsResult(detections, tuple(surfaces), noise, up)
