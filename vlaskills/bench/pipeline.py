@@ -123,6 +123,9 @@ def run_bench(
         "behaviour_overhead_target_ms": 1.0,
         "middlebury": middlebury,
         "signature_graph": signature,
+        "depth_objects": importlib.import_module(
+            f"{__package__}.depth_objects"
+        ).depth_objects_bench(max(5, repeat // 3)),
     }
     if importlib.util.find_spec("rclpy") and importlib.util.find_spec("vlaskills_interfaces"):
         from .ros import ros_latency_bench

@@ -274,11 +274,15 @@ def find_supports(
     grid_index = np.full(grid_valid.shape, -1, dtype=np.int64)
     grid_index[grid_valid] = np.arange(len(grid_points))
     reach = max(2, int(round(params.sample_reach_px / s)))
-    full_points = rays * np.where(valid, depth, 0)[..., None]  # (H, W, 3) float32
-    pixel_area = (depth / intrinsics.fx) * (depth / intrinsics.fy)
+    # every valid pixel as a flat list: per-plane work touches these only
+    flat = np.flatnonzero(valid)
+    z_all = depth.reshape(-1)[flat].astype(np.float32)
+    rays_all = rays.reshape(-1, 3)[flat]
+    points_all = rays_all * z_all[:, None]
+    pixel_area = (z_all / intrinsics.fx) * (z_all / intrinsics.fy)
+    ray_norm = np.linalg.norm(rays_all, axis=1)
     cell = s * s / (intrinsics.fx * intrinsics.fy)  # a grid sample's area at 1 m, facing
-    ray_norm = np.linalg.norm(rays, axis=2)
-    free = valid.copy()
+    free_all = np.ones(len(flat), bool)
     remaining = np.ones(len(grid_points), dtype=bool)
     surfaces: list[Surface] = []
     # a plane needs at least this many grid samples to reach min_area_m2 at the median depth
@@ -327,18 +331,22 @@ def find_supports(
         if grid_area < 0.5 * params.min_area_m2:
             break  # RANSAC takes the largest plane first: none left is a surface
         # full-resolution inliers among the pixels no earlier surface took
-        dist = np.abs(full_points @ normal.astype(np.float32) + offset)
-        mask = free & (dist <= _band(depth, params.band_m, noise))
-        incidence = np.abs(rays[mask] @ normal.astype(np.float32)) / ray_norm[mask]
-        area = float(np.sum(pixel_area[mask] / np.maximum(incidence, 0.05)))
+        n32 = normal.astype(np.float32)
+        dist = np.abs(points_all @ n32 + offset)
+        inside = free_all & (dist <= _band(z_all, params.band_m, noise))
+        incidence = np.abs(rays_all[inside] @ n32) / ray_norm[inside]
+        area = float(np.sum(pixel_area[inside] / np.maximum(incidence, 0.05)))
         if area < params.min_area_m2:
             continue  # too small: an object face, not a surface
+        mask = np.zeros(h * w, bool)
+        mask[flat[inside]] = True
+        mask = mask.reshape(h, w)
         kind = _kind(normal, up_vector, params.horizontal_deg)
         if kind != "horizontal" and _behind_share(
             depth, valid, rays, mask, normal, offset, intrinsics.fx
         ) > (params.max_behind_share):
             continue  # in front of what lies around it: a frame or flush faces, not a wall
-        free &= ~mask
+        free_all &= ~inside
         surfaces.append(
             Surface(
                 normal=normal,
