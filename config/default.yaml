@@ -97,3 +97,8 @@ grasp:                            # A parallel-jaw gripper and how grasps are pl
   pre_grasp_distance: 0.1         # back along the approach (m)
   max_reach: 0.0                  # from the base origin; 0: not checked (m)
   upright_tolerance_deg: 30.0     # major axis this close to vertical: a side grasp (deg)
+# How calls from several planners share the models (vlaskills.serving.queue)
+serving:
+  # calls that may wait, first come first served, behind the running one; one more is refused at
+  # once (BACKEND_UNAVAILABLE: retry later)
+  queue_length: 8

@@ -82,4 +82,6 @@ vlaskills_node:
       pre_grasp_distance: 0.1  # live; see config/default.yaml
       max_reach: 0.0  # live; see config/default.yaml
       upright_tolerance_deg: 30.0  # live; see config/default.yaml
+    serving:
+      queue_length: 8  # live; see config/default.yaml
     model_cache: ''  # model cache dir; empty: default

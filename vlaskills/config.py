@@ -48,6 +48,7 @@ __all__ = [
     "PoseConfig",
     "RoleConfig",
     "SegmentationConfig",
+    "ServingConfig",
     "VerificationConfig",
     "ZoomConfig",
     "build",
@@ -268,6 +269,19 @@ class GraspConfig(Checked):
 
 
 @dataclass(frozen=True)
+class ServingConfig(Checked):
+    """How calls from several planners share the models (vlaskills.serving.queue)."""
+
+    queue_length: int = ranged(
+        8,
+        0,
+        1024,
+        help="calls that may wait, first come first served, behind the running one; "
+        "one more is refused at once (BACKEND_UNAVAILABLE: retry later)",
+    )
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration: a backend per role, then the core's sections."""
 
@@ -283,6 +297,7 @@ class Config:
     grounding: GroundingConfig = GroundingConfig()
     frames: FramesConfig = FramesConfig()
     grasp: GraspConfig = GraspConfig()
+    serving: ServingConfig = ServingConfig()
     model_cache: str | None = doc(
         None, help="model cache folder; empty: $XDG_CACHE_HOME/vlaskills/models"
     )

@@ -33,6 +33,7 @@ from ..failures import (
 from ..hints import Hint
 from ..runtime import Perception
 from ..serving import CONTRACT_VERSION, envelope, tree_envelope
+from ..serving.queue import QueueFull
 from ..serving.server import SkillServer
 from ..skills.registry import SKILLS
 from ..sources import frame_ref
@@ -120,12 +121,19 @@ class SkillService:
         cancel = cancel or threading.Event()
         if name == "capabilities":
             return self.capabilities()
-        with self.server.lock:  # the latency book measures inference, not the queue
+        queue = self.server.queue
+        try:  # a cancelled call leaves the queue without running; a full queue answers now
+            queue.enter(cancel)
+        except QueueFull as exc:
+            return envelope(name, exc.to_failure())
+        try:  # the latency book measures inference, not the queue
             if cancel.is_set():
                 raise Cancelled("cancelled before it started")
             start = time.perf_counter()
             payload = self._run(name, arguments, cancel)
             self.latency.record(name, (time.perf_counter() - start) * 1000)
+        finally:
+            queue.release()
         failure = payload.get("failure")
         if isinstance(failure, dict) and isinstance(failure.get("message"), str):
             failure["message"] = cap(failure["message"])

@@ -266,8 +266,9 @@ def find_clusters(
     for label in keep[np.argsort(-sizes[keep], kind="stable")]:
         pixels = order[starts[label] : starts[label + 1]]
         points = points_all[pixels].astype(np.float64)
-        low, high = np.percentile(points, [2, 98], axis=0)
-        extent = high - low
+        k = len(points) // 50  # the 2nd and 98th percentiles, by partition
+        part = np.partition(points, (k, len(points) - 1 - k), axis=0)
+        extent = part[len(points) - 1 - k] - part[k]
         if not params.min_size_m <= float(extent.max()) <= params.max_size_m:
             continue
         v, u = np.divmod(pixels, w)

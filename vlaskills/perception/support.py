@@ -135,8 +135,9 @@ def pixel_rays(intrinsics: CameraIntrinsics, height: int, width: int) -> np.ndar
 def _plane_through(points: np.ndarray) -> tuple[np.ndarray, float]:
     """Least-squares plane of (N, 3) points: unit normal facing the camera, offset."""
     centre = points.mean(axis=0)
-    _, _, vt = np.linalg.svd(points - centre, full_matrices=False)
-    normal = vt[2]
+    d = points - centre
+    _, vectors = np.linalg.eigh(d.T @ d)  # the smallest-spread direction: 3x3, not N x 3
+    normal = vectors[:, 0]
     if normal @ centre > 0:  # the camera (origin) on the positive side
         normal = -normal
     return normal, float(-normal @ centre)
@@ -186,7 +187,7 @@ def depth_noise_at_1m(depth: np.ndarray, valid: np.ndarray) -> float:
     depth edges that a median would not fully reject. Quantised depth whose steps are
     rarer than one pixel in four reads as ~0 here: the band floor covers it.
     """
-    d = depth[::2].astype(np.float64)  # every other row is plenty
+    d = depth[::2].astype(np.float64)  # every other row is plenty (neighbours along a row)
     valid = valid[::2]
     both = valid[:, :-2] & valid[:, 1:-1] & valid[:, 2:]
     second = (d[:, :-2] - 2 * d[:, 1:-1] + d[:, 2:])[both]
@@ -302,7 +303,7 @@ def find_supports(
         if len(normals) == 0:
             break
         # score on a fixed subsample: (hypotheses, points) residual table stays small
-        probe = pts[rng.choice(len(pts), size=min(len(pts), 1500), replace=False)]
+        probe = pts[rng.choice(len(pts), size=min(len(pts), 1000), replace=False)]
         band = _band(probe[:, 2], params.band_m, prior)
         counts = (np.abs(normals @ probe.T + offsets[:, None]) <= band).sum(axis=1)
         best = int(np.argmax(counts))

@@ -4,8 +4,11 @@
 loaded runtime (:meth:`load` every role, :meth:`unload`, :meth:`set_config`),
 a bounded cache of runtimes derived for per-call overrides (the allow-list of
 :mod:`vlaskills.overrides`; the ROS node adds a camera → base transform read
-from /tf_static), the lock that serialises inference (backends are not assumed
-thread-safe, and two inferences on a small CPU only slow each other), and the
+from /tf_static), the inference queue that serialises inference (backends are
+not assumed thread-safe, and two inferences on a small CPU only slow each other:
+:class:`~vlaskills.serving.queue.InferenceQueue`, first come first served across
+every client, bounded by ``serving.queue_length``: a full queue answers
+BACKEND_UNAVAILABLE at once, a cancelled call leaves it without running), and the
 run context. The CLI commands, the MCP service, the ROS actions, continuous
 mode and bag replay all call :meth:`run`, so a skill answers the same way at
 every face. Pure Python: tests drive it without rclpy or an MCP client.
@@ -31,6 +34,7 @@ from ..tree.runner import TreeOutcome, run_tree
 from ..tree.spec import TreeSpec
 from ..types import Detections, Frame
 from ._execute import execute, failure_of
+from .queue import InferenceQueue
 
 __all__ = ["DEFAULT_CACHE_SIZE", "SkillServer"]
 
@@ -50,9 +54,12 @@ class SkillServer:
             raise ValueError(f"cache_size: expected >= 1, got {cache_size}")
         self.perception = perception
         self.cache_size = cache_size
-        # re-entrant: a face may hold it around a call (the MCP latency book measures
-        # inference alone) while run() takes it again
-        self.lock = threading.RLock()
+        # re-entrant: a face may hold a slot around a call (the MCP latency book measures
+        # inference alone) while run() enters again. ``with server.lock:`` (load, unload,
+        # a config switch) waits its turn in the same line but is never refused
+        self.queue = InferenceQueue(perception.config.serving.queue_length)
+        self.lock = self.queue
+        self._cache_lock = threading.Lock()  # the derived runtimes, outside the queue
         self._derived: OrderedDict[tuple[str, ...], Perception] = OrderedDict()
 
     @classmethod
@@ -85,6 +92,7 @@ class SkillServer:
         with self.lock:
             self.perception = self.perception.derive(config)
             self._derived.clear()
+            self.queue.capacity = config.serving.queue_length
 
     def runtime_for(
         self, overrides: Sequence[str] = (), frames: FramesConfig | None = None
@@ -96,7 +104,7 @@ class SkillServer:
         key = (*overrides, *(() if frames is None else (repr(frames),)))
         if not key:
             return self.perception
-        with self.lock:
+        with self._cache_lock:
             if key in self._derived:
                 self._derived.move_to_end(key)
                 return self._derived[key]
@@ -131,15 +139,19 @@ class SkillServer:
 
         Bad arguments or overrides: INVALID_INPUT; a backend that cannot run: its
         code (BACKEND_UNAVAILABLE / BACKEND_ERROR); a cancel: CANCELLED; a bug:
-        BACKEND_ERROR (logged).
+        BACKEND_ERROR (logged); a full queue: BACKEND_UNAVAILABLE at once (evidence
+        ``queue``, a hint to retry later); cancelled while queued: CANCELLED, not run.
         """
         context = context or self.context()
-        with self.lock:
-            try:
-                runtime = self.runtime_for(overrides, frames)
-            except Exception as exc:  # the boundary: an override that fails is a failure
-                return failure_of(exc, skill)
-            return execute(skill, runtime, frame, args, context)
+        try:
+            runtime = self.runtime_for(overrides, frames)
+        except Exception as exc:  # the boundary: an override that fails is a failure
+            return failure_of(exc, skill)
+        try:
+            with self.queue.slot(context.cancel):
+                return execute(skill, runtime, frame, args, context)
+        except VlaskillsError as exc:  # refused (queue full) or cancelled while queued
+            return failure_of(exc, skill)
 
     def run_tree(
         self, spec: TreeSpec, frame: Frame, *, overrides: Sequence[str] = (), **options: Any
@@ -149,19 +161,21 @@ class SkillServer:
         ``cancel``).
 
         A failing leaf's failure is the outcome's; misuse (a bad override, a spec
-        that cannot build) raises, as it does for the faces' own argument checks.
+        that cannot build) raises, as it does for the faces' own argument checks; so do
+        a full queue (:class:`~vlaskills.serving.queue.QueueFull`) and a cancel while
+        queued (Cancelled).
         """
-        with self.lock:
-            return run_tree(spec, self.runtime_for(overrides), frame, **options)
+        runtime = self.runtime_for(overrides)
+        with self.queue.slot(options.get("cancel")):
+            return run_tree(spec, runtime, frame, **options)
 
     def detect(self, frame: Frame) -> Detections | SkillFailure:
-        """Every detection above the score threshold, after NMS (continuous mode, no query)."""
-        with self.lock:
-            detection = self.perception.config.detection
-            try:
+        """Every detection above the score threshold, after NMS (continuous mode, no query);
+        a full queue: BACKEND_UNAVAILABLE at once (the frame is skipped)."""
+        try:
+            with self.queue.slot():
+                detection = self.perception.config.detection
                 raw = self.perception.detector.detect(frame.rgb)
-            except VlaskillsError as exc:
-                return exc.to_failure()
-            return select(
-                raw, detection.score_threshold, detection.nms_iou, detection.max_detections
-            )
+        except VlaskillsError as exc:
+            return exc.to_failure()
+        return select(raw, detection.score_threshold, detection.nms_iou, detection.max_detections)
