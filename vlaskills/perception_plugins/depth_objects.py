@@ -6,8 +6,9 @@ found (:mod:`vlaskills.perception.support`: tables, shelf boards, floor, walls),
 what stands off them is grouped into solids (:mod:`vlaskills.perception.clusters`)
 and each solid is fitted with a box, a cylinder and a sphere
 (:mod:`vlaskills.perception.shapes`). Labels: ``box``, ``cylinder``, ``sphere`` or
-``object`` (a solid no primitive explains); the score is the primitive's share of
-points on its fitted surface (``object_score`` for an object). Each detection
+``object`` (a solid no primitive explains, or one the image border cuts); the score
+is the primitive's share of points on its fitted surface (``object_score`` for an
+object). Each detection
 carries its mask (``Detections.masks``, full resolution) and, in ``data``: ``shape``,
 ``centre_m`` (x, y, z) and ``size_m`` (metres, camera optical frame), ``shares``
 (every primitive's share) and ``source``.
@@ -34,7 +35,7 @@ from ..hints import Hint
 from ..hookspecs import hookimpl
 from ..models import ModelStore
 from ..perception.clusters import Cluster, ClusterParams, find_clusters
-from ..perception.shapes import SHAPES, ShapeParams, classify_shape
+from ..perception.shapes import SHAPES, ShapeEstimate, ShapeParams, classify_shape
 from ..perception.support import (
     SupportParams,
     Surface,
@@ -180,6 +181,20 @@ def _full_mask(
     return out
 
 
+def _unnamed(cluster: Cluster, params: ShapeParams) -> ShapeEstimate:
+    points = cluster.points
+    return ShapeEstimate(
+        "object", params.object_score, points.mean(axis=0), np.ptp(points, axis=0), np.eye(3)
+    )
+
+
+def _inside(xyxy: tuple[float, float, float, float], width: int, height: int) -> bool:
+    """Whether a box leaves a pixel to the image border on every side: a solid the border
+    cuts shows an unknown part of itself, so its shape is not named (it is an object)."""
+    x1, y1, x2, y2 = xyxy
+    return x1 > 0 and y1 > 0 and x2 < width and y2 < height
+
+
 class DepthObjectDetector:
     """Boxes, cylinders, spheres and other solids standing off the scene's surfaces."""
 
@@ -244,8 +259,12 @@ class DepthObjectDetector:
         with ctx.stage("depth_shapes"):
             up = _scene_up(surfaces, hint)
             shape_params = p.shape_params()
+            h, w = depth.shape
             estimates = [
-                classify_shape(c.points, shape_params, up=up, noise_at_1m=noise) for c in clusters
+                classify_shape(c.points, shape_params, up=up, noise_at_1m=noise)
+                if _inside(c.xyxy, w, h)
+                else _unnamed(c, shape_params)
+                for c in clusters
             ]
             masks = [_full_mask(c, frame, depth, stride, p.jump_m) for c in clusters]
         keep = [i for i, m in enumerate(masks) if m.any()]
