@@ -190,41 +190,66 @@ def _circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
     return offset + mean, float(np.sqrt(max(solution[2] + offset @ offset, 1e-12)))
 
 
-def _cylinder(points: np.ndarray, axis: np.ndarray, size_tol: float) -> tuple[np.ndarray, tuple]:
-    """The closed cylinder along ``axis`` through the points: residuals to its surface.
-
-    The circle is refitted once on the points of the outer ring (radius >= 0.8 r), so a
-    visible cap, whose points fill the disc, does not pull the radius in.
-    """
-    frame = _basis(axis)
-    local = points @ frame
-    xy = local[:, :2]
-    centre2, radius = _circle(xy)
-    ring = np.linalg.norm(xy - centre2, axis=1) >= 0.8 * radius
-    if ring.sum() >= 10:
-        centre2, radius = _circle(xy[ring])
-    radial = np.linalg.norm(xy - centre2, axis=1)
-    # the silhouette across the axis, seen from the camera, is the diameter
-    view = points.mean(axis=0)
-    across = _cross(axis, view / np.linalg.norm(view))
-    norm = float(np.linalg.norm(across))
-    if norm < 0.3:  # looking along the axis: the width is a diameter in every direction
-        across = frame[:, 0]
-    else:
-        across /= norm
-    proj = points @ across
-    lo_w, hi_w = _trimmed(proj)
-    width = float(hi_w - lo_w)
-    if not abs(2 * radius - width) <= size_tol * max(width, 1e-6):
-        return _NONE, ()
+def _closed_cylinder(
+    local: np.ndarray, centre2: np.ndarray, radius: float
+) -> tuple[np.ndarray, float, float]:
+    """Residuals of local points (axis along z) to a closed cylinder; its axial extent."""
+    radial = np.linalg.norm(local[:, :2] - centre2, axis=1)
     low, high = _trimmed(local[:, 2])
     side = radial - radius
     caps = np.maximum(low - local[:, 2], local[:, 2] - high)
     worst = np.maximum(side, caps)
     outside = np.hypot(np.maximum(side, 0), np.maximum(caps, 0))
-    residual = np.where(worst > 0, outside, -worst)
-    centre = frame[:, 0] * centre2[0] + frame[:, 1] * centre2[1] + axis * (low + high) / 2
-    return residual, (centre, np.array([2 * radius, 2 * radius, high - low]), frame)
+    return np.where(worst > 0, outside, -worst), float(low), float(high)
+
+
+def _cylinders(points: np.ndarray, axis: np.ndarray, size_tol: float) -> list[tuple]:
+    """Closed cylinders along ``axis`` through the points: (residuals, geometry) each.
+
+    Two fits: a free circle (Kasa), refitted once on the outer ring (radius >= 0.8 r) so
+    a visible cap, whose points fill the disc, does not pull it in; and, seen from the
+    side, the circle whose diameter is the silhouette's width (the one thing the
+    outline gives exactly), its depth from the visible arc: each point at offset u
+    from the silhouette's middle says the axis is sqrt(r^2 - u^2) behind it (the
+    median of those). The second holds where a glossy or dark face leaves only two
+    strips at the edges, which no free circle fits.
+    """
+    frame = _basis(axis)
+    local = points @ frame
+    xy = local[:, :2]
+    # the silhouette across the axis, seen from the camera, is the diameter
+    view = points.mean(axis=0)
+    across = _cross(axis, view / np.linalg.norm(view))
+    norm = float(np.linalg.norm(across))
+    side_on = norm >= 0.3  # else looking along the axis: every width is a diameter
+    across = across / norm if side_on else frame[:, 0]
+    lo_w, hi_w = _trimmed(points @ across)
+    width = float(hi_w - lo_w)
+    circles = []
+    centre2, radius = _circle(xy)
+    ring = np.linalg.norm(xy - centre2, axis=1) >= 0.8 * radius
+    if ring.sum() >= 10:
+        centre2, radius = _circle(xy[ring])
+    if abs(2 * radius - width) <= size_tol * max(width, 1e-6):
+        circles.append((centre2, radius))
+    if side_on and width > 0:
+        a2 = np.array([across @ frame[:, 0], across @ frame[:, 1]])
+        a2 /= np.linalg.norm(a2)
+        b2 = np.array([-a2[1], a2[0]])
+        if b2 @ xy.mean(axis=0) < 0:  # b2 points away from the camera (local origin)
+            b2 = -b2
+        r, middle = width / 2, float(lo_w + hi_w) / 2
+        u = xy @ a2 - middle  # across the axis, from the silhouette's middle
+        keep = np.abs(u) < 0.9 * r
+        if keep.sum() >= 10:
+            depth = float(np.median(xy[keep] @ b2 + np.sqrt(r * r - u[keep] ** 2)))
+            circles.append((a2 * middle + b2 * depth, r))
+    out = []
+    for centre2, radius in circles:
+        residual, low, high = _closed_cylinder(local, centre2, radius)
+        centre = frame[:, 0] * centre2[0] + frame[:, 1] * centre2[1] + axis * (low + high) / 2
+        out.append((residual, (centre, np.array([2 * radius, 2 * radius, high - low]), frame)))
+    return out
 
 
 def _sphere(points: np.ndarray, size_tol: float) -> tuple[np.ndarray, tuple]:
@@ -287,7 +312,8 @@ def classify_shape(
         _, size, box_axes = fits["box"][2]
         cylinder_axes = [axes[0], box_axes[:, int(np.argmax(size[:2]))], principal[0]]
     for axis in cylinder_axes:
-        consider("cylinder", *_cylinder(pts, axis, params.size_tolerance))
+        for residual, geometry in _cylinders(pts, axis, params.size_tolerance):
+            consider("cylinder", residual, geometry)
     consider("sphere", *_sphere(pts, params.size_tolerance))
     shares = {name: round(fit[1], 4) for name, fit in fits.items()}
     accepted = {n: f for n, f in fits.items() if f[1] >= params.min_share}
