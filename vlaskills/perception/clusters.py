@@ -98,23 +98,26 @@ def _edges(z: np.ndarray, thr: np.ndarray, step: np.ndarray) -> np.ndarray:
     a crease, where the slope itself changes, is not a step.
     """
     edge = np.zeros(z.shape, bool)
-    for dy, dx in ((0, 1), (1, 0)):
-        zq = _shifted(z, dy, dx, 0.0)  # q = p + e
-        pair = (z > 0) & (zq > 0)
-        cut = pair & (np.abs(zq - z) > thr)
-        edge |= cut | _shifted(cut, -dy, -dx, False)
-        zb = _shifted(z, -dy, -dx, 0.0)  # p - e
-        before = z - zb
+    for zz, tt, ss, ee in ((z, thr, step, edge), (z.T, thr.T, step.T, edge.T)):
+        # along rows of zz (the transposes are views: the second pass runs down columns)
+        n = zz.shape[1]
+        a, b = zz[:, :-1], zz[:, 1:]
+        cut = (a > 0) & (b > 0) & (np.abs(b - a) > tt[:, :-1])
+        ee[:, :-1] |= cut
+        ee[:, 1:] |= cut
         # a step over one pixel pair, or spread over two (a mixed reading between)
         for span in (1, 2):
-            zs = _shifted(z, span * dy, span * dx, 0.0)
-            zf = _shifted(z, (span + 1) * dy, (span + 1) * dx, 0.0)
-            ok = (z > 0) & (zb > 0) & (zs > 0) & (zf > 0)
-            after = zf - zs
-            off = np.abs(zs - z - span * (before + after) / 2)
-            step_cut = ok & (off > step) & (np.abs(before - after) < off / 2)
+            m = n - span - 2
+            if m <= 0:
+                continue
+            zb, zp = zz[:, 0:m], zz[:, 1 : m + 1]
+            zs, zf = zz[:, 1 + span : m + 1 + span], zz[:, 2 + span : m + 2 + span]
+            before, after = zp - zb, zf - zs
+            off = np.abs(zs - zp - span * (before + after) / 2)
+            ok = (zb > 0) & (zp > 0) & (zs > 0) & (zf > 0)
+            step_cut = ok & (off > ss[:, 1 : m + 1]) & (np.abs(before - after) < off / 2)
             for k in range(span + 1):
-                edge |= _shifted(step_cut, -k * dy, -k * dx, False)
+                ee[:, 1 + k : m + 1 + k] |= step_cut
     return edge
 
 
