@@ -27,7 +27,6 @@ from collections.abc import Mapping
 
 __all__ = [
     "BUILTIN_LABELS",
-    "SHAPE_LABELS",
     "COCO80_LABELS",
     "DROPPED_HYPERNYMS",
     "EXTRA_HYPERNYMS",
@@ -36,6 +35,7 @@ __all__ = [
     "LABEL_SYNSETS",
     "OIDV4_LABELS",
     "PAIR_OVERRIDES",
+    "SHAPE_LABELS",
     "label_key",
     "pair_override",
 ]
