@@ -189,4 +189,4 @@ def test_generated_scenes_recall_and_shapes():
         print(noise, {k: round(v, 3) for k, v in rates[noise].items()}, dict(c))
     assert rates["none"]["recall"] >= 0.9 and rates["none"]["shape"] >= 0.9
     # sensor-like depth (2.5 mm at 1 m, holes, flying pixels): measured, with a margin
-    assert rates["realistic"]["recall"] >= 0.8 and rates["realistic"]["shape"] >= 0.9
+    assert rates["realistic"]["recall"] >= 0.9 and rates["realistic"]["shape"] >= 0.9

@@ -44,6 +44,7 @@ class ClusterParams:
     min_edge_px: int = 8  # discontinuities of fewer connected pixels are noise, not outlines
     merge_ratio: float = 1.5  # parts touching along this share of the smaller's size: one solid
     max_hole_px: int = 6  # missing readings in groups this small are dropouts inside a surface
+    fill_neighbours: int = 8  # a missing reading with this many agreeing ones around is filled
 
     def __post_init__(self) -> None:
         check_ranges(
@@ -58,6 +59,7 @@ class ClusterParams:
                 "min_edge_px": (1, 10_000),
                 "merge_ratio": (0.0, 100.0),
                 "max_hole_px": (0, 1_000_000),
+                "fill_neighbours": (0, 24),
             },
         )
 
@@ -66,7 +68,8 @@ class ClusterParams:
 class Cluster:
     """One candidate: its pixels (flat indices into the image), points and box.
 
-    points: (N, 3) metres, camera optical frame, in the order of ``pixels``.
+    points: (N, 3) metres, camera optical frame, of the measured ``pixels`` (a filled
+    dropout joins a cluster but is no measurement), in their order.
     xyxy: (4,) the pixel box (x1, y1, x2 + 1, y2 + 1). extent_m: (3,) robust x, y, z spans.
     """
 
@@ -119,6 +122,39 @@ def _edges(z: np.ndarray, thr: np.ndarray, step: np.ndarray) -> np.ndarray:
             for k in range(span + 1):
                 ee[:, 1 + k : m + 1 + k] |= step_cut
     return edge
+
+
+def _fill_dropouts(
+    depth: np.ndarray,
+    candidates: np.ndarray,
+    min_neighbours: int,
+    jump_m: float,
+    slope: float,
+    noise_at_1m: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Missing readings amid candidates that agree get their neighbours' mean depth.
+
+    A dark or glossy surface loses readings at random (half of them, for a black mug
+    under an active stereo sensor): what is left no longer connects. A missing pixel
+    with at least ``min_neighbours`` candidate readings in its 5x5 window, all within
+    the jump rule of each other, is taken as a reading of that same surface; at a
+    depth edge the readings around a hole disagree and it stays a hole.
+    """
+    import cv2
+
+    kernel = np.ones((5, 5), np.uint8)
+    z = np.where(candidates, depth, 0).astype(np.float32)
+    count = cv2.boxFilter(candidates.astype(np.float32), -1, (5, 5), normalize=False)
+    total = cv2.boxFilter(z, -1, (5, 5), normalize=False)
+    high = cv2.dilate(z, kernel)
+    low = cv2.erode(np.where(candidates, z, np.float32(1e6)), kernel)
+    agree = high - low <= jump_m + slope * high + 3 * math.sqrt(2) * noise_at_1m * high * high
+    fill = ~(depth > 0) & (count >= min_neighbours) & agree
+    if not fill.any():
+        return depth, candidates
+    filled = np.array(depth, dtype=np.float32, copy=True)
+    filled[fill] = total[fill] / count[fill]
+    return filled, candidates | fill
 
 
 def _small_holes(valid: np.ndarray, max_px: int) -> np.ndarray:
@@ -222,8 +258,13 @@ def find_clusters(
     import cv2
 
     h, w = depth.shape
-    z = np.where(candidates, depth, 0).astype(np.float32)
     slope = math.tan(math.radians(params.max_incidence_deg)) / max(focal, 1e-6)
+    measured = (depth > 0).reshape(-1)  # filled dropouts join clusters, not their points
+    if params.fill_neighbours > 0:
+        depth, candidates = _fill_dropouts(
+            depth, candidates, params.fill_neighbours, params.jump_m, slope, noise_at_1m
+        )
+    z = np.where(candidates, depth, 0).astype(np.float32)
     thr = params.jump_m + slope * z + 3 * math.sqrt(2) * noise_at_1m * z * z
     # the step statistic mixes four readings: its noise sigma is sqrt(5) sigma(z)
     step = params.jump_m + 4 * math.sqrt(5) * noise_at_1m * z * z
@@ -268,7 +309,9 @@ def find_clusters(
     out = []
     for label in keep[np.argsort(-sizes[keep], kind="stable")]:
         pixels = order[starts[label] : starts[label + 1]]
-        points = points_all[pixels].astype(np.float64)
+        points = points_all[pixels[measured[pixels]]].astype(np.float64)
+        if len(points) < params.min_pixels:
+            continue
         k = len(points) // 50  # the 2nd and 98th percentiles, by partition
         part = np.partition(points, (k, len(points) - 1 - k), axis=0)
         extent = part[len(points) - 1 - k] - part[k]
