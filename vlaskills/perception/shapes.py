@@ -7,9 +7,12 @@ optical frame) and scored by its *share*: the fraction of the points within
 
 metres of the fitted surface (``band_m``: how far a real surface departs from the
 ideal solid — a cardboard box bulges, a cup has a rim; the z**2 term: three sigmas
-of the depth noise). The best primitive whose share reaches ``min_share`` names the
-shape; the share is its score. Fits are linear and take microseconds, so every
-candidate of a frame can be tried:
+of the depth noise). Among the primitives whose share reaches ``min_share``, those
+within ``share_margin`` of the best share are compared by a truncated quadratic cost
+of residual / tol (noisy depth puts every point within every fit's tolerance; the
+cost still tells a cup from a ball), the more specific solid winning a tie
+(``tie_cost``); the share is the score. Fits are linear and take microseconds, so
+every candidate of a frame can be tried:
 
 - box: the footprint is the minimum-area rectangle (OpenCV ``minAreaRect``) of the
   points projected along a candidate "up" axis, the height their range along it;
@@ -57,6 +60,7 @@ class ShapeParams:
     object_score: float = 0.5  # score of a solid no primitive explains
     min_points: int = 30  # fewer points: "object" without trying
     tie_cost: float = 0.003  # fits whose costs differ by less are a tie (the specific wins)
+    share_margin: float = 0.03  # fits whose shares differ by less are compared by cost
 
     def __post_init__(self) -> None:
         check_ranges(
@@ -68,6 +72,7 @@ class ShapeParams:
                 "object_score": (0.0, 1.0),
                 "min_points": (4, 1_000_000),
                 "tie_cost": (0.0, 1.0),
+                "share_margin": (0.0, 1.0),
             },
         )
 
@@ -319,7 +324,11 @@ def classify_shape(
     accepted = {n: f for n, f in fits.items() if f[1] >= params.min_share}
     if not accepted:
         return ShapeEstimate("object", params.object_score, centre0, spread, np.eye(3), shares)
-    # the lowest cost names the shape; within ``tie_cost`` of it, the more specific solid
+    # the most points on the surface first; among fits that nearly tie on that (noisy
+    # depth puts every point within every fit's tolerance), the lowest cost; within
+    # ``tie_cost`` of it, the more specific solid
+    top = max(f[1] for f in accepted.values())
+    accepted = {n: f for n, f in accepted.items() if f[1] >= top - params.share_margin}
     best = min(f[0] for f in accepted.values())
     name = next(n for n in _SPECIFIC if n in accepted and accepted[n][0] <= best + params.tie_cost)
     _, share, (centre, size, frame) = accepted[name]
