@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import time
 from collections.abc import Mapping
 from functools import partial
 from typing import Any
@@ -40,7 +41,8 @@ def _frames() -> dict[str, Frame]:
 
 
 def depth_objects_bench(repeat: int = 20) -> dict[str, Any]:
-    """Per frame: the detect latency summary, its stages' medians and what it found."""
+    """Per frame: the detect latency summary, its CPU-time median, its stages' medians
+    (wall clock) and what it found."""
     from ..perception_plugins.depth_objects import DepthObjectDetector
 
     detector = DepthObjectDetector()
@@ -51,11 +53,17 @@ def depth_objects_bench(repeat: int = 20) -> dict[str, Any]:
         row: dict[str, Any] = {"size": [frame.width, frame.height]}
         row["detect"] = measure(partial(detector.detect, frame.rgb, frame=frame), repeat)
         stages: dict[str, list[float]] = {}
-        for _ in range(max(3, repeat // 4)):
+        cpu = []
+        for _ in range(repeat):
             ctx = RunContext()
+            start = time.process_time()
             found = detector.detect(frame.rgb, frame=frame, timings=ctx)
+            cpu.append((time.process_time() - start) * 1000)
             for stage, ms in ctx.rounded().items():
                 stages.setdefault(stage, []).append(ms)
+        # CPU time of this process: what the wall clock reads on an unloaded machine
+        # (single-threaded work), while other jobs share the cores
+        row["cpu_median_ms"] = round(float(np.median(cpu)), 2)
         row["stages_median_ms"] = {k: round(float(np.median(v)), 2) for k, v in stages.items()}
         row["found"] = {label: found.labels.count(label) for label in sorted(set(found.labels))}
         out["frames"][name] = row
@@ -72,7 +80,8 @@ def format_depth_objects(section: Mapping[str, Any]) -> list[str]:
         stages = ", ".join(f"{k} {v:.1f}" for k, v in row["stages_median_ms"].items())
         lines.append(
             f"  {name} {row['size'][0]}x{row['size'][1]}: median {d['median_ms']:.1f} ms, "
-            f"p95 {d['p95_ms']:.1f} ms ({stages}); found {row['found']}"
+            f"p95 {d['p95_ms']:.1f} ms, CPU median {row['cpu_median_ms']:.1f} ms ({stages}); "
+            f"found {row['found']}"
         )
     return lines
 
