@@ -65,6 +65,11 @@ zoom:
   # of a tile's size, in [0, 0.5): an object on a seam is whole in one tile
   overlap: 0.2
   budget_ms: 300.0                # tiles start only while the time spent fits this budget (ms)
+# Per-frame results (detections, masks) shared by skills called on the same frame
+frame_cache:
+  # results kept (a frame's detections, its masks), least recently used dropped first; keyed by the
+  # frame's source + stamp (else its pixels) and the config that made them; 0: off
+  size: 8
 # When to distrust a mask and fall back to another segmenter (the plain box by default)
 segmentation:
   min_mask_fraction: 0.05         # smaller masks (of the box area) fall back

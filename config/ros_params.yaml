@@ -60,6 +60,8 @@ vlaskills_node:
       grid: 2  # live; see config/default.yaml
       overlap: 0.2  # live; see config/default.yaml
       budget_ms: 300.0  # live; see config/default.yaml
+    frame_cache:
+      size: 8  # live; see config/default.yaml
     segmentation:
       min_mask_fraction: 0.05  # live; see config/default.yaml
       fallback: box  # live; see config/default.yaml

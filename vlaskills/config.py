@@ -42,6 +42,7 @@ from .schema import (
 __all__ = [
     "Config",
     "DetectionConfig",
+    "FrameCacheConfig",
     "FramesConfig",
     "GraspConfig",
     "GroundingConfig",
@@ -168,6 +169,20 @@ class GroundingConfig(Checked):
     )
 
 
+@dataclass(frozen=True)
+class FrameCacheConfig(Checked):
+    """Per-frame results (detections, masks) shared by skills called on the same frame."""
+
+    size: int = ranged(
+        8,
+        0,
+        256,
+        help="results kept (a frame's detections, its masks), least recently used dropped "
+        "first; keyed by the frame's source + stamp (else its pixels) and the config that "
+        "made them; 0: off",
+    )
+
+
 # a rotation this close to unit length is normalised (values rounded in a YAML file);
 # farther, it is a mistake, not a rotation
 QUATERNION_NORM_TOLERANCE = 1e-2
@@ -291,6 +306,7 @@ class Config:
     verifier: RoleConfig = doc(RoleConfig("color"), help="the verifier backend")
     detection: DetectionConfig = DetectionConfig()
     zoom: ZoomConfig = ZoomConfig()
+    frame_cache: FrameCacheConfig = FrameCacheConfig()
     segmentation: SegmentationConfig = SegmentationConfig()
     pose: PoseConfig = PoseConfig()
     verification: VerificationConfig = VerificationConfig()

@@ -10,7 +10,7 @@ action's ``result_json``. Faces reach it through :mod:`vlaskills.serving`.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .failures import SkillFailure
 from .skills.localize_pose import Localization
@@ -18,8 +18,10 @@ from .skills.propose_grasp import Grasp
 from .skills.registry import GraspPlan, Outcome, VerifiedObject
 from .skills.results import FindResult, FoundObject
 from .skills.verify_object import Verification
-from .tree.runner import TreeOutcome
 from .types import Pose6D, TextMatch
+
+if TYPE_CHECKING:  # py_trees loads only when a tree runs
+    from .tree.runner import TreeOutcome
 
 __all__ = [
     "CONTRACT_VERSION",

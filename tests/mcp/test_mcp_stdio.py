@@ -143,7 +143,7 @@ def test_a_slow_call_is_cancelled_and_a_stuck_one_times_out(slow_site: Path, sam
     params = stdio_params(
         "--image-root", str(samples),
         "--set", "detector.backend=slow", "--set", "segmenter.backend=box",
-        "--call-timeout", "3",
+        "--call-timeout", "3", "--no-warmup",  # a warm-up would run the slow detector
         env=env,
     )  # fmt: skip
 

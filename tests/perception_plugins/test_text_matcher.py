@@ -384,12 +384,34 @@ def test_embeddings_are_computed_only_for_unknown_words(
         return original(texts)
 
     monkeypatch.setattr(fresh._encoder, "encode", counting)
+    fresh.load()
     fresh.match("mug", VOCABULARY)
     fresh.match("motorcycle", VOCABULARY)
-    assert encoded == []  # lexical answers need no encoder
+    assert encoded == [] and not fresh._encoder.loaded  # lexical answers load no encoder
     fresh.match("iphone", VOCABULARY)
     fresh.match("macbook", VOCABULARY)
-    assert encoded == [1, len(VOCABULARY), 1]  # the labels once, then one query each
+    # one query each; the built-in labels' embeddings come from `models pull`
+    assert encoded == [1, 1]
+    fresh.match("iphone", (*VOCABULARY, "Smartwatch strap"))  # a label outside the pull
+    assert encoded == [1, 1, 1]  # only that label is encoded (the query is remembered)
+
+
+@pytest.mark.model
+def test_the_pulled_label_embeddings_are_the_encoders_own(model_store: ModelStore) -> None:
+    from vlaskills.perception.label_overrides import BUILTIN_LABELS
+    from vlaskills.perception_plugins.text_matcher import (
+        LABEL_TEMPLATE,
+        SentenceEncoder,
+        read_label_embeddings,
+    )
+
+    folder = model_store.require("all_minilm_l6_v2")
+    pulled = read_label_embeddings(folder)
+    assert set(pulled) == set(BUILTIN_LABELS)
+    labels = ["coffee cup", "motorcycle", "cylinder"]
+    live = SentenceEncoder(folder).encode([LABEL_TEMPLATE.format(label=x) for x in labels])
+    for label, vector in zip(labels, live, strict=True):
+        assert float(pulled[label] @ vector) > 0.9999
 
 
 @pytest.mark.parametrize("query", ["", "   ", "\t\n"])

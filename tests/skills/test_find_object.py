@@ -24,7 +24,8 @@ def _found(outcome) -> FindResult:
 
 def test_coffee_cup_is_found_segmented_and_timed(perception, coffee):
     timings = RunContext()
-    result = _found(find_object(perception, coffee, "coffee cup", context=timings))
+    # uncached: an earlier test's find on this frame would leave no model stage to report
+    result = _found(find_object(perception.uncached(), coffee, "coffee cup", context=timings))
     target = result.target
     assert target.label == "cup"
     assert box_iou(np.array([target.bbox]), np.array([COFFEE_CUP]))[0, 0] >= 0.5

@@ -65,10 +65,19 @@ class LatencyBook:
 
 
 def warm_up(perception: Perception, book: LatencyBook, runs: int = 3) -> None:
-    """Load the backends and time find_object on the sample photo (first run: cold, excluded)."""
+    """Load and warm every backend (:meth:`Perception.warm_up`: one forward pass each,
+    the text matcher's encoder included), then time find_object on the sample photo
+    (first run: cold, excluded) without the per-frame cache (repeats on one photo
+    would measure cache hits)."""
     from ..samples import sample_photo
     from ..skills.find_object import find_object
 
+    start = time.perf_counter()
+    spent = perception.warm_up()
+    book.record(
+        "warm_up", (time.perf_counter() - start) * 1000, "load + one pass: " + ", ".join(spent)
+    )
+    perception = perception.uncached()
     photo, _ = sample_photo()
     start = time.perf_counter()
     find_object(perception, photo, "cup")

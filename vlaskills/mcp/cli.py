@@ -79,7 +79,11 @@ def add_arguments(serve: argparse.ArgumentParser) -> None:
         "--call-timeout", type=float, default=120.0, metavar="S", help="TIMEOUT after S seconds"
     )
     serve.add_argument(
-        "--warmup", action="store_true", help="load models and measure latency at startup"
+        "--warmup",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="load and warm every model (one pass each) and measure latency at startup, "
+        "so the first call costs what later ones do (default; --no-warmup: on first use)",
     )
 
 

@@ -213,6 +213,8 @@ class VlaskillsNode(LifecycleNode):
         assert self.runner is not None and self.inputs is not None and self.continuous
         try:
             self.runner.load()
+            with self.runner.lock:  # one pass of every model: the first goal runs warm
+                spent = self.runner.perception.warm_up()
         except VlaskillsError as exc:
             hints = " ".join(h.text for h in exc.hints)
             self.get_logger().error(f"activate failed: {exc.message} {hints}")
@@ -228,7 +230,8 @@ class VlaskillsNode(LifecycleNode):
         self._active = True
         self.failure = None
         self.continuous.start()
-        self.get_logger().info("active: models loaded, subscribed")
+        warm = ", ".join(f"{role} {ms:.0f} ms" for role, ms in spent.items())
+        self.get_logger().info(f"active: models loaded and warmed ({warm}), subscribed")
         return super().on_activate(state)
 
     @_logged

@@ -20,7 +20,7 @@ import dataclasses
 import threading
 from collections import OrderedDict
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..backends import Role
 from ..config import Config, FramesConfig, override_config
@@ -30,11 +30,13 @@ from ..perception.boxes import select
 from ..runtime import Perception
 from ..skills.registry import Outcome
 from ..timing import RunContext
-from ..tree.runner import TreeOutcome, run_tree
-from ..tree.spec import TreeSpec
 from ..types import Detections, Frame
 from ._execute import execute, failure_of
 from .queue import InferenceQueue
+
+if TYPE_CHECKING:  # py_trees loads only when a tree runs (a one-shot find never does)
+    from ..tree.runner import TreeOutcome
+    from ..tree.spec import TreeSpec
 
 __all__ = ["DEFAULT_CACHE_SIZE", "SkillServer"]
 
@@ -167,6 +169,8 @@ class SkillServer:
         """
         runtime = self.runtime_for(overrides)
         with self.queue.slot(options.get("cancel")):
+            from ..tree.runner import run_tree
+
             return run_tree(spec, runtime, frame, **options)
 
     def detect(self, frame: Frame) -> Detections | SkillFailure:
@@ -175,7 +179,7 @@ class SkillServer:
         try:
             with self.queue.slot():
                 detection = self.perception.config.detection
-                raw = self.perception.detector.detect(frame.rgb)
+                raw = self.perception.detect(frame)
         except VlaskillsError as exc:
             return exc.to_failure()
         return select(raw, detection.score_threshold, detection.nms_iou, detection.max_detections)

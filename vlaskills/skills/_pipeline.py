@@ -190,11 +190,11 @@ def detect_noun(
     lookup: LabelLookup | None = None
     zoomable = raw is None  # a reference noun reuses the target's pass, zoom included
     if vocabulary is None:  # open vocabulary: the detector reads the noun itself
-        raw = detector.detect(frame.rgb, prompts=[noun], timings=context)
+        raw = perception.detect(frame, prompts=[noun], timings=context)  # once per frame
         wanted = set(raw.labels)
     else:
         if raw is None:
-            raw = detector.detect(frame.rgb, timings=context)
+            raw = perception.detect(frame, timings=context)  # once per frame and config
         with context.stage("text_match"):
             if noun == "object":
                 matches = tuple(TextMatch(noun, v, 1.0, "any") for v in vocabulary)
