@@ -190,3 +190,5 @@ def test_generated_scenes_recall_and_shapes():
     assert rates["none"]["recall"] >= 0.9 and rates["none"]["shape"] >= 0.9
     # sensor-like depth (2.5 mm at 1 m, holes, flying pixels): measured, with a margin
     assert rates["realistic"]["recall"] >= 0.9 and rates["realistic"]["shape"] >= 0.9
+    # answers that are no labelled object (IoU < 0.5): pieces of walls, boards, panels
+    assert rates["none"]["precision"] >= 0.85 and rates["realistic"]["precision"] >= 0.85

@@ -6,8 +6,9 @@ found (:mod:`vlaskills.perception.support`: tables, shelf boards, floor, walls),
 what stands off them is grouped into solids (:mod:`vlaskills.perception.clusters`)
 and each solid is fitted with a box, a cylinder and a sphere
 (:mod:`vlaskills.perception.shapes`). Labels: ``box``, ``cylinder``, ``sphere`` or
-``object`` (a solid no primitive explains, or one the image border cuts); the score
-is the primitive's share of points on its fitted surface (``object_score`` for an
+``object`` (a solid no primitive explains, or one the image border cuts; a flat
+patch the border cuts is a piece of a wall or panel and is dropped); the score is
+the primitive's share of points on its fitted surface (``object_score`` for an
 object). Each detection
 carries its mask (``Detections.masks``, full resolution) and, in ``data``: ``shape``,
 ``centre_m`` (x, y, z) and ``size_m`` (metres, camera optical frame), ``shares``
@@ -188,6 +189,15 @@ def _unnamed(cluster: Cluster, params: ShapeParams) -> ShapeEstimate:
     )
 
 
+def _flat(points: np.ndarray, params: ShapeParams, noise_at_1m: float) -> bool:
+    """Whether one plane holds ``min_share`` of the points within the shape tolerance."""
+    centre = points.mean(axis=0)
+    d = points - centre
+    normal = np.linalg.eigh(d.T @ d)[1][:, 0]
+    tol = params.band_m + 3 * noise_at_1m * points[:, 2] ** 2
+    return bool(np.mean(np.abs(d @ normal) <= tol) >= params.min_share)
+
+
 def _inside(xyxy: tuple[float, float, float, float], width: int, height: int) -> bool:
     """Whether a box leaves a pixel to the image border on every side: a solid the border
     cuts shows an unknown part of itself, so its shape is not named (it is an object)."""
@@ -260,6 +270,12 @@ class DepthObjectDetector:
             up = _scene_up(surfaces, hint)
             shape_params = p.shape_params()
             h, w = depth.shape
+            # a flat patch the border cuts is a piece of a surface (a wall, a side panel)
+            clusters = [
+                c
+                for c in clusters
+                if _inside(c.xyxy, w, h) or not _flat(c.points, shape_params, noise)
+            ]
             estimates = [
                 classify_shape(c.points, shape_params, up=up, noise_at_1m=noise)
                 if _inside(c.xyxy, w, h)
