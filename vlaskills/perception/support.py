@@ -79,6 +79,7 @@ class SupportParams:
     horizontal_deg: float = 45.0  # normal within this of up: horizontal (a camera pitched
     # down by up to 45 degrees still sees its table as horizontal with the default up)
     max_behind_share: float = 0.1  # a wall has at most this share of its surround behind it
+    min_piece_share: float = 0.25  # a surface's connected pieces cover this share of min area
     seed: int = 0  # RANSAC draws are deterministic for a given seed
 
     def __post_init__(self) -> None:
@@ -95,6 +96,7 @@ class SupportParams:
                 "sample_reach_px": (1.0, 10_000.0),
                 "horizontal_deg": (0.0, 90.0),
                 "max_behind_share": (0.0, 1.0),
+                "min_piece_share": (0.0, 1.0),
                 "seed": (0, 2**32 - 1),
             },
         )
@@ -258,6 +260,8 @@ def find_supports(
     pixels to consider (default: finite, > 0). rays: :func:`pixel_rays` for this
     image, when the caller has them. Deterministic for a given ``params.seed``.
     """
+    import cv2
+
     h, w = depth.shape
     if valid is None:
         valid = np.isfinite(depth) & (depth > 0)
@@ -336,9 +340,21 @@ def find_supports(
         dist = np.abs(points_all @ n32 + offset)
         inside = free_all & (dist <= _band(z_all, params.band_m, noise))
         incidence = np.abs(rays_all[inside] @ n32) / ray_norm[inside]
-        area = float(np.sum(pixel_area[inside] / np.maximum(incidence, 0.05)))
+        pieces = np.zeros(h * w, np.int32)
+        pieces[flat[inside]] = 1
+        _, labels, _, _ = cv2.connectedComponentsWithStats(
+            pieces.reshape(h, w).astype(np.uint8), connectivity=8
+        )
+        # a surface is one sizeable region, not a slab of band through many objects: only
+        # pieces of at least min_piece_share of the minimum area count
+        piece_of = labels.reshape(-1)[flat[inside]]
+        piece_area = np.bincount(piece_of, weights=pixel_area[inside] / np.maximum(incidence, 0.05))
+        big = piece_area >= params.min_piece_share * params.min_area_m2
+        big[0] = False
+        area = float(piece_area[big].sum())
         if area < params.min_area_m2:
             continue  # too small: an object face, not a surface
+        inside[np.flatnonzero(inside)[~big[piece_of]]] = False
         mask = np.zeros(h * w, bool)
         mask[flat[inside]] = True
         mask = mask.reshape(h, w)
