@@ -14,8 +14,10 @@ prior, so precise depth (ground-truth, rendered) gets a tight band and the botto
 of an object standing on a board is not swallowed by the board.
 
 A plane counts as a surface when its inliers cover at least ``min_area_m2`` of
-metric area (each pixel covers (z / f)**2 / |cos(incidence)| square metres): a
-table, a shelf board or a wall does; a box face, even a large one, does not.
+metric area (each pixel covers (z / f)**2 / |cos(incidence)| square metres) in
+connected pieces of at least ``min_piece_share`` of that each: a table, a shelf
+board or a wall does; a box face, even a large one, does not, and neither does a
+band of noisy readings that a horizontal plane cuts through several objects.
 A plane that is not horizontal must also be the farthest thing where it is seen (a
 wall, a back panel): at most ``max_behind_share`` of the readings within ``RING_M``
 around its inliers may lie behind it. A shelf's front frame and the box fronts flush
