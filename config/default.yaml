@@ -42,6 +42,11 @@ segmenter:
   u2netp:
     threshold: 0.5                # on the min-max normalised saliency map
     margin: 0.1                   # crop widening, as a fraction of the box size per side
+    input_size: 320               # network input side for a crop this large or larger (px)
+    # smaller crops run at their longer side rounded up to 32, at least this (below 320 masks drift
+    # from the 320 ones: docs/speed.md) (px)
+    min_input: 320
+    precision: fp32               # fp32, or int8 (QDQ, from pull)
   depth:
     min_tolerance: 0.03           # the object's depth band is at least ±this (m)
   grabcut:
@@ -74,6 +79,9 @@ frame_cache:
 segmentation:
   min_mask_fraction: 0.05         # smaller masks (of the box area) fall back
   fallback: box                   # the registered segmenter to fall back to
+  # find_object masks: target (the others carry their box, mask_source box) or all; ground_query
+  # always segments all (its colour, relation and size steps compare masks)
+  candidates: target
 # Depth filtering and fitting parameters for 6D pose from mask + depth
 pose:
   min_depth: 0.1                  # closer readings are sensor artefacts (m)

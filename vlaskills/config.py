@@ -119,6 +119,12 @@ class SegmentationConfig(Checked):
         0.05, 0.0, 1.0, help="smaller masks (of the box area) fall back"
     )
     fallback: str = one_of("box", _segmenter_names, help="the registered segmenter to fall back to")
+    candidates: str = one_of(
+        "target",
+        lambda: ("target", "all"),
+        help="find_object masks: target (the others carry their box, mask_source box) or all; "
+        "ground_query always segments all (its colour, relation and size steps compare masks)",
+    )
 
 
 @dataclass(frozen=True)

@@ -249,11 +249,18 @@ def locate(
     query: str,
     context: RunContext,
     with_pose: bool,
+    segment: str = "all",
 ) -> list[FoundObject]:
-    """Segment every detection; ``with_pose``, :func:`place` each one (its pose, or the
-    failure that says why it has none, in ``pose_failure``)."""
+    """Segment every detection (``segment`` "target": the first only, the others carry
+    their box as mask, mask_source "box"); ``with_pose``, :func:`place` each one (its
+    pose, or the failure that says why it has none, in ``pose_failure``)."""
+    count = min(1, len(detections)) if segment == "target" else len(detections)
     with context.stage("segment"):
-        masks, sources = _segment(perception, frame, detections.xyxy)
+        masks, sources = _segment(perception, frame, detections.xyxy[:count])
+    if count < len(detections):  # candidates are alternatives: a box says where they are
+        rest = box_masks(detections.xyxy[count:], frame.height, frame.width)
+        masks = np.concatenate([masks, rest])
+        sources = sources + ["box"] * len(rest)
     found = [
         FoundObject(
             bbox=tuple(float(v) for v in detections.xyxy[i]),  # type: ignore[arg-type]

@@ -75,7 +75,8 @@ def _find(
     if parsed.quantifier == "the" and is_tie(strong.scores, perception.config):
         return ambiguous_failure(query.text, parsed.noun, seen_evidence(strong))
     # only the target gets a pose: candidates are alternatives, not destinations
-    candidates = locate(perception, frame, strong, query.text, context, with_pose=False)
+    segment = perception.config.segmentation.candidates
+    candidates = locate(perception, frame, strong, query.text, context, False, segment)
     if with_pose:
         candidates[0] = place(perception, frame, candidates[0], context)
     target = candidates[0]
