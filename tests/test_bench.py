@@ -96,3 +96,66 @@ def test_bench_json_is_the_projects_envelope():
     answer = bench_envelope(report)
     assert (answer["ok"], answer["skill"], answer["result"]) == (True, "bench", report)
     assert "failure" not in answer
+
+
+def test_camera_frames_are_new_frames_of_the_same_scene():
+    from vlaskills.bench.chain import camera_frames
+
+    native = middlebury_frame()
+    frames = camera_frames(native, start=7)
+    a, b = next(frames), next(frames)
+    assert a is not b and a.rgb is not native.rgb and a.depth is not native.depth
+    assert a.rgb[0, 0, 0] == 7 and b.rgb[0, 0, 0] == 8  # the content differs run to run
+    assert np.array_equal(a.rgb[1:], native.rgb[1:]) and np.array_equal(a.depth, native.depth)
+    assert a.intrinsics == native.intrinsics and (a.width, a.height) == (741, 500)
+
+
+def test_the_chain_sections_read_the_eval_queries_and_count_top_level_stages():
+    from vlaskills.bench.chain import eval_queries, skill_ms
+
+    queries = eval_queries()
+    assert len(queries) >= 20 and "the motorcycle" in queries and len(set(queries)) == len(queries)
+    assert skill_ms({"model": 10.0, "model.nanodet": 7.0, "segment": 5.0}) == 15.0
+
+
+@pytest.mark.model
+@pytest.mark.slow
+def test_middlebury_default_find_and_chain_sections(perception):
+    from vlaskills.bench.chain import chain_bench, format_chain, middlebury_find_bench
+
+    found = middlebury_find_bench(perception, repeat=2, queries=("the motorcycle", "the helmet"))
+    assert found["find"]["runs"] == 2 and found["queries"] == 2
+    assert sum(found["outcomes"].values()) == 2 and found["outcomes"].get("ok") == 1
+    assert found["segmenter"] == perception.config.segmenter.backend
+    assert {"model", "segment", "pose"} <= set(found["stages"])  # the learned mask and pose ran
+    chain = chain_bench(perception, repeat=1)
+    assert list(chain["steps"]) == [
+        "find_object",
+        "verify_object",
+        "localize_pose",
+        "propose_grasp",
+    ]
+    assert chain["outcomes"]["find_object"] == "ok" and chain["ratio"] > 0
+    assert chain["chain"]["median_ms"] >= chain["steps"]["find_object"]["median_ms"]
+    text = "\n".join(format_chain({"middlebury_default_find": found, "chain": chain}))
+    assert "chain / find" in text and "default find" in text
+
+
+@pytest.mark.model
+@pytest.mark.slow
+def test_faces_and_concurrency_sections():
+    from vlaskills.bench.concurrency import concurrency_bench, format_concurrency
+    from vlaskills.bench.faces import faces_bench, format_faces
+
+    faces = faces_bench(repeat=1)
+    for face in ("mcp", *(("ros",) if "ros" in faces else ())):
+        row = faces[face]
+        assert row["outcome"] == "ok" and row["round_trip"]["runs"] == 1
+        assert row["overhead_ms"] is not None and row["target_ms"] == 10.0
+    assert "mcp (stdio)" in "\n".join(format_faces(faces))
+    busy = concurrency_bench(calls=1)
+    assert busy["clients"] == 4 and busy["latency"]["runs"] == 4
+    assert busy["outcomes"] == {"ok": 4} and busy["refused"] == 0
+    assert sorted(busy["per_client"]) == [f"client{i}" for i in range(4)]
+    assert all(c["calls"] == 1 and c["max_wait_ms"] >= 0 for c in busy["per_client"].values())
+    assert "per-client max wait" in "\n".join(format_concurrency(busy))

@@ -18,7 +18,9 @@ __all__ = ["bench_envelope", "bench_report", "run_command"]
 
 
 def bench_report(args: argparse.Namespace, perception: Any) -> dict[str, Any]:
-    """The whole report: the pipeline's sections, and ``mcp`` unless ``--no-mcp``."""
+    """The whole report: the pipeline's sections, the Middlebury default find and the
+    chain (:mod:`.chain`), and ``mcp``, ``faces`` (:mod:`.faces`) and ``concurrency``
+    (:mod:`.concurrency`) unless ``--no-mcp``."""
     report = run_bench(
         perception,
         repeat=args.repeat,
@@ -26,10 +28,20 @@ def bench_report(args: argparse.Namespace, perception: Any) -> dict[str, Any]:
         overrides=args.overrides,
         config_file=args.config,
     )
+    from .chain import chain_bench, middlebury_find_bench
+
+    report["middlebury_default_find"] = middlebury_find_bench(perception, args.repeat)
+    report["chain"] = chain_bench(perception, max(3, args.repeat // 5))
     if not args.no_mcp:
+        from .concurrency import concurrency_bench
+        from .faces import faces_bench
         from .mcp import mcp_overhead_bench
 
         report["mcp"] = mcp_overhead_bench(max(10, args.repeat // 2), args.config, args.overrides)
+        report["faces"] = faces_bench(max(3, args.repeat // 3), args.config, args.overrides)
+        report["concurrency"] = concurrency_bench(
+            max(2, args.repeat // 6), config_file=args.config, overrides=args.overrides
+        )
     return report
 
 
@@ -49,4 +61,15 @@ def run_command(args: argparse.Namespace, perception: Any) -> int:
         from .mcp import format_overhead
 
         print(format_overhead(report["mcp"]))
+    from .chain import format_chain
+
+    print("\n".join(format_chain(report)))
+    if "faces" in report:
+        from .faces import format_faces
+
+        print("\n".join(format_faces(report["faces"])))
+    if "concurrency" in report:
+        from .concurrency import format_concurrency
+
+        print("\n".join(format_concurrency(report["concurrency"])))
     return 0

@@ -121,6 +121,11 @@ def run_bench(
         "pose_target_ms": 5.0,
         "behaviour_overhead_ms": round(tree_overhead, 3),
         "behaviour_overhead_target_ms": 1.0,
+        "find_configured_label": (
+            f"find_configured: the configured find on the photo ({photo_source}), its query "
+            f"the detector's own top label '{query}' (the default find over the Middlebury "
+            "eval queries: middlebury_default_find)"
+        ),
         "middlebury": middlebury,
         "signature_graph": signature,
         "depth_objects": importlib.import_module(
@@ -179,6 +184,8 @@ def format_report(report: dict[str, Any]) -> str:
         f"behaviour layer: +{report['behaviour_overhead_ms']:.3f} ms per skill run "
         f"(target ≤ {report['behaviour_overhead_target_ms']:.0f} ms)"
     )
+    if "find_configured_label" in report:
+        lines.append(report["find_configured_label"])
     if "middlebury" in report:
         lines.extend(format_middlebury(report["middlebury"]))
     if "ros" in report:

@@ -1,0 +1,292 @@
+"""The Middlebury chain through the faces: what a ROS action and an MCP call add.
+
+The ``faces`` section of ``vlaskills bench``: ``find_object`` "the motorcycle" with the
+configured (default: learned) mask and pose from depth on the native 741x500
+Middlebury RGB-D frame, each run on a new frame (:func:`.chain.camera_frames`), timed
+
+- ``direct_ms``: :meth:`SkillServer.run` on a frame in memory, in this process;
+- ``mcp``: ``tools/call find_object`` over stdio with the official client against
+  ``vlaskills serve``, naming a PNG + a ``.npy`` depth file (decoding the PNG and the
+  depth, checking them, JSON both ways: all counted), one file per run;
+- ``ros``: a FindObject goal to a real ``vlaskills ros`` node in a child process on
+  loopback DDS (:mod:`vlaskills.ros.env`), whose camera topics this process feeds at
+  ``rate_hz`` (rgb8 + 32FC1 depth + CameraInfo): goal sent → result received.
+
+Direct and face calls alternate, so machine load drifts over both alike; a face's
+``overhead_ms`` is the median of the paired differences (face − direct, target ≤ 10 ms),
+``overhead_vs_own_ms`` the face's round trip minus the skill time that server reports
+in the same answer (its ``timing_ms``): what the face adds, free of cross-process noise.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .chain import FRAME_NOTE, camera_frames, skill_ms
+from .measure import summarize
+
+__all__ = ["FACE_QUERY", "TARGET_OVERHEAD_MS", "faces_bench", "format_faces"]
+
+FACE_QUERY = "the motorcycle"  # found on the frame: the whole path, mask and pose included
+TARGET_OVERHEAD_MS = 10.0
+
+
+def _server(config_file: str | None, overrides: Sequence[str]) -> Any:
+    from ..serving.server import SkillServer
+
+    server = SkillServer.from_config(config_file, overrides)
+    server.load()
+    return server
+
+
+def _row(face: list[float], direct: list[float], own: list[float]) -> dict[str, Any]:
+    paired = [f - d for f, d in zip(face, direct, strict=True)]
+    overhead = round(float(np.median(paired)), 3) if paired else None
+    return {
+        "round_trip": summarize(face) if face else None,
+        "direct": summarize(direct) if direct else None,
+        "overhead_ms": overhead,
+        "overhead_p95_ms": round(float(np.percentile(paired, 95)), 3) if paired else None,
+        "overhead_vs_own_ms": summarize(own) if own else None,
+        "target_ms": TARGET_OVERHEAD_MS,
+        "meets_target": overhead is not None and overhead <= TARGET_OVERHEAD_MS,
+    }
+
+
+# --- MCP --------------------------------------------------------------------------------------
+def mcp_face(
+    repeat: int, config_file: str | None = None, overrides: Sequence[str] = ()
+) -> dict[str, Any]:
+    """Paired direct / MCP-over-stdio finds on new native Middlebury frames (see module)."""
+    import anyio
+    import cv2
+
+    from ..samples import middlebury_frame
+
+    native = middlebury_frame()
+    assert native.intrinsics is not None
+    k = native.intrinsics
+    server = _server(config_file, overrides)
+    with tempfile.TemporaryDirectory(prefix="vlaskills-faces-") as tmp:
+        folder = Path(tmp)
+        depth = folder / "depth.npy"
+        np.save(depth, native.depth)
+        images = []  # one file per run, each its own content, written before timing
+        for i, frame in zip(range(repeat + 2), camera_frames(native, start=2000), strict=False):
+            images.append(folder / f"frame_{i:04d}.png")
+            cv2.imwrite(str(images[-1]), frame.rgb[:, :, ::-1])
+        serve = ["--image-root", tmp, *(["--config", config_file] if config_file else [])]
+        for item in overrides:
+            serve += ["--set", item]
+
+        async def paired() -> tuple[list[float], list[float], list[float], str]:
+            from ..client import SkillClient, Source
+
+            direct, face, own = [], [], []
+            outcome = ""
+            frames = camera_frames(native, start=3000)
+            async with SkillClient.stdio(*serve) as client:
+                for i, image in enumerate(images):
+                    frame = next(frames)
+                    start = time.perf_counter()
+                    server.run("find_object", frame, {"query": FACE_QUERY})
+                    d = (time.perf_counter() - start) * 1000
+                    source = Source.file(str(image), str(depth), (k.fx, k.fy, k.cx, k.cy))
+                    start = time.perf_counter()
+                    reply = await client.find_object(FACE_QUERY, source)
+                    m = (time.perf_counter() - start) * 1000
+                    outcome = "ok" if reply.ok else str(reply.failure and reply.failure.code)
+                    if i >= 2:  # two warm-up rounds: the models load on both sides
+                        direct.append(d)
+                        face.append(m)
+                        own.append(m - skill_ms(reply.timing_ms or {}))
+            return direct, face, own, outcome
+
+        direct, face, own, outcome = anyio.run(paired)
+    return {"transport": "stdio", "outcome": outcome, **_row(face, direct, own)}
+
+
+# --- ROS --------------------------------------------------------------------------------------
+def _start_node(prefix: str, config_file: str | None, overrides: Sequence[str], env: Any) -> Any:
+    params = {
+        "color_topic": f"{prefix}/color/image_raw",
+        "depth_topic": f"{prefix}/aligned_depth_to_color/image_raw",
+        "camera_info_topic": f"{prefix}/color/camera_info",
+        "detections_topic": f"{prefix}/detections",
+        "object_pose_topic": f"{prefix}/object_pose",
+        "markers_topic": f"{prefix}/markers",
+        "debug_image_topic": f"{prefix}/debug_image",
+        "action_namespace": prefix.strip("/"),
+        "continuous.enabled": "false",
+        "publish_debug_image": "false",
+    }
+    command = [sys.executable, "-m", "vlaskills.ros", "--node-name", "vlaskills_faces_node"]
+    for name, value in params.items():
+        command += ["-p", f"{name}:={value}"]
+    if config_file:
+        command += ["--config", str(config_file)]
+    for item in overrides:
+        command += ["--set", item]
+    log = tempfile.TemporaryFile()
+    return subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=log), log
+
+
+def ros_face(
+    repeat: int,
+    config_file: str | None = None,
+    overrides: Sequence[str] = (),
+    rate_hz: float = 15.0,
+    startup_timeout_s: float = 90.0,
+) -> dict[str, Any]:
+    """Paired direct / FindObject-goal finds; the node's camera fed the native frame."""
+    from ..ros.env import localhost_env
+
+    env = dict(localhost_env(dict(os.environ)))
+    os.environ.update(env)  # this process's rclpy must use the same domain and profile
+    import rclpy
+    import vlaskills_interfaces.action as interfaces
+    from rclpy.action import ActionClient
+    from rclpy.executors import SingleThreadedExecutor
+
+    from ..ros.sample_camera import SampleCamera
+    from ..samples import middlebury_frame
+    from .ros import _stop
+
+    native = middlebury_frame()
+    server = _server(config_file, overrides)
+    prefix = f"/vlaskills_faces_{os.getpid()}"
+    proc, log = _start_node(prefix, config_file, overrides, env)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("vlaskills_faces_client", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    camera = SampleCamera(node, native, prefix)
+    action = ActionClient(node, interfaces.FindObject, f"{prefix}/find_object")
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    stop = threading.Event()
+
+    def feed() -> None:  # a camera at rate_hz: every goal finds a fresh frame
+        while not stop.wait(1.0 / rate_hz):
+            camera.publish()
+
+    feeder = threading.Thread(target=feed, daemon=True)
+    feeder.start()
+
+    def on_executor(fn: Any) -> Any:
+        done = threading.Event()
+        task = executor.create_task(fn)
+        task.add_done_callback(lambda _: done.set())
+        if not done.wait(60):
+            raise RuntimeError("the ROS executor did not answer within 60 s")
+        return task.result()
+
+    def wait(future: Any, timeout: float) -> Any:
+        done = threading.Event()
+        future.add_done_callback(lambda _: done.set())
+        if not done.wait(timeout):
+            raise RuntimeError(f"no action answer within {timeout:.0f} s")
+        return future.result()
+
+    def goal_ms() -> tuple[float, float, str]:
+        goal = interfaces.FindObject.Goal()
+        goal.query = FACE_QUERY
+        start = time.perf_counter()
+        handle = wait(on_executor(lambda: action.send_goal_async(goal)), 60)
+        if not handle.accepted:
+            raise RuntimeError("the node rejected the goal")
+        response = wait(on_executor(handle.get_result_async), 120)
+        ms = (time.perf_counter() - start) * 1000
+        answer = json.loads(response.result.result_json)
+        outcome = "ok" if answer.get("ok") else answer.get("failure", {}).get("code", "?")
+        return ms, ms - skill_ms(answer.get("timing_ms") or {}), outcome
+
+    direct, face, own = [], [], []
+    outcome = ""
+    try:
+        deadline = time.monotonic() + startup_timeout_s
+        while not action.wait_for_server(timeout_sec=1.0):
+            if proc.poll() is not None or time.monotonic() > deadline:
+                log.seek(0)
+                raise RuntimeError(f"the node did not serve: {log.read().decode()[-2000:]}")
+        frames = camera_frames(native, start=4000)
+        for i in range(repeat + 2):
+            start = time.perf_counter()
+            server.run("find_object", next(frames), {"query": FACE_QUERY})
+            d = (time.perf_counter() - start) * 1000
+            ms, own_ms, outcome = goal_ms()
+            if i >= 2:  # two warm-up rounds: the node activates and loads its models
+                direct.append(d)
+                face.append(ms)
+                own.append(own_ms)
+    finally:
+        stop.set()
+        feeder.join(5)
+        executor.shutdown()
+        action.destroy()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        _stop(proc)
+        log.close()
+    return {
+        "transport": "Fast DDS loopback (config/fastdds_localhost.xml)",
+        "camera_rate_hz": rate_hz,
+        "outcome": outcome,
+        **_row(face, direct, own),
+    }
+
+
+def faces_bench(
+    repeat: int = 10,
+    config_file: str | None = None,
+    overrides: Sequence[str] = (),
+    *,
+    ros: bool | None = None,
+) -> dict[str, Any]:
+    """The ``faces`` section: MCP always, ROS where rclpy and the interfaces are built
+    (``ros`` None) or when asked (True)."""
+    import importlib.util
+
+    out: dict[str, Any] = {
+        "query": FACE_QUERY,
+        "frame": "Middlebury 2014 motorcycle RGB-D, native 741x500; " + FRAME_NOTE,
+        "runs": repeat,
+        "mcp": mcp_face(repeat, config_file, overrides),
+    }
+    if ros is None:
+        ros = bool(importlib.util.find_spec("rclpy")) and bool(
+            importlib.util.find_spec("vlaskills_interfaces")
+        )
+    if ros:
+        out["ros"] = ros_face(repeat, config_file, overrides)
+    return out
+
+
+def format_faces(report: dict[str, Any]) -> list[str]:
+    lines = [f"the Middlebury chain through the faces, find '{report['query']}':"]
+    for face in ("mcp", "ros"):
+        r = report.get(face)
+        if not r:
+            continue
+        trip, direct, own = r["round_trip"] or {}, r["direct"] or {}, r["overhead_vs_own_ms"] or {}
+        lines.append(
+            f"  {face} ({r['transport']}): round trip {trip.get('median_ms', float('nan')):.1f} "
+            f"ms (p95 {trip.get('p95_ms', float('nan')):.1f}) vs direct "
+            f"{direct.get('median_ms', float('nan')):.1f} ms → +{r['overhead_ms']} ms paired "
+            f"(p95 +{r['overhead_p95_ms']}), over its own skill time +"
+            f"{own.get('median_ms', float('nan')):.1f} ms; target ≤ {r['target_ms']:.0f} ms "
+            f"(→ {r['outcome']})"
+        )
+    return lines
