@@ -3,8 +3,11 @@
 Modules (one report section each): :mod:`.pipeline` (stages, ratios, the report),
 :mod:`.middlebury` (the Middlebury RGB-D frame), :mod:`.signature` (the ONNX
 backends on synthetic signature graphs), :mod:`.mcp` (an MCP round trip against
-the direct call), :mod:`.ros` (the ROS 2 node on loopback), :mod:`.measure`
-(timing helpers) and :mod:`.cli` (the command). Nothing in the skills, the
+the direct call), :mod:`.ros` (the ROS 2 node on loopback), :mod:`.chain` (the
+default find over the Middlebury eval queries; find → verify → localize → grasp on one
+frame), :mod:`.faces` (that find through MCP and a ROS action, over the direct call),
+:mod:`.concurrency` (four MCP clients at once over HTTP), :mod:`.measure` (timing
+helpers) and :mod:`.cli` (the command). Nothing in the skills, the
 perception core, the plugins or the faces imports this package; it imports them.
 """
 

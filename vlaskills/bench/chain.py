@@ -163,8 +163,9 @@ def chain_bench(
             outcome = server.run(skill, frame, args)
             times[skill] = (time.perf_counter() - start) * 1000
             outcomes[skill] = outcome_name(outcome)
-            if skill == "find_object" and not isinstance(outcome, SkillFailure):
-                box = tuple(float(v) for v in outcome.target.bbox)
+            target = getattr(outcome, "target", None)  # a find's FindResult
+            if skill == "find_object" and target is not None:
+                box = tuple(float(v) for v in target.bbox)
         return times, outcomes
 
     def single(frame: Frame) -> float:

@@ -99,7 +99,7 @@ def concurrency_bench(
     from ..samples import middlebury_frame
 
     native = middlebury_frame()
-    assert native.intrinsics is not None
+    assert native.intrinsics is not None and native.depth is not None
     k = native.intrinsics
     with tempfile.TemporaryDirectory(prefix="vlaskills-concurrency-") as tmp:
         folder = Path(tmp)

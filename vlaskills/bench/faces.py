@@ -75,7 +75,7 @@ def mcp_face(
     from ..samples import middlebury_frame
 
     native = middlebury_frame()
-    assert native.intrinsics is not None
+    assert native.intrinsics is not None and native.depth is not None
     k = native.intrinsics
     server = _server(config_file, overrides)
     with tempfile.TemporaryDirectory(prefix="vlaskills-faces-") as tmp:

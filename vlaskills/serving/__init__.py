@@ -4,7 +4,8 @@ The CLI commands, the MCP service, the ROS actions, continuous mode and bag
 replay are thin adapters over this package:
 
 - :class:`SkillServer` (``server.py``): the runtime, its derived runtimes per
-  override set, the inference lock, the run context; ``run``/``run_tree``/``detect``;
+  override set, the inference queue (``queue.py``: bounded, first come first served,
+  cancellable while waiting), the run context; ``run``/``run_tree``/``detect``;
 - :func:`execute` (``_execute.py``): one skill run, every exception mapped to the
   same structured failure by :func:`failure_of` (tree leaves call it directly);
 - :func:`envelope` (``_envelope.py``, built at the JSON edge): the one JSON answer of
