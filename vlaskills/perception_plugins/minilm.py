@@ -151,7 +151,9 @@ class SentenceEncoder:
         self._heads = int(config.get("num_attention_heads", 12))
         self._eps = float(config.get("layer_norm_eps", 1e-12))
         self._embed = {
-            "word": get("embeddings.word_embeddings.weight"),
+            # 30522 x 384: half the memory in float16 (23 MB saved); a query reads a few
+            # rows, summed in float32. Off the torch reference by 2e-5 at most (was 6e-7).
+            "word": get("embeddings.word_embeddings.weight").astype(np.float16),
             "position": get("embeddings.position_embeddings.weight"),
             "type0": get("embeddings.token_type_embeddings.weight")[0],
             "ln_g": get("embeddings.LayerNorm.weight"),

@@ -153,6 +153,10 @@ def create_session(
     # Worker threads that spin after a run steal the cores from the next session's run:
     # with two detectors in turn (the fusion) both ran 2x slower (fused 78 → 41 ms here)
     options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+    # The memory pattern pre-plans one block per run that the CPU arena then keeps: U^2-Net-p
+    # held ~465 MB that way; without it ~250 MB, at the same CPU time per run (831 vs 839 ms,
+    # interleaved medians on a loaded 2-core machine), the detectors the same
+    options.enable_mem_pattern = False
     levels = ort.GraphOptimizationLevel
     options.graph_optimization_level = {
         "disable": levels.ORT_DISABLE_ALL, "basic": levels.ORT_ENABLE_BASIC,
