@@ -28,13 +28,14 @@ import tempfile
 import threading
 import time
 from collections.abc import Sequence
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .chain import FRAME_NOTE, camera_frames, skill_ms
-from .measure import summarize
+from .measure import measure, summarize
 
 __all__ = ["FACE_QUERY", "TARGET_OVERHEAD_MS", "faces_bench", "format_faces"]
 
@@ -114,7 +115,11 @@ def mcp_face(
             return direct, face, own, outcome
 
         direct, face, own, outcome = anyio.run(paired)
-    return {"transport": "stdio", "outcome": outcome, **_row(face, direct, own)}
+        from ..sources.files import load_frame
+
+        # what the server's reading costs of that: the PNG + .npy decoded and checked
+        decode = measure(partial(load_frame, images[0], depth, k), max(3, repeat), warmup=1)
+    return {"transport": "stdio", "outcome": outcome, "decode": decode, **_row(face, direct, own)}
 
 
 # --- ROS --------------------------------------------------------------------------------------
@@ -288,5 +293,6 @@ def format_faces(report: dict[str, Any]) -> list[str]:
             f"(p95 +{r['overhead_p95_ms']}), over its own skill time +"
             f"{own.get('median_ms', float('nan')):.1f} ms; target ≤ {r['target_ms']:.0f} ms "
             f"(→ {r['outcome']})"
+            + (f"; reading the files {r['decode']['median_ms']:.1f} ms" if "decode" in r else "")
         )
     return lines
