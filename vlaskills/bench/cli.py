@@ -42,6 +42,9 @@ def bench_report(args: argparse.Namespace, perception: Any) -> dict[str, Any]:
         report["concurrency"] = concurrency_bench(
             max(2, args.repeat // 6), config_file=args.config, overrides=args.overrides
         )
+        from .warm import warm_section  # cold CLI vs floor, first vs later calls, RSS
+
+        report["warm"] = warm_section(args)
     return report
 
 

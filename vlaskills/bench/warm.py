@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["format_warm", "warm_bench"]
+__all__ = ["format_warm", "warm_bench", "warm_section"]
 
 FIND_QUERY = "mug"  # an exact label match on the coffee photo: no embedding needed
 FLOOR = (
@@ -141,7 +141,7 @@ def mcp_bench(repeat: int, config_file: str | None, overrides: Sequence[str]) ->
             async with SkillClient.stdio(*serve) as client:
                 ready_ms = (time.perf_counter() - started) * 1000
                 start = time.perf_counter()
-                await client.call("capabilities", {})
+                await client.mcp.call_tool("capabilities", {})  # not an envelope: raw
                 capabilities_ms = (time.perf_counter() - start) * 1000
                 finds = []
                 for image in images:
@@ -203,17 +203,17 @@ def ros_bench(repeat: int, config_file: str | None, overrides: Sequence[str]) ->
             raise RuntimeError(f"no action answer within {timeout:.0f} s")
         return future.result()
 
-    def goal_ms() -> tuple[float, str]:
+    def goal_ms() -> tuple[float, str, dict[str, float]]:
         goal = interfaces.FindObject.Goal()
         goal.query = "the motorcycle"
         start = time.perf_counter()
         handle = wait(action.send_goal_async(goal), 60)
         if not handle.accepted:
-            return (time.perf_counter() - start) * 1000, "rejected"
+            return (time.perf_counter() - start) * 1000, "rejected", {}
         response = wait(handle.get_result_async(), 120)
         answer = json.loads(response.result.result_json)
         outcome = "ok" if answer.get("ok") else answer.get("failure", {}).get("code", "?")
-        return (time.perf_counter() - start) * 1000, outcome
+        return (time.perf_counter() - start) * 1000, outcome, answer.get("timing_ms") or {}
 
     try:
         started = time.perf_counter()
@@ -221,13 +221,21 @@ def ros_bench(repeat: int, config_file: str | None, overrides: Sequence[str]) ->
             if proc.poll() is not None or time.perf_counter() - started > 120:
                 log.seek(0)
                 raise RuntimeError(f"the node did not serve: {log.read().decode()[-2000:]}")
-        goals: list[tuple[float, str]] = []
+        while True:  # active: models loaded (and warmed); a goal before that waits for it
+            log.seek(0)
+            if b"active: models loaded" in log.read():
+                break
+            if proc.poll() is not None or time.perf_counter() - started > 120:
+                raise RuntimeError("the node did not activate")
+            time.sleep(0.2)
+        active_ms = (time.perf_counter() - started) * 1000
+        goals: list[tuple[float, str, dict[str, float]]] = []
         while len(goals) < repeat + 1 and time.perf_counter() - started < 300:
-            ms, outcome = goal_ms()
+            ms, outcome, stages = goal_ms()
             if outcome == "rejected" or (not goals and outcome == "NO_CAMERA_INFO"):
                 time.sleep(0.2)  # not active yet, or no frame yet: not a goal that ran
                 continue
-            goals.append((ms, outcome))
+            goals.append((ms, outcome, stages))
         memory = _memory_mb(proc.pid)
     finally:
         stop.set()
@@ -239,9 +247,13 @@ def ros_bench(repeat: int, config_file: str | None, overrides: Sequence[str]) ->
         _stop(proc)
         log.close()
     return {
+        "active_ms": round(active_ms, 1),  # started, configured, models loaded and warmed
         "first_goal_ms": round(goals[0][0], 1) if goals else None,
-        "later_goal_ms": _median([ms for ms, _ in goals[1:]]),
-        "outcomes": sorted({o for _, o in goals}),
+        "later_goal_ms": _median([ms for ms, _, _ in goals[1:]]),
+        "first_goal_stages": {k: round(v, 1) for k, v in goals[0][2].items() if "." not in k}
+        if goals
+        else {},
+        "outcomes": sorted({o for _, o, _ in goals}),
         "node_memory": memory,
     }
 
@@ -264,6 +276,11 @@ def warm_bench(
     return report
 
 
+def warm_section(args: Any) -> dict[str, Any]:
+    """``vlaskills bench``'s ``warm`` section from its arguments (repeat, config, --set)."""
+    return warm_bench(max(3, args.repeat // 6), args.config, args.overrides)
+
+
 def format_warm(report: dict[str, Any]) -> list[str]:
     lines = [f"warm (load {report['load_start']} → {report['load_end']}):"]
     cli = report.get("cli", {})
@@ -283,8 +300,10 @@ def format_warm(report: dict[str, Any]) -> list[str]:
     ros = report.get("ros", {})
     if "first_goal_ms" in ros:
         lines.append(
-            f"  ROS: first goal {ros['first_goal_ms']} ms, later {ros['later_goal_ms']} ms "
-            f"{ros['outcomes']}; node {ros['node_memory']}"
+            f"  ROS: active after {ros['active_ms']} ms; first goal {ros['first_goal_ms']} ms, "
+            f"later {ros['later_goal_ms']} ms "
+            f"{ros['outcomes']}; node {ros['node_memory']}; first goal's stages "
+            f"{ros['first_goal_stages']}"
         )
     for face in ("cli", "mcp", "ros"):
         if "skipped" in report.get(face, {}):
