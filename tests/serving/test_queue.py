@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from vlaskills.config import ServingConfig, field_help, field_rule, load_config, override_config
-from vlaskills.failures import ConfigError, FailureCode, SkillFailure
+from vlaskills.failures import Cancelled, ConfigError, FailureCode, SkillFailure
 from vlaskills.hints import HintAction
 from vlaskills.mcp.service import SkillService
 from vlaskills.runtime import Perception
@@ -171,6 +171,31 @@ def test_the_mcp_service_answers_a_full_queue_with_a_failure_envelope(
     (answer,) = answers
     assert answer["ok"] is False and answer["failure"]["code"] == "BACKEND_UNAVAILABLE"
     assert answer["failure"]["evidence"]["queue"]["capacity"] == 0
+
+
+def test_an_mcp_call_cancelled_while_queued_leaves_without_running(perception: Perception, samples):
+    service = SkillService(perception, image_root=samples)
+    cancel = threading.Event()
+    raised: list[BaseException] = []
+
+    def call() -> None:
+        try:
+            service.call(
+                "find_object", {"query": "cup", "image": str(samples / "coffee.png")}, cancel
+            )
+        except Cancelled as exc:
+            raised.append(exc)
+
+    thread = threading.Thread(target=call)
+    with service.server.lock:
+        thread.start()
+        _until(lambda: service.server.queue.stats().waiting == 1, "the call queued")
+        cancel.set()  # what the MCP server does on notifications/cancelled or its timeout
+        thread.join(JOIN_S)
+        assert not thread.is_alive()  # it left while the models were still held
+    assert len(raised) == 1 and "queued" in raised[0].message
+    assert not service.latency.has("find_object")  # it never ran
+    assert service.server.queue.stats().cancelled == 1
 
 
 def test_set_config_changes_the_queue_length(perception: Perception):
