@@ -37,6 +37,7 @@ detector:
     candidate_threshold: 0.15     # raw scores below this are never reported, even as evidence
     providers: [CPUExecutionProvider]  # onnxruntime execution providers, in order
     threads: 0                    # 0: onnxruntime decides
+    precision: fp32               # fp32, or int8 (QDQ, from pull; docs/speed.md)
 segmenter:
   backend: u2netp                 # U^2-Net-p salient-object mask inside each box (ONNX, CPU)
   u2netp:

@@ -32,6 +32,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "fp32 320": {},
     "int8 320": {"precision": "int8"},
     "fp32 min 160": {"min_input": 160},
+    "fp32 224": {"input_size": 224, "min_input": 224},
 }
 
 
@@ -105,6 +106,38 @@ def precision_bench(
     return report
 
 
+FIND_VARIANTS: dict[str, list[str]] = {
+    "default (u2netp fp32 320)": [],
+    "u2netp int8": ["segmenter.u2netp.precision=int8"],
+    "u2netp 224": ["segmenter.u2netp.input_size=224", "segmenter.u2netp.min_input=224"],
+    "u2netp int8 + ssd int8": [
+        "segmenter.u2netp.precision=int8",
+        "detector.mobilenet_ssd.precision=int8",
+    ],
+}
+
+
+def find_bench(store: ModelStore, repeat: int = 20) -> dict[str, float]:
+    """Median ms of the default find_object (detect, mask, pose) on the native 741x500
+    Middlebury RGB-D frame, per configuration, the configurations taking turns."""
+    from ..config import load_config
+    from ..runtime import Perception
+    from ..samples import middlebury_frame
+    from ..skills.find_object import find_object
+
+    frame = middlebury_frame()
+    runs = {n: Perception(load_config(overrides=o), models=store) for n, o in FIND_VARIANTS.items()}
+    times: dict[str, list[float]] = {n: [] for n in runs}
+    for perception in runs.values():
+        find_object(perception, frame, "motorcycle")  # load and warm up
+    for _ in range(repeat):
+        for name, perception in runs.items():
+            start = time.perf_counter()
+            find_object(perception, frame, "motorcycle")
+            times[name].append(time.perf_counter() - start)
+    return {n: 1e3 * float(np.median(t)) for n, t in times.items()}
+
+
 def format_table(report: dict[str, dict[str, float]]) -> str:
     lines = [
         f"load average at the end: {' '.join(f'{v:.1f}' for v in os.getloadavg())} "
@@ -129,8 +162,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--scenes", type=int, default=2, help="generated scenes (exact masks)")
     parser.add_argument("--frames", default="eval/real", help="labelled real frame folders")
     parser.add_argument("--out", help="also write the table to this file")
+    parser.add_argument("--find", action="store_true", help="also time the Middlebury find")
     args = parser.parse_args(argv)
-    table = format_table(precision_bench(ModelStore(), Path(args.frames), args.repeat, args.scenes))
+    store = ModelStore()
+    table = format_table(precision_bench(store, Path(args.frames), args.repeat, args.scenes))
+    if args.find:
+        rows = [f"| {n} | {ms:.0f} |" for n, ms in find_bench(store, args.repeat).items()]
+        table += "\n\n| Middlebury find + mask + pose | ms (median) |\n|---|---|\n"
+        table += "\n".join(rows)
     print(table)
     if args.out:
         Path(args.out).write_text(table + "\n")

@@ -95,6 +95,12 @@ def quantize_qdq(
 
     with tempfile.TemporaryDirectory(prefix="vlaskills-quant-") as tmp:
         prepared = Path(tmp) / "prepared.onnx"
+        if onnx.load(str(source), load_external_data=False).opset_import[0].version < OPSET:
+            from onnx import version_converter  # per-channel DequantizeLinear needs opset 13
+
+            upgraded = Path(tmp) / "opset13.onnx"
+            onnx.save(version_converter.convert_version(onnx.load(str(source)), OPSET), upgraded)
+            source = upgraded
         # symbolic shape inference needs sympy; onnx's own inference suffices here
         quant_pre_process(str(source), str(prepared), skip_symbolic_shape=True)
         quantize_static(

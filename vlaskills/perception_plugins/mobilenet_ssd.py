@@ -29,7 +29,7 @@ from ..model_sources import ModelSpec, PackageSource, convert_tflite, tar_member
 from ..models import ModelStore
 from ..perception.boxes import clip_boxes
 from ..perception.ssd_anchors import BoxCoder, SsdAnchorOptions, decode_boxes, ssd_anchors
-from ..schema import doc
+from ..schema import doc, one_of
 from ..types import Detections
 from .onnx_session import check_threads, create_session
 from .staged import StagedDetector
@@ -97,6 +97,9 @@ VOC_LABELS = (
 )
 
 
+_ONNX_FILES = {"fp32": "ssd_mobilenetv2_oidv4.onnx", "int8": "ssd_mobilenetv2_oidv4_int8.onnx"}
+
+
 @dataclass(frozen=True)
 class MobileNetSSDParams:
     model: str = doc("ssd_mobilenetv2_oidv4", help="model-registry name of the default model")
@@ -109,9 +112,16 @@ class MobileNetSSDParams:
         ("CPUExecutionProvider",), help="onnxruntime execution providers, in order"
     )
     threads: int = doc(0, help="0: onnxruntime decides")
+    precision: str = one_of(
+        "fp32", lambda: tuple(_ONNX_FILES), help="fp32, or int8 (QDQ, from pull; docs/speed.md)"
+    )
 
     def __post_init__(self) -> None:
         check_threads(self.threads)
+        if self.precision not in _ONNX_FILES:
+            raise ValueError(
+                f"precision: expected one of {tuple(_ONNX_FILES)}, got {self.precision!r}"
+            )
 
 
 class MobileNetSSD(StagedDetector):
@@ -135,7 +145,7 @@ class MobileNetSSD(StagedDetector):
             return
         folder = self.models.require(self.params.model)
         session = create_session(
-            folder / "ssd_mobilenetv2_oidv4.onnx", self.params.providers, self.params.threads
+            folder / _ONNX_FILES[self.params.precision], self.params.providers, self.params.threads
         )
         self._input = session.get_inputs()[0].name
         self._runner = session
@@ -261,7 +271,19 @@ def _extract_objectron_ssd(archive: Path, dest: Path) -> None:
             raise BackendError(f"{archive.name}: packed assets do not list {wanted}")
         start, end = ranges[wanted]
         (dest / target).write_bytes(blob[start:end])
-    convert_tflite(dest / "ssd_mobilenetv2_oidv4_fp16.tflite", dest / "ssd_mobilenetv2_oidv4.onnx")
+    convert_tflite(dest / "ssd_mobilenetv2_oidv4_fp16.tflite", dest / _ONNX_FILES["fp32"])
+    _quantize_ssd(dest / _ONNX_FILES["fp32"], dest / _ONNX_FILES["int8"])
+
+
+def _quantize_ssd(source: Path, target: Path) -> None:
+    """INT8 QDQ copy, calibrated on the real calibration photos and their mirror images."""
+    from ..convert.calibration import calibration_frames
+    from ..convert.quantize import quantize_qdq
+
+    detector = MobileNetSSD(MobileNetSSDParams(), ModelStore(target.parent, specs={}))
+    frames = calibration_frames()
+    tensors = [detector.preprocess(f) for f in frames + [f[:, ::-1] for f in frames]]
+    quantize_qdq(source, target, tensors, method="minmax")
 
 
 SSD_MODEL = ModelSpec(
@@ -279,7 +301,8 @@ SSD_MODEL = ModelSpec(
             "d0a5255bf8c4f5a0bc4240741a76c41d5e939f7655078f945f50ab53a9375da6"
         ),
         "labelmap.txt": "c148336a65f673013609a923fdcbdeec0f49df935045029c3746a3828a0e80e0",
-        "ssd_mobilenetv2_oidv4.onnx": None,
+        _ONNX_FILES["fp32"]: None,
+        _ONNX_FILES["int8"]: None,  # made at pull: QDQ, calibrated on real photos
     },
     extract=_extract_objectron_ssd,
 )
