@@ -119,14 +119,19 @@ FIND_VARIANTS: dict[str, list[str]] = {
 
 def find_bench(store: ModelStore, repeat: int = 20) -> dict[str, float]:
     """Median ms of the default find_object (detect, mask, pose) on the native 741x500
-    Middlebury RGB-D frame, per configuration, the configurations taking turns."""
+    Middlebury RGB-D frame, per configuration, the configurations taking turns; the
+    frame cache is off, so each run detects and segments."""
     from ..config import load_config
     from ..runtime import Perception
     from ..samples import middlebury_frame
     from ..skills.find_object import find_object
 
     frame = middlebury_frame()
-    runs = {n: Perception(load_config(overrides=o), models=store) for n, o in FIND_VARIANTS.items()}
+    nocache = ["frame_cache.size=0"]  # every run computes: no result reused across runs
+    runs = {
+        n: Perception(load_config(overrides=nocache + o), models=store)
+        for n, o in FIND_VARIANTS.items()
+    }
     times: dict[str, list[float]] = {n: [] for n in runs}
     for perception in runs.values():
         find_object(perception, frame, "motorcycle")  # load and warm up
