@@ -65,6 +65,7 @@ vlaskills_node:
     segmentation:
       min_mask_fraction: 0.05  # live; see config/default.yaml
       fallback: box  # live; see config/default.yaml
+      candidates: target  # live; see config/default.yaml
     pose:
       min_depth: 0.1  # live; see config/default.yaml
       max_depth: 10.0  # live; m: farther objects are OUT_OF_RANGE
