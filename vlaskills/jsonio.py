@@ -77,7 +77,12 @@ def find_result_to_json(result: FindResult) -> dict[str, Any]:
         "target": found_to_json(result.target),
         "candidates": [found_to_json(c) for c in result.candidates],
         "label_matches": [_match_to_json(m) for m in result.label_matches],
-        "frame": {"frame_id": result.frame_id, "stamp": result.stamp},
+        "frame": {
+            "frame_id": result.frame_id,
+            "stamp": round(result.stamp, 6),  # seconds, as contract v1 gave it
+            "stamp_ns": result.stamp_ns,
+            "source": result.source,
+        },
     }
     if result.pose_failure is not None:
         out["pose_failure"] = result.pose_failure.to_json()

@@ -42,6 +42,21 @@ def test_coffee_cup_is_found_segmented_and_timed(perception, coffee):
     assert {"preprocess", "model", "decode", "segment"} <= set(timings.timings.ms)
 
 
+def test_the_result_names_the_frame_it_came_from(perception, coffee):
+    stamp_ns = 1_734_000_000_123_456_789  # more digits than a float second keeps
+    frame = Frame(coffee.rgb, stamp_ns=stamp_ns, source="camera:head#7")
+    result = _found(find_object(perception, frame, "cup"))
+    assert (result.frame_id, result.stamp_ns, result.source) == (
+        frame.frame_id,
+        stamp_ns,
+        "camera:head#7",
+    )
+    from vlaskills.jsonio import outcome_to_json
+
+    shown = outcome_to_json(result)["frame"]
+    assert shown["stamp_ns"] == stamp_ns and shown["source"] == "camera:head#7"
+
+
 def test_mug_finds_the_cup_through_the_text_matcher(perception, coffee):
     result = _found(find_object(perception, coffee, "mug"))
     # the harmonised vocabulary has one "cup" (Open Images Mug and Coffee cup map to it)

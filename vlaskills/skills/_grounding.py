@@ -130,17 +130,9 @@ def ground(
     elif parsed.quantifier == "the" and is_tie([c.score for c in candidates], perception.config):
         return ambiguous_failure(query.text, parsed.noun, [c.evidence() for c in candidates])
 
-    target = candidates[0]
-    return FindResult(
-        query.text,
-        target,
-        tuple(candidates),
-        detected.matches,
-        detected.seen,
-        frame.frame_id,
-        frame.stamp,
-        target.pose_failure,
-        Grounding(parsed, tuple(steps), tuple(unevaluated)),
+    grounding = Grounding(parsed, tuple(steps), tuple(unevaluated))
+    return FindResult.chosen(
+        query.text, candidates, detected.matches, detected.seen, frame, grounding
     )
 
 

@@ -79,17 +79,7 @@ def _find(
     candidates = locate(perception, frame, strong, query.text, context, False, segment)
     if with_pose:
         candidates[0] = place(perception, frame, candidates[0], context)
-    target = candidates[0]
-    return FindResult(
-        query.text,
-        target,
-        tuple(candidates),
-        detected.matches,
-        detected.seen,
-        frame.frame_id,
-        frame.stamp,
-        target.pose_failure,
-    )
+    return FindResult.chosen(query.text, candidates, detected.matches, detected.seen, frame)
 
 
 def _is_label(query: str, perception: Perception) -> bool:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,7 +11,7 @@ from ..failures import SkillFailure
 from ..perception.masks import mask_area, mask_centroid
 from ..perception.query_parser import ParsedQuery
 from ..perception.relations import Placed
-from ..types import Detections, Pose6D, TextMatch
+from ..types import Detections, Frame, Pose6D, TextMatch
 
 __all__ = ["FindResult", "FoundObject", "Grounding"]
 
@@ -80,6 +81,37 @@ class FindResult:
     label_matches: tuple[TextMatch, ...]
     seen: Detections  # everything above the evidence threshold, any label
     frame_id: str
-    stamp: float
+    stamp_ns: int  # the frame's capture time (exact nanoseconds)
+    source: str = ""  # which image (Frame.source)
     pose_failure: SkillFailure | None = None  # why there is no pose although depth was given
     grounding: Grounding | None = None
+
+    @classmethod
+    def chosen(
+        cls,
+        query: str,
+        candidates: Sequence[FoundObject],
+        matches: tuple[TextMatch, ...],
+        seen: Detections,
+        frame: Frame,
+        grounding: Grounding | None = None,
+    ) -> FindResult:
+        """The result whose target is ``candidates[0]`` (its pose failure is the result's)."""
+        target = candidates[0]
+        return cls(
+            query,
+            target,
+            tuple(candidates),
+            matches,
+            seen,
+            frame.frame_id,
+            frame.stamp_ns,
+            frame.source,
+            target.pose_failure,
+            grounding,
+        )
+
+    @property
+    def stamp(self) -> float:
+        """The capture time in seconds (contract v1's ``stamp``)."""
+        return self.stamp_ns / 1e9
