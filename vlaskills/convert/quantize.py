@@ -57,11 +57,13 @@ def quantize_qdq(
     method: str = "minmax",
     exclude: Sequence[str] = (),
     per_channel: bool = True,
+    op_types: Sequence[str] = (),
 ) -> None:
     """Static INT8 quantisation of ``source`` (opset ≥ 13) calibrated on ``tensors``.
 
     ``tensors``: the model's single input, each a float32 array of its shape.
-    ``method``: one of :data:`CALIBRATION_METHODS`.
+    ``method``: one of :data:`CALIBRATION_METHODS`. ``op_types``: quantise only
+    these node types (empty: every type onnxruntime quantises).
     """
     from onnxruntime.quantization import (
         CalibrationDataReader,
@@ -113,5 +115,6 @@ def quantize_qdq(
             activation_type=QuantType.QUInt8,
             calibrate_method=methods[method],
             nodes_to_exclude=list(exclude),
+            op_types_to_quantize=list(op_types) or None,
             extra_options={"CalibTensorRangeSymmetric": False},
         )
