@@ -26,7 +26,7 @@ def test_without_scikit_image_the_samples_name_what_to_install():
         "import vlaskills.samples as s, vlaskills.mcp.capabilities\n"  # importing is fine
         "from vlaskills.failures import BackendError\n"
         "try:\n    s.sample_photo()\nexcept BackendError as exc:\n"
-        "    print(exc.message); print(exc.hints[0].text)\n"
+        "    print(exc.message); print(exc.hints[0].args['command'])\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert "scikit-image is not installed" in out.stdout

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -74,9 +75,9 @@ class Perception:
     def uncached(self) -> Perception:
         """This runtime (its loaded backends) without the per-frame cache: for timing
         repeated calls on one frame, which would otherwise measure cache hits."""
-        derived = self.derive(self.config)
-        derived.frame_cache = FrameCache(0)
-        return derived
+        off = dataclasses.replace(self.config.frame_cache, size=0)
+        # through the config, so runtimes derived from this one stay uncached too
+        return self.derive(dataclasses.replace(self.config, frame_cache=off))
 
     def backend(self, role: Role | str) -> Any:
         role = Role(role)

@@ -44,7 +44,11 @@ def close(a, b, tol=1e-3, path="") -> None:
 def offline_envelope(offline, skill: str, args: dict, result) -> dict:
     """The offline result on the frame the node used (same pixels, depth, intrinsics, stamp)."""
     stamp_ns = result.header.stamp.sec * 10**9 + result.header.stamp.nanosec
-    frame = dataclasses.replace(sample_frame()[0], stamp_ns=stamp_ns)
+    # the node names the image it used ("ros:<n> (<topic>)"); the offline run uses its name
+    shown = json.loads(result.result_json).get("result", {}).get("frame", {})
+    source = shown.get("source", "")
+    assert not shown or source.startswith("ros:") and "/camera/color/image_raw" in source
+    frame = dataclasses.replace(sample_frame()[0], stamp_ns=stamp_ns, source=source)
     payload = envelope(skill, run_skill(skill, offline, frame, args))
     payload.pop("timing_ms", None)
     return payload

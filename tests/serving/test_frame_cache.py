@@ -132,3 +132,12 @@ def test_the_cache_size_is_a_ranged_config_field():
     assert load_config(overrides=["frame_cache.size=0"]).frame_cache.size == 0
     with pytest.raises(ConfigError, match=r"frame_cache\.size"):
         load_config(overrides=["frame_cache.size=-1"])
+
+
+def test_an_uncached_runtime_stays_uncached_when_derived():
+    """The bench times one frame again and again on runtimes it derives (box masks, no
+    zoom): each must compute, never answer from a cache the derivation brought back."""
+    uncached = Perception().uncached()
+    derived = uncached.derive(override_config(uncached.config, ["segmenter.backend=box"]))
+    assert uncached.frame_cache.size == derived.frame_cache.size == 0
+    assert Perception().frame_cache.size > 0  # the default keeps a cache

@@ -53,7 +53,12 @@ def mcp_overhead_bench(
 
     from ..samples import sample_photo
 
-    overrides = [*overrides, *(["segmenter.backend=box"] if box_masks else [])]
+    # the same photo every call: both sides run the skill, not a per-frame cache hit
+    overrides = [
+        *overrides,
+        "frame_cache.size=0",
+        *(["segmenter.backend=box"] if box_masks else []),
+    ]
     photo, source = sample_photo()
     with tempfile.TemporaryDirectory(prefix="vlaskills-mcp-bench-") as tmp:
         image = Path(tmp) / "photo.png"

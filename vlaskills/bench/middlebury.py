@@ -48,6 +48,7 @@ def middlebury_bench(
     from ..config import override_config
     from ..failures import SkillFailure, VlaskillsError
 
+    perception = perception.uncached()  # one frame again and again: time the work itself
     resized = middlebury_frame((WIDTH, HEIGHT))
     native = middlebury_frame()
     config = perception.config

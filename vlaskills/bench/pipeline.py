@@ -48,6 +48,8 @@ def run_bench(
     overrides: Sequence[str] = (),
     config_file: str | None = None,
 ) -> dict[str, Any]:
+    # the same frame runs again and again here: time the work, not per-frame cache hits
+    perception = perception.uncached()
     photo, photo_source = sample_photo(image)
     rgbd, rgbd_source = sample_frame()
     detector: Any = perception.detector
