@@ -226,6 +226,7 @@ def plugins(args: argparse.Namespace) -> int:
 
 def models(args: argparse.Namespace) -> int:
     from .config import load_config
+    from .hints import Hint
     from .jsonio import envelope
     from .models import ModelStore, default_cache_dir
 
@@ -247,7 +248,7 @@ def models(args: argparse.Namespace) -> int:
                 f"{checked.path} does not match {checked.signature}: {listing}"
                 + (f" (and {more} more)" if more > 0 else ""),
                 checked.to_json(),
-                (checked.export_hint,),
+                (Hint.advice(checked.export_hint),),
             )
             print(json.dumps(envelope("models", failure)))
         return EXIT_OK if checked.ok else EXIT_FAILURE
@@ -281,7 +282,10 @@ def models(args: argparse.Namespace) -> int:
                 FailureCode.BACKEND_UNAVAILABLE,
                 f"not ready after the pull: {', '.join(missing)}",
                 catalogue,
-                tuple(f"run: vlaskills models pull {name} --force" for name in missing),
+                tuple(
+                    Hint.fix_setup(f"vlaskills models pull {name} --force", f"pull {name} again")
+                    for name in missing
+                ),
             )
             print(json.dumps(envelope("models", failure)))
         else:

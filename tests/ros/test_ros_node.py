@@ -47,7 +47,7 @@ def offline_envelope(offline, skill: str, args: dict, result) -> dict:
     # the node names the image it used ("ros:<n> (<topic>)"); the offline run uses its name
     shown = json.loads(result.result_json).get("result", {}).get("frame", {})
     source = shown.get("source", "")
-    assert not shown or source.startswith("ros:") and "/camera/color/image_raw" in source
+    assert not shown or (source.startswith("ros:") and "/camera/color/image_raw" in source)
     frame = dataclasses.replace(sample_frame()[0], stamp_ns=stamp_ns, source=source)
     payload = envelope(skill, run_skill(skill, offline, frame, args))
     payload.pop("timing_ms", None)

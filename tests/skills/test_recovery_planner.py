@@ -175,16 +175,18 @@ def test_following_only_recovery_hints_never_ends_on_another_object(runs, frames
         print("\n" + "\n".join(_table(config, config_runs, frames)))
         misses = [r for r in config_runs if r.first.isupper() and r.case.targets]
         resolved = [r for r in misses if _right(frames[r.case.frame], r)]
-        for r in config_runs:
-            if r.followed and r.box is not None and not _right(frames[r.case.frame], r):
-                wrong.append(f"{config} {r.case.frame} {r.case.query!r} → {r.end} {r.box}")
+        config_wrong = [
+            f"{config} {r.case.frame} {r.case.query!r} → {r.end} {r.box}"
+            for r in config_runs
+            if r.followed and r.box is not None and not _right(frames[r.case.frame], r)
+        ]
+        wrong += config_wrong
         resolved_total += len(resolved)
         summary.append(
             f"{config}: {len(config_runs)} queries, {len(misses)} misses, "
             f"{len(resolved)} resolved by recovery hints, "
             f"{sum(1 for r in config_runs if r.substitutes)} failures offer substitutes, "
-            f"{sum(1 for r in config_runs if r.followed and r.box is not None and not _right(frames[r.case.frame], r))} "
-            "wrong-object endings"
+            f"{len(config_wrong)} wrong-object endings"
         )
     print("\n" + "\n".join(summary))
     assert not wrong, wrong

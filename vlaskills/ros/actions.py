@@ -253,7 +253,7 @@ class SkillActions:
             after = seq_at_goal
             alone_after = alone_latest.seq if alone_latest is not None else 0
         else:
-            if fresh(latest):
+            if latest is not None and fresh(latest):
                 return latest.value
             after = latest.seq if latest is not None else 0
             alone_after = alone_latest.seq if alone_latest is not None else 0
@@ -294,8 +294,8 @@ class SkillActions:
             f"no fresh camera frame within {timeout:.1f} s ({seen}): {missing}",
             {"inputs": status, "max_frame_age": max_age, "timeout": timeout},
             (
-                f"check that the camera publishes {needed}",
-                f"check {topics}",
-                "wait longer: raise the goal's timeout",
+                Hint.advice(f"check that the camera publishes {needed}"),
+                Hint.advice(f"check {topics}"),
+                Hint.fix_input("wait longer: raise the goal's timeout", "timeout"),
             ),
         )
