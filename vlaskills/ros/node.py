@@ -45,7 +45,9 @@ from .params import (
 )
 from .runner import SkillRunner
 
-__all__ = ["VlaskillsNode"]
+__all__ = ["DEFAULT_CAMERA", "VlaskillsNode"]
+
+DEFAULT_CAMERA = "default"  # the camera's name when only the single-camera parameters are set
 
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 ERROR = TransitionCallbackReturn.ERROR
@@ -310,6 +312,24 @@ class VlaskillsNode(LifecycleNode):
     @property
     def active(self) -> bool:
         return self._active
+
+    def camera_names(self) -> list[str]:
+        """The configured cameras' names, the default (first) one first; [] unconfigured."""
+        if self.inputs is None:
+            return []
+        return [DEFAULT_CAMERA]
+
+    def camera_inputs(self, name: str = "") -> CameraInputs:
+        """The inputs of camera ``name`` ('' = the default, first camera).
+
+        InputError when the node is not configured or the name is unknown (naming the
+        known cameras)."""
+        if self.inputs is None:
+            raise InputError("the node is not configured: no camera inputs yet")
+        if name in ("", DEFAULT_CAMERA):
+            return self.inputs
+        known = ", ".join(self.camera_names())
+        raise InputError(f"unknown camera {name!r}; known cameras: {known}")
 
     def frames_for(self, camera_frame: str) -> FramesConfig | None:
         """With frames.tf_static: the camera → base transform from /tf_static (no base
