@@ -223,19 +223,30 @@ class RosClient:
         handle_box: list[Any] = []
         cancel_sent = threading.Event()
 
-        def on_feedback(msg: Any) -> None:
-            stages.append(msg.feedback.stage)
-            if cancel_on_stage and msg.feedback.stage == cancel_on_stage and handle_box:
-                if not cancel_sent.is_set():
+        lock = threading.Lock()
+        stage_seen = threading.Event()
+
+        def cancel_once() -> None:
+            with lock:
+                if handle_box and stage_seen.is_set() and not cancel_sent.is_set():
                     cancel_sent.set()
                     handle_box[0].cancel_goal_async()
+
+        def on_feedback(msg: Any) -> None:
+            stages.append(msg.feedback.stage)
+            if cancel_on_stage and msg.feedback.stage == cancel_on_stage:
+                stage_seen.set()
+                cancel_once()
 
         sent = self._on_executor(
             lambda: client.send_goal_async(goal, feedback_callback=on_feedback), "sending a goal"
         )
         handle = _wait_future(sent, 30, "goal acceptance")
         assert handle.accepted, f"{skill} goal rejected"
-        handle_box.append(handle)
+        with lock:
+            handle_box.append(handle)
+        # the stage's feedback may come before this thread holds the handle: cancel now
+        self._on_executor(cancel_once, "cancelling the goal")
         pending = self._on_executor(handle.get_result_async, "asking for the result")
         response = _wait_future(pending, timeout, f"the {skill} result")
         return response.status, response.result, stages

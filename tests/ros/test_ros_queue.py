@@ -15,9 +15,15 @@ CANCELED = 5  # action_msgs/GoalStatus
 
 
 def test_a_goal_cancelled_while_queued_never_runs(ros_client):
-    # the long goal: "the largest object" segments every candidate, then poses it
+    # the long goal: "the largest object" segments every candidate, here with GrabCut
+    # (about a second a box) over everything above 0.05, so it holds the models for
+    # seconds while the second goal waits, however quiet the machine
     long_client = ros_client.action_client("ground_query")
-    long_goal = ros_client.goal("ground_query", query="the largest object")
+    long_goal = ros_client.goal(
+        "ground_query",
+        query="the largest object",
+        overrides=["segmenter.backend=grabcut", "detection.score_threshold=0.05"],
+    )
     long_stages: list[str] = []
     sent = ros_client._on_executor(
         lambda: long_client.send_goal_async(
