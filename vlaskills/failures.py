@@ -11,7 +11,9 @@ planner can act on. Exceptions are for misuse and broken installs::
     │                          option, tool or argument): the caller fixes the call
     ├── BackendError         a backend cannot run
     │   └── ModelMissingError  a model is not in the cache (names the fix)
-    └── Cancelled            the caller cancelled the run (at a stage boundary)
+    ├── Cancelled            the caller cancelled the run (at a stage boundary)
+    └── TransformUnavailable no transform between two frames at a stamp
+                             (vlaskills.perception.tf_buffer; code TF_UNAVAILABLE)
 
 Each exception knows the failure code it maps to, so the CLI and servers
 translate it into the same structured failure at their boundary.
@@ -57,6 +59,7 @@ class FailureCode(StrEnum):
     INVALID_INPUT = "INVALID_INPUT"
     TIMEOUT = "TIMEOUT"
     CANCELLED = "CANCELLED"
+    TF_UNAVAILABLE = "TF_UNAVAILABLE"  # no camera → target transform at the image's stamp
 
 
 @dataclass(frozen=True)
