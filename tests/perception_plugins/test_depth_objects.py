@@ -72,6 +72,17 @@ def test_middlebury_no_box_answer_is_a_bin_or_the_bench(middlebury_case):
     assert wrong == []
 
 
+def test_middlebury_box_answers_are_mostly_the_boxes(middlebury_case):
+    """Shelf lips, patches of the back panel and flat spots of the motorcycle are pieces
+    of larger surfaces (perception/pieces.py), not boxes: most "box" answers are boxes."""
+    case, found = middlebury_case
+    boxes = [found.xyxy[i] for i, label in enumerate(found.labels) if label == "box"]
+    labelled = [t.bbox for t in case.objects if t.label == "box"]
+    true = [b for b in boxes if max(_iou(b, t) for t in labelled) >= 0.5]
+    print("box answers:", len(boxes), "of them labelled boxes:", len(true))
+    assert len(true) >= 3 and len(true) >= 0.6 * len(boxes), (len(true), len(boxes))
+
+
 def test_detections_carry_masks_shapes_and_scores(middlebury_case):
     case, found = middlebury_case
     frame = case.frame

@@ -36,6 +36,7 @@ from ..hints import Hint
 from ..hookspecs import hookimpl
 from ..models import ModelStore
 from ..perception.clusters import Cluster, ClusterParams, find_clusters
+from ..perception.pieces import PieceParams, surface_piece
 from ..perception.shapes import SHAPES, ShapeEstimate, ShapeParams, classify_shape
 from ..perception.support import (
     SupportParams,
@@ -56,6 +57,7 @@ _FLAT_NAMES = {
     "support_params": {"band_m": "surface_band_m", "min_area_m2": "min_surface_area_m2"},
     "cluster_params": {},
     "shape_params": {"band_m": "shape_band_m"},
+    "piece_params": {},
 }
 
 
@@ -79,6 +81,8 @@ class DepthObjectsParams:
     min_share: float = 0.8  # a primitive must explain this share of the points
     size_tolerance: float = 0.35  # fitted diameter vs visible width
     object_score: float = 0.5  # score of a solid no primitive explains
+    min_behind_share: float = 0.25  # a flat solid's surround lies this much behind it
+    max_growth: float = 2.0  # a flat cluster whose plane grows this much is a surface piece
 
     def __post_init__(self) -> None:
         check_ranges(
@@ -93,7 +97,12 @@ class DepthObjectsParams:
             raise ValueError(f"up: expected [x, y, z], 3 finite numbers, got {list(self.up)}")
         if not any(self.up):
             raise ValueError("up: expected a non-zero vector, got [0, 0, 0]")
-        for build in (self.support_params, self.cluster_params, self.shape_params):
+        for build in (
+            self.support_params,
+            self.cluster_params,
+            self.shape_params,
+            self.piece_params,
+        ):
             try:  # every sub-range is checked on construction, named by this section's key
                 build()
             except ValueError as exc:
@@ -116,6 +125,9 @@ class DepthObjectsParams:
             min_size_m=self.min_size_m,
             max_size_m=self.max_size_m,
         )
+
+    def piece_params(self) -> PieceParams:
+        return PieceParams(min_behind_share=self.min_behind_share, max_growth=self.max_growth)
 
     def shape_params(self) -> ShapeParams:
         return ShapeParams(
@@ -205,6 +217,66 @@ def _inside(xyxy: tuple[float, float, float, float], width: int, height: int) ->
     return x1 > 0 and y1 > 0 and x2 < width and y2 < height
 
 
+def _dominant_face(cluster: Cluster, estimate: ShapeEstimate, depth: np.ndarray) -> np.ndarray:
+    """Indices into ``cluster.points`` of the fitted cuboid's face holding the most."""
+    q = (cluster.points - estimate.centre) @ estimate.axes
+    gap = np.abs(np.abs(q) - estimate.size / 2)  # distance to each pair of faces
+    axis = np.argmin(gap, axis=1)
+    side = np.take_along_axis(q, axis[:, None], 1)[:, 0] > 0
+    face = axis * 2 + side
+    return np.flatnonzero(face == np.argmax(np.bincount(face, minlength=6)))
+
+
+def _solid(
+    cluster: Cluster,
+    depth: np.ndarray,
+    rays: np.ndarray,
+    focal: float,
+    p: DepthObjectsParams,
+    shape_params: ShapeParams,
+    up: np.ndarray | None,
+    noise: float,
+) -> ShapeEstimate | None:
+    """The cluster's shape, or None when it is a piece of a surface, not a solid.
+
+    A flat cluster the image border cuts is a piece of a wall or panel. Inside, a flat
+    one must stand off its surround and end at its own edges (:mod:`.pieces`: shelf
+    lips and patches of a back panel between objects do not); a two-faced "box" whose
+    main face is flush with a larger surface is a board's edge (its top and its lip).
+    """
+    h, w = depth.shape
+    inside = _inside(cluster.xyxy, w, h)
+    flat = _flat(cluster.points, shape_params, noise)
+    if flat and not inside:
+        return None
+    measured = cluster.pixels[depth.reshape(-1)[cluster.pixels] > 0]  # the points' pixels
+
+    def piece(index: np.ndarray | slice) -> bool:
+        return surface_piece(
+            measured[index],
+            cluster.points[index],
+            cluster.xyxy,
+            depth,
+            rays,
+            focal,
+            band_m=shape_params.band_m,
+            noise_at_1m=noise,
+            params=p.piece_params(),
+            behind=flat,
+        ).piece
+
+    if flat and piece(slice(None)):
+        return None
+    if not inside:
+        return _unnamed(cluster, shape_params)
+    estimate = classify_shape(cluster.points, shape_params, up=up, noise_at_1m=noise)
+    if not flat and estimate.shape == "box":
+        face = _dominant_face(cluster, estimate, depth)
+        if len(face) >= shape_params.min_points and piece(face):
+            return None
+    return estimate
+
+
 class DepthObjectDetector:
     """Boxes, cylinders, spheres and other solids standing off the scene's surfaces."""
 
@@ -270,18 +342,14 @@ class DepthObjectDetector:
             up = _scene_up(surfaces, hint)
             shape_params = p.shape_params()
             h, w = depth.shape
-            # a flat patch the border cuts is a piece of a surface (a wall, a side panel)
-            clusters = [
-                c
-                for c in clusters
-                if _inside(c.xyxy, w, h) or not _flat(c.points, shape_params, noise)
-            ]
-            estimates = [
-                classify_shape(c.points, shape_params, up=up, noise_at_1m=noise)
-                if _inside(c.xyxy, w, h)
-                else _unnamed(c, shape_params)
-                for c in clusters
-            ]
+            estimates = []
+            solids = []
+            for c in clusters:
+                estimate = _solid(c, depth, rays, k.fx, p, shape_params, up, noise)
+                if estimate is not None:
+                    solids.append(c)
+                    estimates.append(estimate)
+            clusters = solids
             masks = [_full_mask(c, frame, depth, stride, p.jump_m) for c in clusters]
         keep = [i for i, m in enumerate(masks) if m.any()]
         boxes = []
