@@ -23,14 +23,16 @@ MOTORCYCLE = [93 * 640 / 741, 15 * 480 / 500, 683 * 640 / 741, 450 * 480 / 500]
 INVALID_PARAMS = -32602
 
 
-def test_stdio_lists_generated_tools_and_finds_the_coffee_cup(samples: Path):
+def test_stdio_lists_generated_tools_and_finds_the_coffee_cup(samples: Path, perception):
     async def scenario() -> None:
         async with Client(stdio_params("--image-root", str(samples))) as client:
             listed = {t.name: t for t in (await client.list_tools()).tools}
-            expected = build_tools([], TreeBook().names)
+            labels = perception.detector.vocabulary
+            expected = build_tools([], TreeBook().names, labels=labels)
             assert list(listed) == list(expected)
             for name, tool in expected.items():
                 assert listed[name].input_schema == tool.input_schema
+                assert listed[name].output_schema == tool.output_schema
                 assert listed[name].description == tool.description
                 assert listed[name].annotations is not None
                 assert listed[name].annotations.read_only_hint is True

@@ -11,11 +11,15 @@ from jsonschema import Draft202012Validator
 from vlaskills.client import Reply
 from vlaskills.failures import FailureCode, InputError, UsageError
 from vlaskills.mcp.service import SkillService, ToolCallError
-from vlaskills.mcp.tools import ArgumentError, build_tools, check_arguments, token_estimate
+from vlaskills.mcp.tools import (
+    LISTING_TOKEN_BUDGET,
+    ArgumentError,
+    build_tools,
+    check_arguments,
+    token_estimate,
+)
 from vlaskills.skills.registry import SKILLS, args_schema
 from vlaskills.types import Frame
-
-TOKEN_BUDGET = 1500
 
 
 def test_every_skill_is_a_tool_whose_schema_is_its_args_dataclass():
@@ -28,7 +32,8 @@ def test_every_skill_is_a_tool_whose_schema_is_its_args_dataclass():
         assert {k: schema["properties"][k] for k in own["properties"]} == own["properties"]
         assert schema["required"] == own["required"] and schema["additionalProperties"] is False
         assert {"image", "camera", "set"} <= set(schema["properties"])
-        assert tools[name].description == spec.summary
+        Draft202012Validator.check_schema(tools[name].output_schema)
+        assert "Fails: " in tools[name].description  # the codes it returns, what to do
     assert "depth" in tools["localize_pose"].input_schema["properties"]
     assert "depth" not in tools["verify_object"].input_schema["properties"]
     assert tools["run_tree"].input_schema["properties"]["tree"]["enum"] == ["grasp_object"]
@@ -40,12 +45,17 @@ def test_without_cameras_or_trees_the_schema_says_so():
     assert "camera" not in tools["find_object"].input_schema["properties"]
 
 
-def test_tool_descriptions_and_schemas_stay_under_the_token_budget():
-    estimate = token_estimate(build_tools(["camera"], ["find_and_localize", "grasp_object"]))
+@pytest.mark.parametrize("files", [True, False])
+def test_tool_descriptions_and_schemas_stay_under_the_token_budget(files: bool):
+    # the real server's listing is measured over a client in test_mcp_tool_listing.py
+    tools = build_tools(
+        ["camera"], ["find_and_localize", "grasp_object"], files=files, live=not files
+    )
+    estimate = token_estimate(tools)
     report = json.dumps({k: v["tokens"] for k, v in estimate["tools"].items()})
     print(f"\nMCP tools: {estimate['tokens']} tokens ({estimate['chars']} chars): {report}")
-    assert estimate["tokens"] < TOKEN_BUDGET, report
-    assert all(t["tokens"] < 300 for t in estimate["tools"].values()), report
+    assert estimate["tokens"] <= LISTING_TOKEN_BUDGET, report
+    assert all(t["tokens"] < 450 for t in estimate["tools"].values()), report
 
 
 @pytest.mark.parametrize(

@@ -55,8 +55,13 @@ INSTRUCTIONS = (
     "hints pursue the object you asked for: follow them freely; substitute hints name a "
     "different object in view: take one only if that object will do, and say you changed "
     "object; clarify hints ask which of the things your words name you mean: choose from your "
-    "task, never the first by default. Call capabilities to learn the vocabulary and latency. "
-    "Poses: metres, quaternions xyzw, frame in pose.frame_id."
+    "task, never the first by default. Any tool may also fail with STALE_INPUT (no recent "
+    "camera frame: retry, or ask for the camera to be checked), TIMEOUT (retry later), "
+    "BACKEND_UNAVAILABLE or BACKEND_ERROR (follow fix_setup hints, else report), CANCELLED. "
+    "Call capabilities to learn the vocabulary and latency. Boxes: pixels [x1, y1, x2, y2]. "
+    "Poses: metres, quaternions xyzw, in pose.frame_id: the camera optical frame (REP-103: "
+    "x right, y down, z forward), or the base frame in *_in_base. frame: the image used "
+    "(id, stamp_ns, source, frame_id)."
 )
 
 
@@ -92,6 +97,7 @@ def build_server(service: SkillService, *, call_timeout_s: float = 120.0) -> Ser
                 name=t.name,
                 description=t.description,
                 input_schema=t.input_schema,
+                output_schema=t.output_schema,
                 annotations=types.ToolAnnotations(read_only_hint=True),
             )
             for t in service.tools.values()

@@ -8,6 +8,12 @@ at the next stage boundary. Misuse — arguments that do not fit, missing files,
 unusable settings — raises :class:`~vlaskills.failures.UsageError`, which the
 server turns into an MCP error (-32602 with ``data`` {code, hints}); skill
 misses and backend faults are envelopes with ``ok: false``.
+
+The frame is resolved before the call takes its place in the inference queue (a live
+camera may wait for a new frame: that wait holds no other call up). The skill server
+is the service's own, or one it is handed (``runner``: e.g. the ROS node's, so that
+MCP calls and ROS goals share one inference queue and one set of loaded models; it
+may be absent while the node is inactive: BACKEND_UNAVAILABLE).
 """
 
 from __future__ import annotations
@@ -16,12 +22,13 @@ import dataclasses
 import math
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 from ..failures import (
+    BackendError,
     Cancelled,
     ConfigError,
     FailureCode,
@@ -37,8 +44,17 @@ from ..serving.queue import QueueFull
 from ..serving.server import SkillServer
 from ..skills.registry import SKILLS
 from ..sources import frame_ref
+from ..types import Frame
 from .capabilities import LatencyBook, capabilities, describe_perception, warm_up
-from .sources import MAX_ECHO_CHARS, FrameSource, camera_for, frame_from_files
+from .sources import (
+    MAX_ECHO_CHARS,
+    Captured,
+    FrameRequest,
+    FrameSource,
+    LiveSource,
+    camera_for,
+    frame_from_files,
+)
 from .tools import ToolDef, build_tools, check_arguments
 from .trees import TreeBook
 
@@ -70,14 +86,17 @@ class SkillService:
 
     File access: calls may name ``image``/``depth`` files only under ``image_root``,
     or anywhere with ``allow_any_path=True`` (a trusted single-user set-up); with
-    neither, the service reads no files and serves its cameras only.
+    neither, the service reads no files and serves its cameras only (the first is the
+    default). ``runner``, instead of ``perception``: the skill server to run on, asked
+    at every call (None while it is not serving).
     """
 
     def __init__(
         self,
-        perception: Perception,
+        perception: Perception | None = None,
         cameras: Mapping[str, FrameSource] | None = None,
         *,
+        runner: Callable[[], SkillServer | None] | None = None,
         trees: TreeBook | None = None,
         image_root: Path | None = None,
         allow_any_path: bool = False,
@@ -85,16 +104,40 @@ class SkillService:
     ) -> None:
         if image_root is not None and not Path(image_root).is_dir():
             raise InputError(f"--image-root {image_root} is not a directory")
-        self.server = SkillServer(perception, cache_size=_DERIVED_CACHE)
+        if runner is None:
+            if perception is None:
+                raise TypeError("SkillService: expected perception or runner")
+            own = SkillServer(perception, cache_size=_DERIVED_CACHE)
+            runner = lambda: own  # noqa: E731
+        self._runner = runner
         self.cameras = dict(cameras or {})
         self.trees = trees or TreeBook()
         self.image_root = None if image_root is None else Path(image_root).resolve()
         self.allow_any_path = allow_any_path and image_root is None
         self.tree_timeout_s = tree_timeout_s
-        self.tools: dict[str, ToolDef] = build_tools(list(self.cameras), self.trees.names)
+        current = runner()
+        self.tools: dict[str, ToolDef] = build_tools(
+            list(self.cameras),
+            self.trees.names,
+            files=self.image_root is not None or self.allow_any_path,
+            live=any(isinstance(c, LiveSource) for c in self.cameras.values()),
+            labels=() if current is None else _labels(current.perception),
+            base_frame="" if current is None else current.config.frames.base_frame,
+        )
         self.latency = LatencyBook()
         self._static: dict[str, Any] | None = None
         self._static_lock = threading.Lock()
+
+    @property
+    def server(self) -> SkillServer:
+        """The skill server calls run on now; BackendError while there is none."""
+        server = self._runner()
+        if server is None:
+            raise BackendError(
+                "the skill server is not active",
+                hints=(Hint.advice("retry once the robot's perception node is active"),),
+            )
+        return server
 
     @property
     def perception(self) -> Perception:
@@ -121,47 +164,77 @@ class SkillService:
         cancel = cancel or threading.Event()
         if name == "capabilities":
             return self.capabilities()
-        queue = self.server.queue
+        try:
+            server = self.server
+        except VlaskillsError as exc:
+            return envelope(name, exc.to_failure())
+        got = self._frame(name, arguments, server, cancel)
+        if isinstance(got, dict):  # the camera had no usable frame: its failure
+            return _finished(got)
+        queue = server.queue
         try:  # a cancelled call leaves the queue without running; a full queue answers now
             queue.enter(cancel)
         except QueueFull as exc:
-            return envelope(name, exc.to_failure())
+            return envelope(name, exc.to_failure(), frame=frame_ref(got.frame))
         try:  # the latency book measures inference, not the queue
             if cancel.is_set():
                 raise Cancelled("cancelled before it started")
             start = time.perf_counter()
-            payload = self._run(name, arguments, cancel)
+            payload = self._run(server, name, arguments, got, cancel)
             self.latency.record(name, (time.perf_counter() - start) * 1000)
         finally:
             queue.release()
-        failure = payload.get("failure")
-        if isinstance(failure, dict) and isinstance(failure.get("message"), str):
-            failure["message"] = cap(failure["message"])
-        return _finite(payload)
+        return _finished(payload)
 
-    def _run(self, name: str, arguments: Mapping[str, Any], cancel: threading.Event) -> dict:
+    def _frame(
+        self,
+        name: str,
+        arguments: Mapping[str, Any],
+        server: SkillServer,
+        cancel: threading.Event,
+    ) -> Captured | dict[str, Any]:
+        """The call's frame (files or a camera), or the envelope of a camera's failure."""
         overrides = arguments.get("set", ())
         try:  # what the call names: its mistakes are the planner's to fix
             camera = camera_for(arguments, self.cameras)
-            self.server.runtime_for(overrides)  # a bad `set` fails before any file is read
-            captured = (
-                None
-                if camera is not None
-                else frame_from_files(
-                    arguments, self.image_root, allow_any_path=self.allow_any_path
+            if arguments.get("fresh_frame") and not isinstance(camera, LiveSource):
+                raise InputError("fresh_frame needs a live camera; a file or a replay is as it is")
+            server.runtime_for(overrides)  # a bad `set` fails before any file is read
+            if camera is None:
+                return Captured(
+                    frame_from_files(arguments, self.image_root, allow_any_path=self.allow_any_path)
                 )
-            )
         except (InputError, ConfigError) as exc:
             raise rejected(exc) from None
-        if captured is None:
-            assert camera is not None
-            try:  # a camera without a usable frame (stale, no camera info) is a failure
-                captured = camera.latest()
-            except VlaskillsError as exc:
-                return envelope(name, exc.to_failure(), frame={"source": camera.name})
+        try:  # a camera without a usable frame (stale, no camera info) is a failure
+            if isinstance(camera, LiveSource):
+                spec = SKILLS.get(name)
+                request = FrameRequest(
+                    fresh=bool(arguments.get("fresh_frame", False)),
+                    needs_depth=spec is None or spec.needs_depth,  # a tree may localize
+                    cancel=cancel,
+                )
+                got = camera.capture(request)
+                if isinstance(got, SkillFailure):
+                    return envelope(name, got, frame={"source": camera.name})
+                return got
+            return Captured(camera.latest())
+        except VlaskillsError as exc:
+            return envelope(name, exc.to_failure(), frame={"source": camera.name})
+
+    def _run(
+        self,
+        server: SkillServer,
+        name: str,
+        arguments: Mapping[str, Any],
+        got: Captured,
+        cancel: threading.Event,
+    ) -> dict[str, Any]:
+        overrides = arguments.get("set", ())
+        captured: Frame = got.frame
         if name == "run_tree":
             try:
-                outcome = self.server.run_tree(
+                outcome = server.run_tree(
                     self.trees.spec(arguments["tree"]),
                     captured,
                     query=arguments.get("query", ""),
@@ -176,8 +249,8 @@ class SkillService:
             return tree_envelope(outcome, frame=frame_ref(captured))
         skill_fields = {f.name for f in fields(SKILLS[name].args)}
         skill_args = {k: v for k, v in arguments.items() if k in skill_fields}
-        context = self.server.context(cancel)
-        result = self.server.run(name, captured, skill_args, overrides, context)
+        context = server.context(cancel)
+        result = server.run(name, captured, skill_args, overrides, context, got.frames)
         if isinstance(result, SkillFailure) and result.code is FailureCode.INVALID_INPUT:
             raise rejected(result)
         return envelope(name, result, context.rounded(), frame=frame_ref(captured))
@@ -221,6 +294,23 @@ class SkillService:
                 ),
             }
         )
+
+
+def _finished(payload: dict[str, Any]) -> dict[str, Any]:
+    """The envelope as sent: a failure's message capped, JSON-safe numbers."""
+    failure = payload.get("failure")
+    if isinstance(failure, dict) and isinstance(failure.get("message"), str):
+        failure["message"] = cap(failure["message"])
+    return _finite(payload)
+
+
+def _labels(perception: Perception) -> tuple[str, ...] | None:
+    """The detector's vocabulary for the tool descriptions (None: open; (): not known)."""
+    try:
+        labels = perception.detector.vocabulary
+    except VlaskillsError:
+        return ()
+    return None if labels is None else tuple(labels)
 
 
 def _capped(hint: Hint) -> Hint:

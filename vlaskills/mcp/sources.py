@@ -4,8 +4,16 @@ A camera is any :class:`vlaskills.sources.FrameSource` — ``latest()`` returns 
 Frame whose ``source`` and ``stamp_ns`` every result names
 (:func:`vlaskills.sources.frame_ref`). ``--camera PATH`` opens a directory of
 images (:class:`vlaskills.sources.DirectoryCamera`) or a ROS 2 bag
-(:class:`vlaskills.sources.BagCamera`); the ROS node plugs its latest synchronised
-frame in the same way (``serve(perception, cameras={"robot": RosLatestFrame(node)})``).
+(:class:`vlaskills.sources.BagCamera`). A call that names no camera uses the first.
+
+A *live* camera (:class:`LiveSource`, e.g. the ROS node's cameras under
+``vlaskills ros --mcp``, :mod:`vlaskills.live`) also answers :meth:`LiveSource.capture`
+for a :class:`FrameRequest`: the latest frame when it is recent enough, else the
+next one to arrive, or with ``fresh`` the first frame taken after the call began —
+waiting as the camera's own rules say (the ROS node's ``max_frame_age`` and
+``frame_timeout``), and answering a :class:`~vlaskills.failures.SkillFailure`
+(STALE_INPUT naming what is missing, CANCELLED) rather than raising. It may hand the
+camera → base transform valid for that frame with it (:class:`Captured`).
 
 File access (``image``/``depth`` in a call) is confined: a server reads files
 only under its ``image_root`` (paths resolved, symlinks included, and kept
@@ -22,19 +30,25 @@ from __future__ import annotations
 import math
 import os
 import stat
+import threading
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
-from ..failures import InputError
+from ..config import FramesConfig
+from ..failures import InputError, SkillFailure
 from ..hints import Hint
 from ..io import check_intrinsics_values
 from ..sources import BagCamera, DirectoryCamera, FrameSource, is_bag, load_frame
 from ..types import Frame
 
 __all__ = [
+    "Captured",
     "DirectoryCamera",
+    "FrameRequest",
     "FrameSource",
+    "LiveSource",
     "camera_for",
     "frame_from_arguments",
     "frame_from_files",
@@ -48,6 +62,38 @@ def short(value: Any, limit: int = MAX_ECHO_CHARS) -> str:
     """``value`` as text, cut to ``limit`` characters with an ellipsis."""
     text = value if isinstance(value, str) else repr(value)
     return text if len(text) <= limit else text[:limit] + "…"
+
+
+@dataclass(frozen=True)
+class FrameRequest:
+    """What a call asks of a live camera.
+
+    ``fresh``: the first frame that arrives after the call began (else the latest one
+    when it is recent enough); ``needs_depth``: the skill uses depth (else a colour
+    image alone will do when no colour+depth pair is recent); ``cancel``: set when the
+    call is cancelled or timed out (stop waiting).
+    """
+
+    fresh: bool = False
+    needs_depth: bool = True
+    cancel: threading.Event | None = None
+
+
+@dataclass(frozen=True)
+class Captured:
+    """A live camera's frame, with the camera → base transform valid at its stamp
+    (None: the config's ``frames``)."""
+
+    frame: Frame
+    frames: FramesConfig | None = None
+
+
+@runtime_checkable
+class LiveSource(FrameSource, Protocol):
+    """A camera that waits for frames (thread-safe): :meth:`capture` blocks until a frame
+    fits the request or the camera's own timeout passes."""
+
+    def capture(self, request: FrameRequest) -> Captured | SkillFailure: ...
 
 
 def _intrinsics_text(values: Any) -> str | None:
@@ -81,17 +127,17 @@ def frame_from_arguments(
 def camera_for(
     arguments: Mapping[str, Any], cameras: Mapping[str, FrameSource]
 ) -> FrameSource | None:
-    """The camera a call names (or the only one when it names no image); None: files."""
+    """The camera a call names (the first one when it names neither camera nor image);
+    None: files."""
     camera = arguments.get("camera")
     if arguments.get("image") is not None:
         if camera is not None:
             raise InputError("pass either image or camera, not both")
         return None
     if camera is None:
-        if len(cameras) != 1:
+        if not cameras:
             raise InputError(
-                "no frame: pass image (a file path)"
-                + (f" or camera (one of {', '.join(cameras)})" if cameras else ""),
+                "no frame: pass image (a file path)",
                 hints=(Hint.fix_input("pass image=/path/to/photo.png", "image"),),
             )
         camera = next(iter(cameras))

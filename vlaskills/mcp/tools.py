@@ -2,12 +2,16 @@
 
 Each skill in :data:`vlaskills.skills.registry.SKILLS` becomes a tool whose
 input schema is ``args_schema(spec.args)`` plus the frame-source arguments
-(where the image comes from) and ``set`` (config overrides, as the failure
-hints suggest them). ``capabilities`` and, when the behaviour-tree runner is
-installed, ``run_tree`` join them. A call's arguments are checked against the
-very schema the planner was given; what does not fit is a
-:class:`~vlaskills.failures.UsageError`
-(an MCP error at the boundary), never a half-run skill.
+(where the image comes from: files when the server reads them, ``camera`` when
+it has cameras, ``fresh_frame`` when one is live) and ``set`` (config overrides,
+as the failure hints suggest them). ``capabilities`` and, when the behaviour-tree
+runner is installed, ``run_tree`` join them. Descriptions are written for an LLM
+planner (:mod:`.descriptions`) and every tool has an output schema
+(:mod:`.outputs`); the whole listing stays within :data:`LISTING_TOKEN_BUDGET`
+(:func:`token_estimate`: characters / 4). A call's arguments are checked against
+the very schema the planner was given; what does not fit is a
+:class:`~vlaskills.failures.UsageError` (an MCP error at the boundary), never a
+half-run skill.
 """
 
 from __future__ import annotations
@@ -25,9 +29,12 @@ from ..io import check_box_values
 from ..overrides import PER_CALL_PREFIXES, PER_CALL_ROLES, check_call_override
 from ..skills.find_object import MAX_QUERY_CHARS
 from ..skills.registry import SKILLS, args_schema
+from .descriptions import tool_texts
+from .outputs import output_schema
 
 __all__ = [
     "FRAME_ARGUMENTS",
+    "LISTING_TOKEN_BUDGET",
     "MAX_PATH_CHARS",
     "SETTABLE_PREFIXES",
     "ArgumentError",
@@ -43,13 +50,15 @@ MAX_LIST_ITEMS = 64  # no tool argument is a longer list (a box has 4, intrinsic
 SETTABLE_PREFIXES = PER_CALL_PREFIXES
 SETTABLE_ROLES = PER_CALL_ROLES
 
-FRAME_ARGUMENTS = ("image", "depth", "depth_scale", "intrinsics", "camera")
+FRAME_ARGUMENTS = ("image", "depth", "depth_scale", "intrinsics", "camera", "fresh_frame")
+# what the whole tools/list may cost a planner's context, by token_estimate (chars / 4)
+LISTING_TOKEN_BUDGET = 2000
 _TEXT_ARGUMENTS = ("query", "description")  # checked like a query (length, not blank)
 
 
 @dataclass(frozen=True)
 class ToolDef:
-    """One MCP tool: its name, one-line description and JSON input schema.
+    """One MCP tool: its name, description, JSON input schema and output schema.
 
     ``skill`` names the SKILLS entry it runs (None for capabilities/run_tree);
     ``frame`` says whether it takes the frame-source arguments.
@@ -60,6 +69,7 @@ class ToolDef:
     input_schema: dict[str, Any]
     skill: str | None = None
     frame: bool = False
+    output_schema: dict[str, Any] | None = None
 
     @cached_property
     def validator(self) -> Any:
@@ -70,12 +80,15 @@ class ToolDef:
 
     def listing(self) -> dict[str, Any]:
         """What ``tools/list`` shows a planner (and what its token estimate counts)."""
-        return {
+        listed = {
             "name": self.name,
             "description": self.description,
             "inputSchema": self.input_schema,
             "annotations": {"readOnlyHint": True},  # perception never moves the robot
         }
+        if self.output_schema is not None:
+            listed["outputSchema"] = self.output_schema
+        return listed
 
 
 # a call that does not fit its schema (the message names the argument): the one
@@ -83,23 +96,30 @@ class ToolDef:
 ArgumentError = UsageError
 
 
-def _frame_properties(cameras: Sequence[str], depth: bool) -> dict[str, Any]:
-    props: dict[str, Any] = {"image": {"type": "string", "description": "colour image file path"}}
-    if depth:
-        props["depth"] = {"type": "string", "description": "depth: 16-bit PNG or .npy metres"}
-        props["depth_scale"] = {"type": "number", "description": "m per PNG unit", "default": 0.001}
+def _frame_properties(
+    cameras: Sequence[str], depth: bool, files: bool, live: bool
+) -> dict[str, Any]:
+    props: dict[str, Any] = {"image": {"type": "string"}}
+    if depth and files:
+        props["depth"] = {"type": "string", "description": "PNG mm or .npy m"}
+        props["depth_scale"] = {"type": "number", "default": 0.001}
         props["intrinsics"] = {
             "type": "array",
             "items": {"type": "number"},
             "minItems": 4,
             "maxItems": 4,
-            "description": "[fx, fy, cx, cy] px",
+            "description": "fx,fy,cx,cy px",
         }
     if cameras:
         props["camera"] = {
             "type": "string",
             "enum": list(cameras),
-            "description": "live camera (default when no image)",
+            "description": f"default: {cameras[0]}",
+        }
+    if live:
+        props["fresh_frame"] = {
+            "type": "boolean",
+            "description": "newer than the call (default: recent)",
         }
     return props
 
@@ -108,53 +128,70 @@ _SET_PROPERTY = {
     "type": "array",
     "items": {"type": "string"},
     "maxItems": MAX_OVERRIDES,
-    "description": "config key=value overrides, as hints suggest",
+    "description": "key=value",
 }
 
 
-def _with_frame(schema: dict[str, Any], cameras: Sequence[str], depth: bool) -> dict[str, Any]:
+def _with_frame(
+    schema: dict[str, Any], cameras: Sequence[str], depth: bool, files: bool, live: bool
+) -> dict[str, Any]:
     out = copy.deepcopy(schema)
     out["properties"] = {
         **out["properties"],
-        **_frame_properties(cameras, depth),
+        **_frame_properties(cameras, depth, files, live),
         "set": _SET_PROPERTY,
     }
     return out
 
 
 def build_tools(
-    cameras: Sequence[str] = (), trees: Sequence[str] | None = None
+    cameras: Sequence[str] = (),
+    trees: Sequence[str] | None = None,
+    *,
+    files: bool = True,
+    live: bool = False,
+    labels: Sequence[str] | None = (),
+    base_frame: str = "",
 ) -> dict[str, ToolDef]:
     """Every tool this server offers, by name, in listing order.
 
     ``cameras`` are the named frame sources (their names become the ``camera``
-    enum); ``trees`` the runnable tree names (None: no tree runner, no run_tree).
+    enum, the first the default); ``trees`` the runnable tree names (None: no tree
+    runner, no run_tree); ``files``: calls may name image files (else only ``image``
+    is listed, to say so when named); ``live``: a camera waits for new frames
+    (``fresh_frame``); ``labels`` the detector's vocabulary (None: open; empty: not
+    known) and ``base_frame`` the frame poses are also given in, for the descriptions.
     """
+    texts = tool_texts(labels, base_frame)
     tools: dict[str, ToolDef] = {}
     for name, spec in SKILLS.items():
         depth = name != "verify_object"  # verifying works on colour alone
-        schema = _with_frame(args_schema(spec.args), cameras, depth)
-        tools[name] = ToolDef(name, spec.summary, schema, skill=name, frame=True)
+        schema = _with_frame(args_schema(spec.args), cameras, depth, files, live)
+        tools[name] = ToolDef(
+            name, texts[name], schema, skill=name, frame=True, output_schema=output_schema(name)
+        )
     if trees is not None:
         tree_schema = {
             "type": "object",
             "properties": {
-                "tree": {"type": "string", "enum": list(trees), "description": "tree name"},
-                "query": {"type": "string", "description": "the object the tree works on"},
+                "tree": {"type": "string", "enum": list(trees)},
+                "query": {"type": "string", "description": "the object"},
             },
             "required": ["tree"],
             "additionalProperties": False,
         }
         tools["run_tree"] = ToolDef(
             "run_tree",
-            "Run a behaviour tree of skills (e.g. find, verify, localize, grasp).",
-            _with_frame(tree_schema, cameras, depth=True),
+            texts["run_tree"],
+            _with_frame(tree_schema, cameras, True, files, live),
             frame=True,
+            output_schema=output_schema("run_tree"),
         )
     tools["capabilities"] = ToolDef(
         "capabilities",
-        "Backends, vocabulary, latency and licences of this perception server.",
+        texts["capabilities"],
         {"type": "object", "properties": {}, "additionalProperties": False},
+        output_schema=output_schema("capabilities"),
     )
     return tools
 

@@ -2,7 +2,7 @@
 
 Two models behind one backend:
 
-- default: MediaPipe's SSD MobileNetV2 trained on 24 Open Images classes
+- default: MediaPipe's SSD MobileNetV2 trained on 23 Open Images classes
   (model ``ssd_mobilenetv2_oidv4``), run with onnxruntime. Pre-processing and
   decoding follow MediaPipe's ``object_detection_oid_v4`` graph: the image is
   stretched to 300x300, scaled to [-1, 1], and boxes are decoded against its
@@ -241,7 +241,8 @@ def register_detectors(register: Any) -> None:
         MobileNetSSD,
         params=MobileNetSSDParams,
         models=("ssd_mobilenetv2_oidv4",),
-        description="SSD MobileNetV2, 24 Open Images classes, CPU (Apache-2.0; or Caffe VOC)",
+        description=f"SSD MobileNetV2, {len(OIDV4_LABELS) - 1} Open Images classes, CPU "
+        "(Apache-2.0; or Caffe VOC)",
     )
 
 
@@ -288,7 +289,8 @@ def _quantize_ssd(source: Path, target: Path) -> None:
 
 SSD_MODEL = ModelSpec(
     name="ssd_mobilenetv2_oidv4",
-    description="SSD MobileNetV2 detector, 24 Open Images classes (MediaPipe Objectron)",
+    description=f"SSD MobileNetV2 detector, {len(OIDV4_LABELS) - 1} Open Images classes "
+    "(MediaPipe Objectron)",
     license="Apache-2.0",
     source=PackageSource(
         "npm",
