@@ -20,7 +20,7 @@ INTERFACES := $(VENV)/.interfaces
 $(INSTALLED): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,ros,mcp,eval]'
+	$(PY) -m pip install --quiet -e '.[dev,ros,mcp,eval,colcon]'
 	touch $@
 
 # ROS 2 message and action packages (interfaces/) built into the venv prefix

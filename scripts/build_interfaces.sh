@@ -52,7 +52,8 @@ patch_exports() {
 }
 
 stamp_of() {  # the sources of package $1 + the ros wheels
-    (cd "$ROOT/interfaces/$1" && find . -type f | sort | xargs sha256sum; echo "$wheels") \
+    # (COLCON_IGNORE only tells colcon to leave the bundled copies to packaging/ros/vlaskills)
+    (cd "$ROOT/interfaces/$1" && find . -type f ! -name COLCON_IGNORE | sort | xargs sha256sum; echo "$wheels") \
         | sha256sum | cut -c1-16
 }
 
@@ -86,6 +87,7 @@ needs_build() {  # $1: a package built only when it is not provided by a ROS ins
 }
 
 mkdir -p "$BUILD"
+touch "$BUILD/COLCON_IGNORE"  # a colcon workspace holding this checkout skips these build trees
 patch_exports
 for pkg in vision_msgs tf2_msgs; do
     if needs_build "$pkg"; then

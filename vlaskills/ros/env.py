@@ -24,6 +24,8 @@ import re
 from collections.abc import Iterable, MutableMapping
 from pathlib import Path
 
+from ..resources import data_dir
+
 __all__ = ["FASTDDS_PROFILE", "SHM_DIR", "localhost_env", "remove_shm_zombies", "shm_files"]
 
 SHM_DIR = Path("/dev/shm")
@@ -31,7 +33,7 @@ _SEGMENT = re.compile(r"^(fastrtps|fastdds)_[0-9a-z]{16}$")
 _PORT = re.compile(r"^(fastrtps|fastdds)_port\d+$")
 _MUTEX = re.compile(r"^sem\.((fastrtps|fastdds)_port\d+)_mutex$")
 
-FASTDDS_PROFILE = Path(__file__).resolve().parents[2] / "config" / "fastdds_localhost.xml"
+FASTDDS_PROFILE = data_dir("config") / "fastdds_localhost.xml"
 
 
 def localhost_env(

@@ -39,6 +39,7 @@ from typing import Any
 
 from ..failures import FailureCode, InputError
 from ..hints import Hint
+from ..resources import data_dir
 from ..types import CameraIntrinsics, Frame
 from .conversions import (
     camera_info_to_intrinsics,
@@ -64,7 +65,7 @@ IMAGE = "sensor_msgs/msg/Image"
 CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
 DEFAULT_MAX_SKEW = 0.02  # s: the node's sync.slop default (half a 30 fps frame period is 17 ms)
 DEFAULT_QUEUE_SIZE = 5  # messages per stream held for pairing: the node's sync.queue_size
-_INTERFACES = Path(__file__).resolve().parents[2] / "interfaces"
+_INTERFACES = data_dir("interfaces")
 _EXTRA_PACKAGES = ("vision_msgs", "vlaskills_interfaces")
 
 
