@@ -25,6 +25,7 @@ from typing import Any
 import yaml
 
 from .failures import ConfigError
+from .resources import data_dir
 from .schema import (
     Checked,
     FieldValueError,
@@ -331,8 +332,9 @@ class Config:
 
 
 def default_config_path() -> Path:
-    """The packaged CPU default (``config/default.yaml`` in the repository)."""
-    return Path(__file__).resolve().parent.parent / "config" / "default.yaml"
+    """The packaged CPU default (``config/default.yaml`` in the repository, or in
+    ``share/vlaskills/config`` of a colcon install)."""
+    return data_dir("config") / "default.yaml"
 
 
 def load_config(path: str | Path | None = None, overrides: Iterable[str] = ()) -> Config:
