@@ -28,6 +28,15 @@ vlaskills_node:
     object_pose_topic: /vision/object_pose  # geometry_msgs/PoseStamped out
     debug_image_topic: /vision/debug_image  # annotated rgb8 Image out
     markers_topic: /vision/markers  # visualization_msgs/MarkerArray out
+    detections_3d_topic: /vision/detections_3d  # vision_msgs/Detection3DArray out: boxes from mask + depth, camera optical frame
+    instance_mask_topic: /vision/instance_mask  # mono16 Image out: each mask's pixels hold its track id (Detection2D.id), 0 background
+    publish_instance_mask: true  # live; publish the instance-mask image (when subscribed)
+    tracking:
+      min_iou: 0.1  # live; overlap with a track's predicted box that pairs
+      max_distance: 1.0  # live; or: centre within this many box sizes of the track's predicted centre
+      max_depth_gap: 0.15  # live; m: larger depth gaps never pair (with 3D boxes)
+      min_hits: 2  # live; observations before a track is confirmed
+      max_misses: 15  # live; frames a confirmed track survives unseen
     publish_debug_image: true  # live; draw and publish the debug image (when subscribed)
     action_namespace: vlaskills  # actions are <namespace>/<skill>
     max_active_goals: 4  # goals accepted at once (all skills); more are rejected

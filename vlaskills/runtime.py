@@ -162,12 +162,15 @@ def _warm_up(perception: Perception) -> dict[str, float]:
 
     import numpy as np
 
-    from .types import Frame
+    from .types import CameraIntrinsics, Frame
 
     h, w = _WARM_SIZE
     rgb = np.full((h, w, 3), 128, dtype=np.uint8)
     rgb[h // 4 : 3 * h // 4, w // 4 : 3 * w // 4] = 200
-    frame = Frame(rgb)
+    # depth (a wall 1 m away) and intrinsics: a detector that needs them (depth_objects)
+    # warms up too instead of failing with NO_DEPTH
+    depth = np.ones((h, w), dtype=np.float32)
+    frame = Frame(rgb, depth, CameraIntrinsics(525.0, 525.0, (w - 1) / 2, (h - 1) / 2, w, h))
     box = np.array([[w / 4, h / 4, 3 * w / 4, 3 * h / 4]], dtype=np.float32)
     mask = np.zeros((h, w), dtype=bool)
     mask[h // 4 : 3 * h // 4, w // 4 : 3 * w // 4] = True

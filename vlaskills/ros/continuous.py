@@ -9,6 +9,13 @@ are skipped, not queued: no backlog), and publishes:
   target's pose (with depth) and markers.
 
 Both parameters are live: the next frame uses the new values.
+
+Identity: one :class:`~vlaskills.perception.tracking.Tracker` per camera stream
+(keyed by the frame's ``frame_id``) gives every published detection its track id
+(Detection2D.id, Detection3D.id, the instance-mask pixels; see
+:mod:`vlaskills.ros.instances`), with the live ``tracking.*`` parameters. A frame
+whose detection failed does not reach the tracker; ``stop()`` (deactivate) forgets
+every track, so ids start again at 1 on the next activation.
 """
 
 from __future__ import annotations
@@ -21,7 +28,10 @@ from collections.abc import Callable
 from typing import Any
 
 from ..failures import SkillFailure
+from ..perception.tracking import Tracker, TrackerParams
 from ..serving.server import SkillServer
+from .instances import instances_of, tracked
+from .messages import outcome_objects
 from .outputs import Outputs
 from .params import NodeSettings
 from .sync import LatestSlot
@@ -52,6 +62,7 @@ class ContinuousDetector:
         self.processed = 0
         self.latency_ms: deque[float] = deque(maxlen=100)  # frame arrival → published
         self.run_ms: deque[float] = deque(maxlen=100)  # inference alone
+        self.trackers: dict[str, Tracker] = {}  # camera frame_id → its tracker
 
     def start(self) -> None:
         if self._thread is not None:
@@ -68,6 +79,7 @@ class ContinuousDetector:
             if self._thread.is_alive():
                 self.logger.error("continuous worker did not stop within its timeout")
         self._thread = None
+        self.trackers = {}  # deactivated: the next activation's ids start again at 1
 
     def _loop(self) -> None:
         last_seq = 0
@@ -89,7 +101,7 @@ class ContinuousDetector:
             start = time.monotonic()
             next_start = start + 1.0 / settings.max_rate
             try:
-                self._process(entry.value, settings.target_query.strip())
+                self._process(entry.value, settings.target_query.strip(), settings.tracking)
             except Exception:  # a bug in publishing: logged in full; the worker carries on
                 if self._stop.is_set():
                     break  # stopping (shutdown): what failed was publishing on the way out
@@ -99,18 +111,31 @@ class ContinuousDetector:
             self.run_ms.append((done - start) * 1000)
             self.latency_ms.append((done - entry.received) * 1000)
 
-    def _process(self, camera: Any, query: str) -> None:
+    def tracker(self, camera_frame: str, params: TrackerParams) -> Tracker:
+        """The tracker of a camera stream (made on its first frame), with ``params``."""
+        tracker = self.trackers.get(camera_frame)
+        if tracker is None:
+            tracker = self.trackers[camera_frame] = Tracker(params)
+        tracker.params = params  # live parameters: the next frame associates with them
+        return tracker
+
+    def _process(self, camera: Any, query: str, tracking: TrackerParams) -> None:
+        pose = self.runner.config.pose
         if query:
             outcome = self.runner.run(
                 "find_object", camera, {"query": query}, frames=self.frames(camera.frame_id)
             )
-            self.outputs.publish_outcome(camera, outcome)
+            instances = instances_of(camera, outcome_objects(outcome), pose)
+            tracker = self.tracker(camera.frame_id, tracking)
+            self.outputs.publish_outcome(camera, outcome, tracked(tracker, camera, instances))
             return
         detections = self.runner.detect(camera)
         if isinstance(detections, SkillFailure):
             self.logger.warning(f"continuous detection failed: {detections.message}")
             return
-        self.outputs.publish_detections(camera, detections)
+        instances = instances_of(camera, detections, pose)
+        tracker = self.tracker(camera.frame_id, tracking)
+        self.outputs.publish_detections(camera, detections, tracked(tracker, camera, instances))
 
     def status(self) -> dict[str, Any]:
         def median(values: deque[float]) -> float | None:
@@ -121,4 +146,5 @@ class ContinuousDetector:
             "processed": self.processed,
             "median_latency_ms": median(self.latency_ms),
             "median_inference_ms": median(self.run_ms),
+            "tracks": {name: len(t.tracks) for name, t in list(self.trackers.items())},
         }

@@ -1,10 +1,26 @@
-"""vlaskills results → ROS messages (Detection2DArray, PoseStamped, MarkerArray, action results).
+"""vlaskills results → ROS messages (Detection2D/3DArray, instance masks, poses, markers, results).
 
 The same objects as the Python results and the DESIGN.md JSON, field for field:
 boxes in pixels (a Detection2D's centre and size from the xyxy box), poses in
 metres with quaternions xyzw, in the pose's own frame (``frame_id``: the camera
 optical frame, or the base frame for ``*_in_base``). Message packages are
 imported on first use, so importing this module needs no ROS.
+
+Identity and 3D (continuous mode, :mod:`vlaskills.ros.instances`):
+
+- ``Detection2D.id`` and ``Detection3D.id`` are the object's track id as a
+  decimal string ("7"; "" only where no tracker ran); the instance-mask image
+  (mono16, the colour image's size, stamp and frame) holds 7 on that object's
+  mask pixels and 0 elsewhere;
+- a Detection3D exists only for a detection with a 3D box (a real mask with
+  depth); its ``bbox`` is the percentile box of the mask's depth points, axis-
+  aligned in the camera optical frame (:mod:`vlaskills.perception.box3d`: the
+  visible surface's extent), ``bbox.center.orientation`` identity;
+- UNKNOWN 3D: a hypothesis's ``pose`` is the object's fitted 6D pose when it has
+  one (covariance all 0: not estimated). Without one, the pose is not an
+  estimate and says so: ``pose.covariance`` is -1 in all 36 entries (test
+  ``covariance[0] < 0``), the position 0 and the orientation identity (0, 0, 0, 1).
+  No NaN: messages compare equal and serialise to JSON (rosbridge) as they are.
 """
 
 from __future__ import annotations
@@ -21,16 +37,21 @@ from ..skills.registry import GraspPlan, Outcome, VerifiedObject
 from ..skills.results import FindResult, FoundObject
 from ..skills.verify_object import Verification
 from ..types import Detections, Pose6D
+from .instances import Instance, instance_image
 
 __all__ = [
+    "UNKNOWN_COVARIANCE",
     "action_result",
+    "detection_3d_array",
     "detection_array",
     "failure_msg",
     "header",
+    "instance_mask_image",
     "marker_array",
     "pose_stamped",
 ]
 
+UNKNOWN_COVARIANCE = (-1.0,) * 36  # a hypothesis pose that is no estimate (see above)
 TARGET_RGBA = (0.1, 0.9, 0.2, 0.6)
 CANDIDATE_RGBA = (1.0, 0.7, 0.0, 0.4)
 
@@ -149,27 +170,43 @@ def grasp_msg(g: Grasp, head: Any) -> Any:
     return msg
 
 
-def _detection(head: Any, xyxy: Sequence[float], label: str, score: float, pose: Any) -> Any:
-    from vision_msgs.msg import Detection2D, ObjectHypothesisWithPose
+def _hypothesis(label: str, score: float, pose: Pose6D | None) -> Any:
+    """One ObjectHypothesisWithPose: the fitted pose, or the unknown-3D convention."""
+    from vision_msgs.msg import ObjectHypothesisWithPose
 
-    x1, y1, x2, y2 = (float(v) for v in xyxy)
-    det = Detection2D()
-    det.header = head
-    det.bbox.center.position.x, det.bbox.center.position.y = (x1 + x2) / 2, (y1 + y2) / 2
-    det.bbox.size_x, det.bbox.size_y = x2 - x1, y2 - y1
     hyp = ObjectHypothesisWithPose()
     hyp.hypothesis.class_id, hyp.hypothesis.score = label, float(score)
     if pose is not None:
         _set_pose(hyp.pose.pose, pose)
-    det.results.append(hyp)
+    else:
+        hyp.pose.pose.orientation.w = 1.0
+        hyp.pose.covariance = list(UNKNOWN_COVARIANCE)
+    return hyp
+
+
+def _detection(
+    head: Any, xyxy: Sequence[float], label: str, score: float, pose: Any, track_id: str = ""
+) -> Any:
+    from vision_msgs.msg import Detection2D
+
+    x1, y1, x2, y2 = (float(v) for v in xyxy)
+    det = Detection2D()
+    det.header = head
+    det.id = track_id
+    det.bbox.center.position.x, det.bbox.center.position.y = (x1 + x2) / 2, (y1 + y2) / 2
+    det.bbox.size_x, det.bbox.size_y = x2 - x1, y2 - y1
+    det.results.append(_hypothesis(label, score, pose))
     return det
 
 
-def detection_array(head: Any, found: Sequence[FoundObject] | Detections) -> Any:
+def detection_array(
+    head: Any, found: Sequence[FoundObject] | Sequence[Instance] | Detections
+) -> Any:
     """vision_msgs/Detection2DArray: one Detection2D per object, in order (the target first).
 
     Each detection has one hypothesis: class_id = the detector's label, score in
-    [0, 1], and the object's pose (camera optical frame) when it has one.
+    [0, 1], and the object's pose (camera optical frame) when it has one, else
+    the unknown-3D convention (covariance -1). Instances carry their track id.
     """
     from vision_msgs.msg import Detection2DArray
 
@@ -180,9 +217,46 @@ def detection_array(head: Any, found: Sequence[FoundObject] | Detections) -> Any
             msg.detections.append(
                 _detection(head, found.xyxy[i], found.labels[i], float(found.scores[i]), None)
             )
-    else:
-        for f in found:
-            msg.detections.append(_detection(head, f.bbox, f.label, f.score, f.pose))
+        return msg
+    for f in found:
+        track_id = f.id_text if isinstance(f, Instance) else ""
+        msg.detections.append(_detection(head, f.bbox, f.label, f.score, f.pose, track_id))
+    return msg
+
+
+def detection_3d_array(head: Any, instances: Sequence[Instance]) -> Any:
+    """vision_msgs/Detection3DArray: a Detection3D per instance with a 3D box, in order.
+
+    bbox: the box of the mask's depth points (centre, size in metres, camera
+    optical frame = ``head.frame_id``, orientation identity); id and hypothesis as
+    the instance's Detection2D. Instances without a 3D box are left out.
+    """
+    from vision_msgs.msg import Detection3D, Detection3DArray
+
+    msg = Detection3DArray()
+    msg.header = head
+    for inst in instances:
+        if inst.box3d is None:
+            continue
+        det = Detection3D()
+        det.header = head
+        det.id = inst.id_text
+        centre = det.bbox.center
+        centre.position.x, centre.position.y, centre.position.z = inst.box3d.centre
+        centre.orientation.w = 1.0
+        det.bbox.size.x, det.bbox.size.y, det.bbox.size.z = inst.box3d.size
+        det.results.append(_hypothesis(inst.label, inst.score, inst.pose))
+        msg.detections.append(det)
+    return msg
+
+
+def instance_mask_image(head: Any, instances: Sequence[Instance], height: int, width: int) -> Any:
+    """sensor_msgs/Image mono16, ``height`` x ``width``: track id on each instance's mask
+    pixels, 0 elsewhere (:func:`vlaskills.ros.instances.instance_image`)."""
+    from ..sources.conversions import image_from_array
+
+    msg = image_from_array(instance_image(instances, height, width), "16UC1", head)
+    msg.encoding = "mono16"  # the same layout: one little- or host-endian uint16 per pixel
     return msg
 
 

@@ -4,6 +4,17 @@ Topics (names are parameters):
 
 - ``/vision/detections`` vision_msgs/Detection2DArray, every processed frame
   (empty when nothing was found), stamped with the colour image's stamp;
+  ``Detection2D.id`` is the object's track id ("7"), stable across frames
+  (:mod:`vlaskills.perception.tracking`, one tracker per camera stream);
+- ``/vision/detections_3d`` vision_msgs/Detection3DArray, every processed frame:
+  the detections with a 3D box from their mask's depth points (camera optical
+  frame, same ids, labels and scores as their Detection2D; the others are left
+  out: their 3D is unknown);
+- ``/vision/instance_mask`` sensor_msgs/Image mono16, the colour image's size,
+  stamp and frame_id: each detection's mask pixels hold its track id (Detection2D.id
+  "7" ↔ pixel value 7), 0 is background; only segmentation masks are drawn (a
+  box-as-mask candidate, ``mask_source: box``, has no pixels there); published
+  while someone subscribes;
 - ``/vision/object_pose`` geometry_msgs/PoseStamped, the target's pose in the
   camera optical frame, when it has one;
 - ``/vision/markers`` visualization_msgs/MarkerArray: a box and a label per
@@ -13,6 +24,8 @@ Topics (names are parameters):
 - ``/diagnostics`` diagnostic_msgs/DiagnosticArray: input counters and problems.
 
 Results are published only while the node is active (lifecycle publishers).
+Unknown 3D (no fitted pose) is stated, never a silent zero pose: the hypothesis's
+``pose.covariance`` is -1 in every entry (:mod:`vlaskills.ros.messages`).
 """
 
 from __future__ import annotations
@@ -30,7 +43,16 @@ from ..skills.results import FindResult, FoundObject
 from ..sources.conversions import image_from_array
 from ..types import Detections, Frame
 from .inputs import sensor_qos
-from .messages import detection_array, header, marker_array, outcome_objects, pose_stamped
+from .instances import Instance
+from .messages import (
+    detection_3d_array,
+    detection_array,
+    header,
+    instance_mask_image,
+    marker_array,
+    outcome_objects,
+    pose_stamped,
+)
 from .params import NodeSettings
 
 __all__ = ["Outputs", "draw_boxes"]
@@ -67,7 +89,7 @@ class Outputs:
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseStamped
         from sensor_msgs.msg import Image
-        from vision_msgs.msg import Detection2DArray
+        from vision_msgs.msg import Detection2DArray, Detection3DArray
         from visualization_msgs.msg import MarkerArray
 
         self.node = node
@@ -75,6 +97,12 @@ class Outputs:
         reliable = QoSProfile(depth=10)
         self.detections = node.create_lifecycle_publisher(
             Detection2DArray, settings.detections_topic, reliable
+        )
+        self.detections_3d = node.create_lifecycle_publisher(
+            Detection3DArray, settings.detections_3d_topic, reliable
+        )
+        self.instance_mask = node.create_lifecycle_publisher(
+            Image, settings.instance_mask_topic, QoSProfile(depth=2)
         )
         self.pose = node.create_lifecycle_publisher(
             PoseStamped, settings.object_pose_topic, reliable
@@ -96,15 +124,27 @@ class Outputs:
             self.record(publisher.topic_name, msg)
 
     def destroy(self) -> None:
-        for pub in (self.detections, self.pose, self.markers, self.debug_image):
+        publishers = (self.detections, self.detections_3d, self.instance_mask, self.pose)
+        for pub in (*publishers, self.markers, self.debug_image):
             self.node.destroy_lifecycle_publisher(pub)
         self.node.destroy_publisher(self.diagnostics)
 
-    def publish_detections(self, camera: Frame, detections: Detections) -> None:
-        """Every detection of a frame (continuous mode without a target query)."""
-        head = header(camera.stamp_ns, camera.frame_id)
-        self._publish(self.detections, detection_array(head, detections))
+    def _publish_instances(self, camera: Frame, head: Any, instances: Sequence[Instance]) -> None:
+        """The 2D and 3D detections and the instance-mask image of one frame."""
+        self._publish(self.detections, detection_array(head, instances))
+        self._publish(self.detections_3d, detection_3d_array(head, instances))
+        if self.settings.publish_instance_mask and self.instance_mask.get_subscription_count():
+            image = instance_mask_image(head, instances, camera.height, camera.width)
+            self._publish(self.instance_mask, image)
         self.published += 1
+
+    def publish_detections(
+        self, camera: Frame, detections: Detections, instances: Sequence[Instance]
+    ) -> None:
+        """Every detection of a frame (continuous mode without a target query);
+        ``instances``: the same detections with their track ids, masks and 3D boxes."""
+        head = header(camera.stamp_ns, camera.frame_id)
+        self._publish_instances(camera, head, instances)
         if self._wants_debug_image():
             boxes = [
                 (tuple(detections.xyxy[i]), detections.labels[i], float(detections.scores[i]))
@@ -112,12 +152,14 @@ class Outputs:
             ]
             self._publish_image(camera, draw_boxes(camera.rgb, boxes))
 
-    def publish_outcome(self, camera: Frame, outcome: Outcome) -> None:
-        """A skill's objects (the target first), its pose and markers; nothing found: empty."""
+    def publish_outcome(
+        self, camera: Frame, outcome: Outcome, instances: Sequence[Instance]
+    ) -> None:
+        """A skill's objects (the target first), its pose and markers; nothing found: empty.
+        ``instances``: the outcome's objects, in that order, with their track ids."""
         head = header(camera.stamp_ns, camera.frame_id)
         objects: list[FoundObject] = outcome_objects(outcome)
-        self._publish(self.detections, detection_array(head, objects))
-        self.published += 1
+        self._publish_instances(camera, head, instances)
         if objects and objects[0].pose is not None:
             self._publish(self.pose, pose_stamped(objects[0].pose, head))
         self.markers.publish(marker_array(head, objects))

@@ -40,6 +40,7 @@ import yaml
 
 from ..config import Config, RoleConfig, field_help, field_rule, override_config, to_mapping
 from ..failures import ConfigError
+from ..perception.tracking import TrackerParams
 
 __all__ = [
     "NODE_PARAMS",
@@ -92,6 +93,31 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("object_pose_topic", "/vision/object_pose", "geometry_msgs/PoseStamped out"),
     ParamSpec("debug_image_topic", "/vision/debug_image", "annotated rgb8 Image out"),
     ParamSpec("markers_topic", "/vision/markers", "visualization_msgs/MarkerArray out"),
+    ParamSpec(
+        "detections_3d_topic",
+        "/vision/detections_3d",
+        "vision_msgs/Detection3DArray out: boxes from mask + depth, camera optical frame",
+    ),
+    ParamSpec(
+        "instance_mask_topic",
+        "/vision/instance_mask",
+        "mono16 Image out: each mask's pixels hold its track id (Detection2D.id), 0 background",
+    ),
+    ParamSpec(
+        "publish_instance_mask", True, "publish the instance-mask image (when subscribed)", True
+    ),
+    ParamSpec("tracking.min_iou", 0.1, "overlap with a track's predicted box that pairs", True),
+    ParamSpec(
+        "tracking.max_distance",
+        1.0,
+        "or: centre within this many box sizes of the track's predicted centre",
+        True,
+    ),
+    ParamSpec(
+        "tracking.max_depth_gap", 0.15, "m: larger depth gaps never pair (with 3D boxes)", True
+    ),
+    ParamSpec("tracking.min_hits", 2, "observations before a track is confirmed", True),
+    ParamSpec("tracking.max_misses", 15, "frames a confirmed track survives unseen", True),
     ParamSpec(
         "publish_debug_image", True, "draw and publish the debug image (when subscribed)", True
     ),
@@ -228,6 +254,26 @@ class InputSettings:
     tf_static: bool = False
 
 
+def _tracker_params(v: Mapping[str, Any]) -> TrackerParams:
+    names = {
+        "min_iou": "tracking.min_iou",
+        "max_distance": "tracking.max_distance",
+        "max_depth_gap_m": "tracking.max_depth_gap",
+        "min_hits": "tracking.min_hits",
+        "max_misses": "tracking.max_misses",
+    }
+    counts = ("min_hits", "max_misses")
+    values: dict[str, Any] = {
+        f: (int if f in counts else float)(v[name]) for f, name in names.items()
+    }
+    try:
+        return TrackerParams(**values)
+    except (TypeError, ValueError) as exc:
+        field = str(exc).partition(":")[0]
+        name = names.get(field, "tracking")
+        raise ConfigError(f"parameter '{name}': {str(exc).partition(': ')[2] or exc}") from None
+
+
 @dataclass(frozen=True)
 class NodeSettings:
     """The node's own parameters, typed and checked (ConfigError names a bad one)."""
@@ -249,6 +295,10 @@ class NodeSettings:
     object_pose_topic: str
     debug_image_topic: str
     markers_topic: str
+    detections_3d_topic: str
+    instance_mask_topic: str
+    publish_instance_mask: bool
+    tracking: TrackerParams
     publish_debug_image: bool
     action_namespace: str
     max_active_goals: int
@@ -278,6 +328,10 @@ class NodeSettings:
             object_pose_topic=str(v["object_pose_topic"]),
             debug_image_topic=str(v["debug_image_topic"]),
             markers_topic=str(v["markers_topic"]),
+            detections_3d_topic=str(v["detections_3d_topic"]),
+            instance_mask_topic=str(v["instance_mask_topic"]),
+            publish_instance_mask=bool(v["publish_instance_mask"]),
+            tracking=_tracker_params(v),
             publish_debug_image=bool(v["publish_debug_image"]),
             action_namespace=str(v["action_namespace"]),
             max_active_goals=int(v["max_active_goals"]),

@@ -1,0 +1,233 @@
+"""Track identity across frames: IoU + constant-velocity association, per label.
+
+A :class:`Tracker` follows the detections of ONE camera stream. Each
+:meth:`Tracker.update` takes a frame's boxes (pixels xyxy), labels and stamp
+(integer nanoseconds) and returns one track id per detection, in the input order:
+
+- every track predicts its box at the new stamp from a constant velocity of its
+  centre (pixels per second, exponentially smoothed over its observations); the
+  box keeps its last observed size;
+- a detection may join a track only of the same label, and only if it overlaps
+  the predicted box by ``min_iou`` or its centre lies within ``max_distance``
+  box sizes (sqrt(w h) of the predicted box) of the predicted centre; when both
+  have a 3D centre (metres, any one frame, e.g. the camera optical frame), their
+  depths (z) may differ by at most ``max_depth_gap_m`` — two objects of one class
+  crossing in the image at different distances stay apart;
+- among the admissible pairs the cheapest one-to-one assignment is taken
+  (Hungarian, :func:`scipy.optimize.linear_sum_assignment`), cost
+  ``(1 - IoU) + centre distance / box size``;
+- an unmatched detection starts a track with a new id.
+
+States: a new track is *tentative*; it is *confirmed* after ``min_hits``
+observations; a confirmed track that goes unseen is *lost* and keeps predicting
+(coasting through an occlusion) for at most ``max_misses`` updates, then it is
+deleted. A tentative track is deleted at its first miss, so a one-frame false
+detection does not hold an id. Every detection gets an id, tentative ones too:
+the id a detection gets on its first frame is the one it keeps.
+
+Ids are plain integers counting up from 1 per tracker (``Detection2D.id`` "7"
+is track 7; in the instance-mask image its pixels hold 7). They wrap after
+``MAX_TRACK_ID`` (65535, the largest mono16 value), skipping ids still in use;
+:meth:`Tracker.reset` (the ROS node: on deactivate) forgets every track and
+starts again at 1. Face-neutral: no ROS, no I/O.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["MAX_TRACK_ID", "Track", "TrackState", "Tracker", "TrackerParams"]
+
+MAX_TRACK_ID = 65535  # ids fit a mono16 instance image; 0 is its background
+_NO_MATCH = 1e6  # the cost of an inadmissible pair (never chosen)
+
+
+class TrackState(enum.Enum):
+    TENTATIVE = "tentative"
+    CONFIRMED = "confirmed"
+    LOST = "lost"
+
+
+@dataclass(frozen=True)
+class TrackerParams:
+    """Association thresholds (the ROS node's ``tracking.*`` parameters)."""
+
+    min_iou: float = 0.1  # overlap with the predicted box that admits a pair
+    max_distance: float = 1.0  # or: centre within this many box sizes of the prediction
+    max_depth_gap_m: float = 0.15  # with 3D centres on both sides: larger z gaps never pair
+    min_hits: int = 2  # observations before a track is confirmed
+    max_misses: int = 15  # updates a confirmed track survives unseen
+    velocity_smoothing: float = 0.5  # weight of the newest velocity measurement, (0, 1]
+
+    def __post_init__(self) -> None:
+        checks = {
+            "min_iou": (0.0 <= self.min_iou <= 1.0, "a fraction in [0, 1]"),
+            "max_distance": (
+                math.isfinite(self.max_distance) and self.max_distance >= 0,
+                "box sizes >= 0",
+            ),
+            "max_depth_gap_m": (self.max_depth_gap_m > 0, "metres > 0"),
+            "min_hits": (self.min_hits >= 1, "at least 1"),
+            "max_misses": (self.max_misses >= 0, "at least 0"),
+            "velocity_smoothing": (0.0 < self.velocity_smoothing <= 1.0, "a weight in (0, 1]"),
+        }
+        for name, (ok, expected) in checks.items():
+            if not ok:
+                raise ValueError(f"{name}: expected {expected}, got {getattr(self, name)}")
+
+
+@dataclass(eq=False)
+class Track:
+    """One followed object. Box and centre in pixels, velocity in pixels per second."""
+
+    id: int
+    label: str
+    centre: np.ndarray  # (2,) last observed box centre (u, v)
+    size: np.ndarray  # (2,) last observed box width, height
+    stamp_ns: int  # of the last observation
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    depth: float | None = None  # z of the last observed 3D centre, metres
+    hits: int = 1
+    misses: int = 0
+    state: TrackState = TrackState.TENTATIVE
+
+    def predicted(self, stamp_ns: int) -> np.ndarray:
+        """(4,) xyxy box at ``stamp_ns`` (no motion for an earlier or equal stamp)."""
+        dt = max(stamp_ns - self.stamp_ns, 0) / 1e9
+        centre = self.centre + self.velocity * dt
+        half = self.size / 2
+        return np.concatenate([centre - half, centre + half])
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    iw = min(a[2], b[2]) - max(a[0], b[0])
+    ih = min(a[3], b[3]) - max(a[1], b[1])
+    if iw <= 0 or ih <= 0:
+        return 0.0
+    inter = iw * ih
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return float(inter / union) if union > 0 else 0.0
+
+
+class Tracker:
+    """Track ids for one camera stream's detections (see the module docstring)."""
+
+    def __init__(self, params: TrackerParams | None = None) -> None:
+        self.params = params or TrackerParams()
+        self.tracks: list[Track] = []
+        self._next_id = 1
+
+    def reset(self) -> None:
+        """Forget every track; ids start again at 1."""
+        self.tracks = []
+        self._next_id = 1
+
+    def _new_id(self) -> int:
+        used = {t.id for t in self.tracks}
+        while self._next_id in used:
+            self._next_id = self._next_id % MAX_TRACK_ID + 1
+        new = self._next_id
+        self._next_id = new % MAX_TRACK_ID + 1
+        return new
+
+    def _cost(
+        self, track: Track, box: np.ndarray, label: str, depth: float | None, stamp: int
+    ) -> float:
+        if track.label != label:
+            return _NO_MATCH
+        if track.depth is not None and depth is not None:
+            if abs(track.depth - depth) > self.params.max_depth_gap_m:
+                return _NO_MATCH
+        predicted = track.predicted(stamp)
+        iou = _iou(predicted, box)
+        scale = math.sqrt(max(float(track.size[0] * track.size[1]), 1.0))
+        centre = (box[:2] + box[2:]) / 2
+        distance = float(np.linalg.norm(centre - (predicted[:2] + predicted[2:]) / 2)) / scale
+        if iou < self.params.min_iou and distance > self.params.max_distance:
+            return _NO_MATCH
+        return (1.0 - iou) + distance
+
+    def update(
+        self,
+        boxes: np.ndarray | Sequence[Sequence[float]],
+        labels: Sequence[str],
+        stamp_ns: int,
+        depths: Sequence[float | None] | None = None,
+    ) -> tuple[int, ...]:
+        """One frame: (N, 4) xyxy pixel boxes, N labels, the frame's stamp (ns) and,
+        optionally, N depths (z of each detection's 3D centre, metres; None: unknown).
+        Returns N track ids, in the input order."""
+        xyxy = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+        n = len(xyxy)
+        if len(labels) != n or (depths is not None and len(depths) != n):
+            raise ValueError(f"update: expected {n} labels and depths, got {len(labels)}")
+        zs: Sequence[float | None] = depths if depths is not None else [None] * n
+        ids: list[int] = [0] * n
+        matched_tracks: set[int] = set()
+        if n and self.tracks:
+            from scipy.optimize import linear_sum_assignment
+
+            cost = np.array(
+                [
+                    [self._cost(t, xyxy[j], labels[j], zs[j], stamp_ns) for j in range(n)]
+                    for t in self.tracks
+                ]
+            )
+            rows, cols = linear_sum_assignment(cost)
+            for r, c in zip(rows, cols, strict=True):
+                if cost[r, c] >= _NO_MATCH:
+                    continue
+                track = self.tracks[r]
+                self._observe(track, xyxy[c], zs[c], stamp_ns)
+                ids[c] = track.id
+                matched_tracks.add(r)
+        survivors = []
+        for index, track in enumerate(self.tracks):
+            if index not in matched_tracks:
+                track.misses += 1
+                if track.state is TrackState.TENTATIVE or track.misses > self.params.max_misses:
+                    continue
+                track.state = TrackState.LOST
+            survivors.append(track)
+        self.tracks = survivors
+        for j in range(n):
+            if ids[j] == 0:
+                box = xyxy[j]
+                track = Track(
+                    self._new_id(),
+                    labels[j],
+                    (box[:2] + box[2:]) / 2,
+                    box[2:] - box[:2],
+                    int(stamp_ns),
+                    depth=zs[j],
+                )
+                if self.params.min_hits <= 1:
+                    track.state = TrackState.CONFIRMED
+                self.tracks.append(track)
+                ids[j] = track.id
+        return tuple(ids)
+
+    def _observe(self, track: Track, box: np.ndarray, depth: float | None, stamp_ns: int) -> None:
+        centre = (box[:2] + box[2:]) / 2
+        dt = (stamp_ns - track.stamp_ns) / 1e9
+        if dt > 0:
+            measured = (centre - track.centre) / dt
+            alpha = self.params.velocity_smoothing if track.hits > 1 else 1.0
+            track.velocity = alpha * measured + (1 - alpha) * track.velocity
+        track.centre, track.size = centre, box[2:] - box[:2]
+        track.stamp_ns = max(track.stamp_ns, int(stamp_ns))
+        if depth is not None:
+            track.depth = depth
+        track.hits += 1
+        track.misses = 0
+        if track.hits >= self.params.min_hits:  # a lost track was confirmed: confirmed again
+            track.state = TrackState.CONFIRMED
+
+    def state_of(self, track_id: int) -> TrackState | None:
+        """The state of track ``track_id``; None once it is deleted (or never was)."""
+        return next((t.state for t in self.tracks if t.id == track_id), None)
