@@ -9,6 +9,7 @@ need them do, when used. Modules, one concept each:
 - :mod:`~vlaskills.ros.params` the node's parameters ↔ the vlaskills config;
 - :mod:`~vlaskills.ros.runner` running skills for the node (one at a time);
 - :mod:`~vlaskills.ros.inputs` / :mod:`~vlaskills.ros.outputs` topics in and out;
+- :mod:`~vlaskills.ros.instances` a frame's published objects: track ids, masks, 3D boxes;
 - :mod:`~vlaskills.ros.continuous` continuous detection at a bounded rate;
 - :mod:`~vlaskills.ros.actions` one action server per skill;
 - :mod:`~vlaskills.ros.node` / :mod:`~vlaskills.ros.server` the LifecycleNode and its main;
