@@ -96,12 +96,18 @@ verification:
   min_margin: 0.1                 # the description's probability minus the best alternative's
 grounding:                        # Choosing one object when the query says "the" and several remain
   ambiguity_margin: 0.1           # "the cup" with two cups scoring within this: AMBIGUOUS
-# An optional static camera → base transform (tf2 is not on PyPI; this is its stand-in)
+# The base frame poses and grasps are also given in, and how the camera is placed in it
 frames:
   # e.g. base_link: poses are then also given in it; empty: camera frame only
   base_frame: ""
   camera_translation: [0.0, 0.0, 0.0]  # camera optical frame origin in the base frame (m)
   camera_rotation: [0.0, 0.0, 0.0, 1.0]  # its orientation in the base frame, quaternion xyzw
+  tf_history: 10.0                # TF: transforms kept per /tf edge (s)
+  # TF: an image stamp this far outside the transforms held takes the nearest one; farther is
+  # TF_UNAVAILABLE (no extrapolation) (s)
+  tf_tolerance: 0.0
+  # TF: how long a lookup waits for a transform at least as new as the image (s)
+  tf_wait: 0.1
 grasp:                            # A parallel-jaw gripper and how grasps are placed
   # between the fingers, fully open (a 2F-85-class parallel gripper) (m)
   max_opening: 0.085

@@ -197,13 +197,15 @@ QUATERNION_NORM_TOLERANCE = 1e-2
 
 @dataclass(frozen=True)
 class FramesConfig:
-    """An optional static camera → base transform (tf2 is not on PyPI; this is its stand-in).
+    """The base frame poses and grasps are also given in, and how the camera is placed in it.
 
     With ``base_frame`` set, poses and grasps are also given in that frame:
     p_base = R · p_camera + t, where (t, R) is the camera optical frame's pose in
     the base frame. ``camera_translation``: 3 finite numbers (metres);
     ``camera_rotation``: a unit quaternion xyzw (4 finite numbers, normalised when
-    its length is within 1 % of 1).
+    its length is within 1 % of 1). A runtime with a TF buffer
+    (:mod:`vlaskills.perception.tf_buffer`; the ROS node's ``target_frame``) looks the
+    transform up at each image's stamp instead, with the ``tf_*`` settings.
     """
 
     base_frame: str = doc(
@@ -215,8 +217,28 @@ class FramesConfig:
     camera_rotation: tuple[float, ...] = doc(
         (0.0, 0.0, 0.0, 1.0), help="its orientation in the base frame, quaternion xyzw"
     )
+    # a TF buffer (the ROS node's target_frame) instead of the fixed transform above
+    tf_history: float = ranged(
+        10.0, 0.0, 3600.0, lo_open=True, help="TF: transforms kept per /tf edge", unit="s"
+    )
+    tf_tolerance: float = ranged(
+        0.0,
+        0.0,
+        1.0,
+        help="TF: an image stamp this far outside the transforms held takes the nearest one; "
+        "farther is TF_UNAVAILABLE (no extrapolation)",
+        unit="s",
+    )
+    tf_wait: float = ranged(
+        0.1,
+        0.0,
+        10.0,
+        help="TF: how long a lookup waits for a transform at least as new as the image",
+        unit="s",
+    )
 
     def __post_init__(self) -> None:
+        check_fields(self)
         t, q = self.camera_translation, self.camera_rotation
         if len(t) != 3 or not all(_finite(v) for v in t):
             raise FieldValueError(

@@ -3,8 +3,8 @@
 :class:`SkillServer` owns what serving needs beyond the skill table: the
 loaded runtime (:meth:`load` every role, :meth:`unload`, :meth:`set_config`),
 a bounded cache of runtimes derived for per-call overrides (the allow-list of
-:mod:`vlaskills.overrides`; the ROS node adds a camera → base transform read
-from /tf_static), the inference queue that serialises inference (backends are
+:mod:`vlaskills.overrides`; a runtime's TF buffer, the ROS node's, survives
+unload and derive), the inference queue that serialises inference (backends are
 not assumed thread-safe, and two inferences on a small CPU only slow each other:
 :class:`~vlaskills.serving.queue.InferenceQueue`, first come first served across
 every client, bounded by ``serving.queue_length``: a full queue answers
@@ -86,7 +86,7 @@ class SkillServer:
         """Free the models: a fresh runtime with the same config (backends rebuilt lazily)."""
         with self.lock:
             p = self.perception
-            self.perception = Perception(p.config, p.registry, p.models)
+            self.perception = Perception(p.config, p.registry, p.models, transforms=p.transforms)
             self._derived.clear()
 
     def set_config(self, config: Config) -> None:

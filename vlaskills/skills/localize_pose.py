@@ -8,6 +8,7 @@ from ..config import FramesConfig
 from ..failures import FailureCode, SkillFailure
 from ..hints import Hint
 from ..perception.geometry import estimate_pose
+from ..perception.tf_buffer import TransformUnavailable
 from ..perception.transforms import StaticTransform
 from ..runtime import Perception
 from ..types import Frame, Pose6D
@@ -25,9 +26,28 @@ class Localization:
     pose_in_base: Pose6D | None = None
 
 
-def base_transform(frames: FramesConfig, camera_frame: str) -> StaticTransform | None:
+def base_transform(perception: Perception, frame: Frame) -> StaticTransform | SkillFailure | None:
+    """The pose of the frame's camera (``frame.frame_id``) in ``frames.base_frame``.
+
+    With the runtime's TF buffer (``perception.transforms``): looked up at the image's
+    stamp (``frame.stamp_ns``), TF_UNAVAILABLE when it cannot be (no extrapolation);
+    otherwise the config's fixed camera transform. None without a base frame. Anything
+    given in the base frame (poses, grasps, 3D boxes) goes through this one function.
+    """
+    frames = perception.config.frames
     if not frames.base_frame:
         return None
+    if perception.transforms is not None:
+        try:
+            return perception.transforms.lookup(
+                frames.base_frame, frame.frame_id, frame.stamp_ns, frames.tf_wait
+            )
+        except TransformUnavailable as exc:
+            return exc.to_failure({"frame": {"frame_id": frame.frame_id, "source": frame.source}})
+    return _fixed(frames, frame.frame_id)
+
+
+def _fixed(frames: FramesConfig, camera_frame: str) -> StaticTransform:
     t, q = frames.camera_translation, frames.camera_rotation
     return StaticTransform(
         frames.base_frame, camera_frame, (t[0], t[1], t[2]), (q[0], q[1], q[2], q[3])
@@ -37,7 +57,8 @@ def base_transform(frames: FramesConfig, camera_frame: str) -> StaticTransform |
 def localize_pose(
     perception: Perception, frame: Frame, target: FoundObject
 ) -> Localization | SkillFailure:
-    """NO_DEPTH / NO_CAMERA_INFO / DEPTH_INVALID / OUT_OF_RANGE, or the pose.
+    """NO_DEPTH / NO_CAMERA_INFO / DEPTH_INVALID / OUT_OF_RANGE / TF_UNAVAILABLE (a base
+    frame through a TF buffer that has no transform at the image's stamp), or the pose.
 
     A target placed already (its ``pose``, or its ``pose_failure``) is not estimated again.
     """
@@ -58,5 +79,12 @@ def localize_pose(
             {"target": target.evidence(), "position": list(pose.position)},
             (Hint.move_camera("closer", "move closer to the object"),),
         )
-    transform = base_transform(perception.config.frames, frame.frame_id)
+    transform = base_transform(perception, frame)
+    if isinstance(transform, SkillFailure):
+        return _with_target(transform, target)
     return Localization(target, pose, None if transform is None else transform.pose(pose))
+
+
+def _with_target(failure: SkillFailure, target: FoundObject) -> SkillFailure:
+    evidence = {**failure.evidence, "target": target.evidence()}
+    return SkillFailure(failure.code, failure.message, evidence, failure.hints)

@@ -164,7 +164,9 @@ def _grasp(perception: Perception, frame: Frame, args: GraspArgs, context: RunCo
             config = dataclasses.replace(config, max_opening=args.max_opening)
         except ValueError as exc:
             raise InputError(f"propose_grasp: max_opening: {exc}") from None
-    base = base_transform(perception.config.frames, frame.frame_id)
+    base = base_transform(perception, frame)  # known: located's pose_in_base used it
+    if isinstance(base, SkillFailure):
+        return base
     with context.stage("grasp"):
         grasp = propose_grasp(located.pose, config, base)
     if isinstance(grasp, SkillFailure):
