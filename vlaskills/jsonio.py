@@ -48,6 +48,24 @@ def pose_to_json(pose: Pose6D) -> dict[str, Any]:
         "points_used": pose.points_used,
         "residual": _r(pose.residual, 5),
         **{key: _r(value) for key, value in pose.quality.items()},
+        **_centre_to_json(pose),
+    }
+
+
+def _centre_to_json(pose: Pose6D) -> dict[str, Any]:
+    """Which point ``position`` is (added in contract v2: absent when not said)."""
+    c = pose.centre
+    if c is None:
+        return {}
+    fit: dict[str, Any] = {"shape": c.shape, "source": c.source}
+    if c.shape:
+        fit.update(radius_m=_r(c.radius), rms_m=_r(c.rms, 5), share=_r(c.share, 3))
+    if c.fallback:
+        fit["fallback"] = c.fallback
+    return {
+        "centre": c.method,
+        "surface_centroid": [_r(v) for v in c.surface_centroid],
+        "centre_fit": fit,
     }
 
 

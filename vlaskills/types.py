@@ -27,6 +27,7 @@ __all__ = [
     "Detections",
     "Frame",
     "Pose6D",
+    "PoseCentre",
     "TextMatch",
 ]
 
@@ -280,13 +281,51 @@ class Detections:
         return Detections(self.xyxy, self.scores, self.labels, self.masks, {**self.data, **extra})
 
 
+CENTRE_METHODS = ("surface_centroid", "cylinder_axis", "sphere_centre", "box_centre")
+
+
+@dataclass(frozen=True)
+class PoseCentre:
+    """Which point of the object a pose's position is, and how well its fit held.
+
+    method: "surface_centroid" (the visible surface's centroid), "cylinder_axis",
+    "sphere_centre" or "box_centre" (a fitted solid's centre). surface_centroid:
+    metres, the pose's frame, always kept. shape: the solid tried ("" none); source:
+    what chose it ("label", "shape_fit" or ""). radius (metres, cylinder and sphere),
+    rms (metres, residual of the points on the fitted surface) and share (0..1 of the
+    points within tolerance of it) describe the fit; fallback says why a tried fit was
+    not used ("" when it was, or when none was tried).
+    """
+
+    method: str
+    surface_centroid: tuple[float, float, float]
+    shape: str = ""
+    source: str = ""
+    radius: float = 0.0
+    rms: float = 0.0
+    share: float = 0.0
+    fallback: str = ""
+
+    def __post_init__(self) -> None:
+        _expect(self.method in CENTRE_METHODS, "method", f"one of {CENTRE_METHODS}", self.method)
+        centroid = tuple(float(v) for v in self.surface_centroid)
+        _expect(
+            len(centroid) == 3 and all(map(math.isfinite, centroid)),
+            "surface_centroid",
+            "3 finite values in metres",
+            centroid,
+        )
+        object.__setattr__(self, "surface_centroid", centroid)
+
+
 @dataclass(frozen=True)
 class Pose6D:
     """An object pose: position (metres) and orientation (quaternion xyzw) in ``frame_id``.
 
     The rotation's columns are the object's principal axes (major, middle,
     minor) expressed in the frame; ``extents`` are the object's full sizes
-    along those axes in metres. Quality fields say how far to trust it.
+    along those axes in metres. Quality fields say how far to trust it; ``centre``
+    which point of the object ``position`` is (localize_pose sets it).
     """
 
     position: tuple[float, float, float]
@@ -297,6 +336,7 @@ class Pose6D:
     points_used: int = 0
     residual: float = 0.0
     quality: Mapping[str, float] = field(default_factory=dict)
+    centre: PoseCentre | None = None  # which point ``position`` is (None: not said)
 
     def __post_init__(self) -> None:
         position = tuple(float(v) for v in self.position)

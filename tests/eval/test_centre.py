@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from vlaskills.config import PoseConfig
-from vlaskills.eval.centre import fit_centre, surface_points
 from vlaskills.eval.raycast import Primitive
 from vlaskills.eval.render import Light, Material, render
+from vlaskills.perception.centre import fit_centre, surface_points
 from vlaskills.types import CameraIntrinsics, Frame
 
 K = CameraIntrinsics(600.0, 600.0, 319.5, 239.5, 640, 480)

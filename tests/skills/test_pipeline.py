@@ -1,5 +1,7 @@
 """The skills' shared pipeline: a query read once, objects placed once, a given object."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -68,6 +70,9 @@ def test_a_given_object_is_localized_and_grasped_without_finding_it_again(
     assert isinstance(alone, SkillFailure) and alone.code is FailureCode.LOW_CONFIDENCE
     located = run_skill("localize_pose", strict, motorcycle, args, ObjectContext(found.target))
     assert isinstance(located, Localization) and located.target is found.target
-    assert located.pose == found.target.pose  # placed by the find, not estimated again
+    # placed by the find, not estimated again; localize says which centre it is (a motorcycle
+    # names no solid: the visible-surface centroid)
+    assert dataclasses.replace(located.pose, centre=None) == found.target.pose
+    assert located.pose.centre is not None and located.pose.centre.method == "surface_centroid"
     plan = run_skill("propose_grasp", strict, motorcycle, args, ObjectContext(found.target))
     assert isinstance(plan, GraspPlan) and plan.localization.target is found.target

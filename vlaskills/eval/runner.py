@@ -8,7 +8,7 @@ Per frame (an :class:`~.cases.EvalFrame`):
   class name on the detector's vocabulary (:func:`class_labels`);
 - pose: :func:`~vlaskills.perception.geometry.estimate_pose` on each posed object's
   labelled mask (the pose stage alone), compared with the true visible-surface
-  centroid and the true centre, plus the shape-aware centre of :mod:`.centre`;
+  centroid and the true centre, plus the shape-aware centre of :mod:`vlaskills.perception.centre`;
 - queries: each through :func:`~vlaskills.skills.registry.run_skill` exactly as the
   CLI, MCP and ROS faces run it, with the frame's fed ground truth; the answer is
   classified (:data:`.metrics.OUTCOMES`), grasps are checked against the true shape.
@@ -29,6 +29,7 @@ import numpy as np
 from ..config import override_config
 from ..failures import SkillFailure, VlaskillsError
 from ..perception.boxes import select
+from ..perception.centre import fit_centre, surface_points
 from ..perception.geometry import estimate_pose, quaternion_to_rotation
 from ..runtime import Perception
 from ..skills.localize_pose import Localization
@@ -36,7 +37,6 @@ from ..skills.registry import GraspPlan, Outcome, VerifiedObject, run_skill
 from ..skills.results import FindResult
 from ..timing import RunContext
 from .cases import EvalFrame, ObjectTruth, QueryCase
-from .centre import fit_centre, surface_points
 from .feed import FrameRuntimes
 from .metrics import (
     GraspCheck,

@@ -16,8 +16,8 @@ These fits recover the solid from the same points:
   1st and 99th percentiles of the side's points), so a cylinder in full view
   gets its true mid-height.
 
-Points are (N, 3) metres in the camera optical frame. Used by the eval's
-shape-aware centres (:mod:`vlaskills.eval.centre`) and by the class-agnostic
+Points are (N, 3) metres in the camera optical frame. Used by the shape-aware
+centres of ``localize_pose`` and the eval (:mod:`.centre`) and by the class-agnostic
 shape classifier (:mod:`.shapes`).
 """
 

@@ -39,11 +39,16 @@ class StaticTransform:
         """``pose`` (in ``child``) expressed in ``parent``."""
         rotation = self.matrix[:3, :3] @ quaternion_to_rotation(pose.orientation)
         position = self.point(pose.position)
+        centre = pose.centre
+        if centre is not None:  # the kept surface centroid moves with the pose
+            surface = self.point(centre.surface_centroid)
+            centre = replace(centre, surface_centroid=(surface[0], surface[1], surface[2]))
         return replace(
             pose,
             position=(float(position[0]), float(position[1]), float(position[2])),
             orientation=rotation_to_quaternion(rotation),
             frame_id=self.parent,
+            centre=centre,
         )
 
     def inverse(self) -> StaticTransform:

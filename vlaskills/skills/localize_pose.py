@@ -7,14 +7,17 @@ from dataclasses import dataclass
 from ..config import FramesConfig
 from ..failures import FailureCode, SkillFailure
 from ..hints import Hint
+from ..perception.centre import LABEL_SHAPES, SHAPES, shape_centre
 from ..perception.geometry import estimate_pose
+from ..perception.label_overrides import GENERIC_LABELS
 from ..perception.tf_buffer import TransformUnavailable
 from ..perception.transforms import StaticTransform
 from ..runtime import Perception
 from ..types import Frame, Pose6D
+from ._pipeline import BOX_LABEL
 from .results import FoundObject
 
-__all__ = ["Localization", "base_transform", "localize_pose"]
+__all__ = ["Localization", "base_transform", "localize_pose", "solid_of"]
 
 
 @dataclass(frozen=True)
@@ -82,7 +85,46 @@ def localize_pose(
     transform = base_transform(perception, frame)
     if isinstance(transform, SkillFailure):
         return _with_target(transform, target)
+    pose = _centred(perception, frame, target, pose, transform)
     return Localization(target, pose, None if transform is None else transform.pose(pose))
+
+
+def solid_of(perception: Perception, label: str) -> str:
+    """The solid a detector label names: "cylinder", "sphere", "box", or "" for none.
+
+    The label mapping decides first (a cup, mug, bottle or can is a kind of cylinder, a
+    ball of sphere; a shape label is its own solid), then :data:`LABEL_SHAPES` (fruit,
+    books). A given box and catch-all labels ("object") name no solid.
+    """
+    key = label.strip().lower()
+    if key in SHAPES:
+        return key
+    if label == BOX_LABEL or key in GENERIC_LABELS:
+        return ""
+    matcher = perception.text_matcher
+    matcher.load()
+    for match in matcher.match(label, SHAPES):  # "hypernym": the solid is more general
+        if match.method in ("exact", "synonym", "hypernym"):
+            return match.label
+    return LABEL_SHAPES.get(key, "")
+
+
+def _centred(
+    perception: Perception,
+    frame: Frame,
+    target: FoundObject,
+    pose: Pose6D,
+    transform: StaticTransform | None,
+) -> Pose6D:
+    """``pose`` at its solid's centre when the label names a solid (pose.centre says
+    which centre, or why the surface centroid stayed); up is the base frame's +z."""
+    if pose.centre is not None or frame.depth is None or frame.intrinsics is None:
+        return pose
+    up = None
+    if transform is not None and pose.frame_id == transform.child:
+        up = transform.inverse().vector((0.0, 0.0, 1.0))
+    shape = solid_of(perception, target.label)
+    return shape_centre(frame, target.mask, pose, shape, perception.config.pose, up=up)
 
 
 def _with_target(failure: SkillFailure, target: FoundObject) -> SkillFailure:
