@@ -31,7 +31,7 @@ import threading
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -43,6 +43,7 @@ from .transforms import StaticTransform
 
 __all__ = [
     "TfBuffer",
+    "TransformSource",
     "TransformUnavailable",
     "compose",
     "from_matrix",
@@ -147,6 +148,14 @@ class TransformUnavailable(VlaskillsError):
         if self.available_ns is not None:
             found["available_ns"] = list(self.available_ns)
         return super().to_failure({**found, **(evidence or {})})
+
+
+class TransformSource(Protocol):
+    """What a runtime looks camera transforms up in (:class:`TfBuffer` is one)."""
+
+    def lookup(
+        self, target: str, source: str, stamp_ns: int | None = None, timeout: float = 0.0
+    ) -> StaticTransform: ...
 
 
 class _Edge:
