@@ -303,13 +303,17 @@ def find_clusters(
     keep = keep[keep > 0]
     if len(keep) == 0:
         return []
-    order = np.argsort(flat, kind="stable")
-    starts = np.concatenate([[0], np.cumsum(sizes)])
-    points_all = (rays * z[..., None]).reshape(-1, 3)
+    # only the labelled pixels are sorted and back-projected (a few percent of the image)
+    labelled = np.flatnonzero(flat)
+    order = labelled[np.argsort(flat[labelled], kind="stable")]
+    starts = np.concatenate([[0], np.cumsum(sizes[1:])])  # label l starts at starts[l - 1]
+    rays_flat = rays.reshape(-1, 3)
+    z_flat = z.reshape(-1)
     out = []
     for label in keep[np.argsort(-sizes[keep], kind="stable")]:
-        pixels = order[starts[label] : starts[label + 1]]
-        points = points_all[pixels[measured[pixels]]].astype(np.float64)
+        pixels = order[starts[label - 1] : starts[label]]
+        seen = pixels[measured[pixels]]
+        points = rays_flat[seen].astype(np.float64) * z_flat[seen, None]
         if len(points) < params.min_pixels:
             continue
         k = len(points) // 50  # the 2nd and 98th percentiles, by partition

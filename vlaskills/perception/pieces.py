@@ -73,15 +73,20 @@ def _plane(points: np.ndarray) -> tuple[np.ndarray, float]:
     return normal, float(-normal @ centre)
 
 
-def _normals(points: np.ndarray) -> np.ndarray:
-    """(h, w, 3) unit normals of a (h, w, 3) point grid from central differences (0: none)."""
+def _agree(points: np.ndarray, normal: np.ndarray, cos_max: float) -> np.ndarray:
+    """(h, w) bool: the local normal of a (h, w, 3) point grid (central differences)
+    lies within acos(``cos_max``) of ``normal`` (either side); False at the border."""
     dx = np.zeros_like(points)
     dy = np.zeros_like(points)
     dx[:, 1:-1] = points[:, 2:] - points[:, :-2]
     dy[1:-1] = points[2:] - points[:-2]
-    n = np.cross(dx, dy)
-    norm = np.linalg.norm(n, axis=2, keepdims=True)
-    return np.asarray(n / np.maximum(norm, 1e-12))
+    # the cross product by components: np.cross costs several times more on small grids
+    cx = dx[..., 1] * dy[..., 2] - dx[..., 2] * dy[..., 1]
+    cy = dx[..., 2] * dy[..., 0] - dx[..., 0] * dy[..., 2]
+    cz = dx[..., 0] * dy[..., 1] - dx[..., 1] * dy[..., 0]
+    along = np.abs(cx * normal[0] + cy * normal[1] + cz * normal[2])
+    norm = np.sqrt(cx * cx + cy * cy + cz * cz)
+    return np.asarray((along >= cos_max * norm) & (norm > 0))
 
 
 def surface_piece(
@@ -113,9 +118,9 @@ def surface_piece(
     # one window serves both tests: the piece's size on each side (at least the ring)
     X1, Y1 = max(0, x1 - max(bw, reach)), max(0, y1 - max(bh, reach))
     X2, Y2 = min(w, x2 + max(bw, reach)), min(h, y2 + max(bh, reach))
-    own = np.zeros(h * w, bool)
-    own[pixels] = True
-    own = own.reshape(h, w)[Y1:Y2, X1:X2]
+    own = np.zeros((Y2 - Y1, X2 - X1), bool)
+    rows, cols = np.divmod(pixels, w)
+    own[rows - Y1, cols - X1] = True
     z = depth[Y1:Y2, X1:X2]
     valid = z > 0
     r = rays[Y1:Y2, X1:X2]
@@ -130,11 +135,9 @@ def surface_piece(
     share = float(np.mean(z[ring] > z_plane + 2 * tol[ring])) if ring.any() else 0.0
     # 2. the coplanar, connected region the piece belongs to
     p = r * z[..., None]
-    on = valid & (np.abs(p @ normal.astype(np.float32) + offset) <= tol)
-    agree = np.abs(_normals(p) @ normal.astype(np.float32)) >= math.cos(
-        math.radians(params.normal_deg)
-    )
-    on &= agree
+    n32 = normal.astype(np.float32)
+    on = valid & (np.abs(p @ n32 + offset) <= tol)
+    on &= _agree(p, n32, math.cos(math.radians(params.normal_deg)))
     seed = own & on
     growth = 1.0
     if seed.any():

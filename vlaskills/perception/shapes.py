@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .solids import fit_sphere
+from .solids import MIN_FIT_POINTS
 from .support import check_ranges
 
 __all__ = ["SHAPES", "ShapeEstimate", "ShapeParams", "classify_shape", "cuboid_residuals"]
@@ -48,6 +48,7 @@ SHAPES = ("object", "box", "cylinder", "sphere")
 _MAX_POINTS = 300  # a deterministic subsample: enough for a share, fast to fit
 _NONE = np.zeros(0)
 _SPECIFIC = ("sphere", "cylinder", "box")  # on a tie, the more specific solid is named
+_SAME_AXIS = 0.999  # cosine above which two candidate axes give the same cylinder (2.6 deg)
 
 
 @dataclass(frozen=True)
@@ -182,17 +183,25 @@ def _box(points: np.ndarray, axis: np.ndarray, tol: np.ndarray) -> tuple[np.ndar
 
 
 def _circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
-    """Kasa algebraic circle fit of (N, 2) points: centre (2,), radius."""
-    # normal equations of [2x 2y 1] s = x^2 + y^2, centred for conditioning
+    """Kasa algebraic circle fit of (N, 2) points: centre (2,), radius.
+
+    The normal equations of [2x 2y 1] s = x^2 + y^2 on centred points reduce to a 2x2
+    system in the centre's offset (the sums of x and y vanish), solved in closed form:
+    a handful of dot products instead of a general solver.
+    """
     mean = xy.mean(axis=0)
-    d = xy - mean
-    a = np.column_stack([2 * d, np.ones(len(d))])
-    try:
-        solution = np.linalg.solve(a.T @ a, a.T @ np.einsum("ij,ij->i", d, d))
-    except np.linalg.LinAlgError:
+    x = xy[:, 0] - mean[0]
+    y = xy[:, 1] - mean[1]
+    rr = x * x + y * y
+    sxx, sxy, syy = float(x @ x), float(x @ y), float(y @ y)
+    bx, by = float(x @ rr), float(y @ rr)
+    det = sxx * syy - sxy * sxy
+    if det <= 1e-30:
         return mean, 0.0
-    offset = solution[:2]
-    return offset + mean, float(np.sqrt(max(solution[2] + offset @ offset, 1e-12)))
+    ox = (bx * syy - by * sxy) / (2 * det)
+    oy = (by * sxx - bx * sxy) / (2 * det)
+    radius = float(np.sqrt(max(float(rr.mean()) + ox * ox + oy * oy, 1e-12)))
+    return mean + np.array([ox, oy]), radius
 
 
 def _closed_cylinder(
@@ -247,7 +256,8 @@ def _cylinders(points: np.ndarray, axis: np.ndarray, size_tol: float) -> list[tu
         u = xy @ a2 - middle  # across the axis, from the silhouette's middle
         keep = np.abs(u) < 0.9 * r
         if keep.sum() >= 10:
-            depth = float(np.median(xy[keep] @ b2 + np.sqrt(r * r - u[keep] ** 2)))
+            behind = xy[keep] @ b2 + np.sqrt(r * r - u[keep] ** 2)
+            depth = float(np.partition(behind, len(behind) // 2)[len(behind) // 2])  # median
             circles.append((a2 * middle + b2 * depth, r))
     out = []
     for centre2, radius in circles:
@@ -257,19 +267,47 @@ def _cylinders(points: np.ndarray, axis: np.ndarray, size_tol: float) -> list[tu
     return out
 
 
+def _algebraic_sphere(points: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """The algebraic sphere fit of :func:`vlaskills.perception.solids.fit_sphere` (two
+    passes, the second on the points within 3 robust sigmas of the first), by its
+    normal equations: on centred points they reduce to a 3x3 system (a general
+    least-squares solver costs several times more on a few hundred points)."""
+    keep = np.ones(len(points), dtype=bool)
+    centre, radius = np.zeros(3), 0.0
+    for _ in range(2):
+        p = points[keep]
+        mean = p.mean(axis=0)
+        d = p - mean
+        rr = np.einsum("ij,ij->i", d, d)
+        try:
+            offset = 0.5 * np.linalg.solve(d.T @ d, d.T @ rr)
+        except np.linalg.LinAlgError:
+            return None
+        centre = mean + offset
+        radius = float(np.sqrt(max(float(rr.mean()) + float(offset @ offset), 0.0)))
+        residual = np.linalg.norm(points - centre, axis=1) - radius
+        absolute = np.abs(residual)
+        median = float(np.partition(absolute, len(absolute) // 2)[len(absolute) // 2])
+        keep = absolute <= 3 * (1.4826 * median + 1e-6)
+        if keep.sum() < MIN_FIT_POINTS:
+            return None
+    return centre, radius
+
+
 def _sphere(points: np.ndarray, size_tol: float) -> tuple[np.ndarray, tuple]:
     lo, hi = _trimmed(points[:, :2].T)
     extent = hi - lo
     if extent.max() > 2 * max(float(extent.min()), 1e-6):
         return _NONE, ()  # even a third hidden, a sphere's outline is roundish: no fit needed
-    fit = fit_sphere(points)
+    fit = _algebraic_sphere(points)
     if fit is None:
         return _NONE, ()
+    centre, radius = fit
     width = float(extent.max())
-    if not abs(2 * fit.radius - width) <= size_tol * max(width, 1e-6):
+    if not abs(2 * radius - width) <= size_tol * max(width, 1e-6):
         return _NONE, ()
-    residual = np.abs(np.linalg.norm(points - fit.centre, axis=1) - fit.radius)
-    return residual, (fit.centre, np.full(3, 2 * fit.radius), np.eye(3))
+    residual = np.abs(np.linalg.norm(points - centre, axis=1) - radius)
+    return residual, (centre, np.full(3, 2 * radius), np.eye(3))
 
 
 def classify_shape(
@@ -316,7 +354,11 @@ def classify_shape(
     if up is not None and "box" in fits:  # standing on up, or lying along the footprint
         _, size, box_axes = fits["box"][2]
         cylinder_axes = [axes[0], box_axes[:, int(np.argmax(size[:2]))], principal[0]]
+    tried: list[np.ndarray] = []
     for axis in cylinder_axes:
+        if any(abs(float(axis @ t)) > _SAME_AXIS for t in tried):
+            continue  # the same axis again (a principal axis along up): the same fits
+        tried.append(axis)
         for residual, geometry in _cylinders(pts, axis, params.size_tolerance):
             consider("cylinder", residual, geometry)
     consider("sphere", *_sphere(pts, params.size_tolerance))

@@ -76,7 +76,7 @@ class SupportParams:
     max_noise_at_1m_m: float = 0.01  # a measured sigma is capped here (a very noisy sensor)
     min_area_m2: float = 0.15  # a surface covers at least this (a box face, 0.4 x 0.3, not)
     stride_px: int = 4  # RANSAC samples every stride-th pixel in both directions
-    iterations: int = 120  # plane hypotheses per surface
+    iterations: int = 60  # plane hypotheses per surface
     sample_reach_px: float = 40.0  # a hypothesis' 2nd and 3rd points lie this close to its 1st
     horizontal_deg: float = 45.0  # normal within this of up: horizontal (a camera pitched
     # down by up to 45 degrees still sees its table as horizontal with the default up)
@@ -198,7 +198,9 @@ def depth_noise_at_1m(depth: np.ndarray, valid: np.ndarray) -> float:
     if second.size < 100:
         return 0.0
     z2 = d[:, 1:-1][both] ** 2
-    return float(np.percentile(np.abs(second) / z2, 75) / 1.15 / math.sqrt(6.0))
+    ratio = np.abs(second) / z2
+    k = (3 * len(ratio)) // 4  # the 75th percentile, by partition (a third of its cost)
+    return float(np.partition(ratio, k)[k] / 1.15 / math.sqrt(6.0))
 
 
 def _band(z: np.ndarray, floor: float, noise_at_1m: float) -> np.ndarray:
@@ -281,15 +283,14 @@ def find_supports(
     grid_index = np.full(grid_valid.shape, -1, dtype=np.int64)
     grid_index[grid_valid] = np.arange(len(grid_points))
     reach = max(2, int(round(params.sample_reach_px / s)))
-    # every valid pixel as a flat list: per-plane work touches these only
-    flat = np.flatnonzero(valid)
-    z_all = depth.reshape(-1)[flat].astype(np.float32)
-    rays_all = rays.reshape(-1, 3)[flat]
-    points_all = rays_all * z_all[:, None]
-    pixel_area = (z_all / intrinsics.fx) * (z_all / intrinsics.fy)
-    ray_norm = np.linalg.norm(rays_all, axis=1)
+    # per-plane work is dense over the image: a ray's dot with a normal is separable,
+    # n . (x/z, y/z, 1) = n0 x/z (per column) + n1 y/z (per row) + n2, so no gathers
+    z_img = np.where(valid, depth, 0).astype(np.float32)
+    ray_u, ray_v = rays[0, :, 0], rays[:, 0, 1]
+    ray_norm = np.sqrt(ray_u[None, :] ** 2 + ray_v[:, None] ** 2 + 1.0)
+    pixel_area = (z_img / intrinsics.fx) * (z_img / intrinsics.fy)
     cell = s * s / (intrinsics.fx * intrinsics.fy)  # a grid sample's area at 1 m, facing
-    free_all = np.ones(len(flat), bool)
+    free_all = valid.copy()
     remaining = np.ones(len(grid_points), dtype=bool)
     surfaces: list[Surface] = []
     # a plane needs at least this many grid samples to reach min_area_m2 at the median depth
@@ -325,7 +326,8 @@ def find_supports(
             # a depth error e moves a point off the plane by e * cos(incidence): undo it
             cos_inc = np.abs(pts @ normal) / np.linalg.norm(pts, axis=1)
             axial = np.abs(residual[inl]) / np.maximum(cos_inc[inl], 0.2)
-            sigma = MAD_TO_SIGMA * float(np.median(axial / z2[inl]))
+            scaled = axial / z2[inl]
+            sigma = MAD_TO_SIGMA * float(np.partition(scaled, len(scaled) // 2)[len(scaled) // 2])
             noise = min(sigma, noise)
             inl = np.abs(residual) <= _band(pts[:, 2], params.band_m, noise)
             if inl.sum() < 3:
@@ -339,27 +341,22 @@ def find_supports(
             break  # RANSAC takes the largest plane first: none left is a surface
         # full-resolution inliers among the pixels no earlier surface took
         n32 = normal.astype(np.float32)
-        dist = np.abs(points_all @ n32 + offset)
-        inside = free_all & (dist <= _band(z_all, params.band_m, noise))
-        incidence = np.abs(rays_all[inside] @ n32) / ray_norm[inside]
-        pieces = np.zeros(h * w, np.int32)
-        pieces[flat[inside]] = 1
-        _, labels, _, _ = cv2.connectedComponentsWithStats(
-            pieces.reshape(h, w).astype(np.uint8), connectivity=8
-        )
+        toward = n32[0] * ray_u[None, :] + n32[1] * ray_v[:, None] + n32[2]  # (H, W)
+        dist = np.abs(z_img * toward + offset)
+        inside = free_all & (dist <= _band(z_img, params.band_m, noise))
+        _, labels = cv2.connectedComponents(inside.astype(np.uint8), connectivity=8)
         # a surface is one sizeable region, not a slab of band through many objects: only
         # pieces of at least min_piece_share of the minimum area count
-        piece_of = labels.reshape(-1)[flat[inside]]
+        incidence = np.abs(toward[inside]) / ray_norm[inside]
+        piece_of = labels[inside]
         piece_area = np.bincount(piece_of, weights=pixel_area[inside] / np.maximum(incidence, 0.05))
         big = piece_area >= params.min_piece_share * params.min_area_m2
         big[0] = False
         area = float(piece_area[big].sum())
         if area < params.min_area_m2:
             continue  # too small: an object face, not a surface
-        inside[np.flatnonzero(inside)[~big[piece_of]]] = False
-        mask = np.zeros(h * w, bool)
-        mask[flat[inside]] = True
-        mask = mask.reshape(h, w)
+        mask = inside & big[labels]
+        inside = mask
         kind = _kind(normal, up_vector, params.horizontal_deg)
         if kind != "horizontal" and _behind_share(
             depth, valid, rays, mask, normal, offset, intrinsics.fx

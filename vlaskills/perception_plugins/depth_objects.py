@@ -217,7 +217,7 @@ def _inside(xyxy: tuple[float, float, float, float], width: int, height: int) ->
     return x1 > 0 and y1 > 0 and x2 < width and y2 < height
 
 
-def _dominant_face(cluster: Cluster, estimate: ShapeEstimate, depth: np.ndarray) -> np.ndarray:
+def _dominant_face(cluster: Cluster, estimate: ShapeEstimate) -> np.ndarray:
     """Indices into ``cluster.points`` of the fitted cuboid's face holding the most."""
     q = (cluster.points - estimate.centre) @ estimate.axes
     gap = np.abs(np.abs(q) - estimate.size / 2)  # distance to each pair of faces
@@ -271,7 +271,7 @@ def _solid(
         return _unnamed(cluster, shape_params)
     estimate = classify_shape(cluster.points, shape_params, up=up, noise_at_1m=noise)
     if not flat and estimate.shape == "box":
-        face = _dominant_face(cluster, estimate, depth)
+        face = _dominant_face(cluster, estimate)
         if len(face) >= shape_params.min_points and piece(face):
             return None
     return estimate
@@ -341,7 +341,6 @@ class DepthObjectDetector:
         with ctx.stage("depth_shapes"):
             up = _scene_up(surfaces, hint)
             shape_params = p.shape_params()
-            h, w = depth.shape
             estimates = []
             solids = []
             for c in clusters:
