@@ -111,11 +111,9 @@ def _frame_properties(
             "description": "fx,fy,cx,cy px",
         }
     if cameras:
-        props["camera"] = {
-            "type": "string",
-            "enum": list(cameras),
-            "description": f"default: {cameras[0]}",
-        }
+        props["camera"] = {"type": "string", "enum": list(cameras)}
+        if len(cameras) > 1:
+            props["camera"]["description"] = f"default: {cameras[0]}"
     if live:
         props["fresh_frame"] = {
             "type": "boolean",

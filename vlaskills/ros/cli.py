@@ -49,6 +49,9 @@ def add_ros_arguments(parser: argparse.ArgumentParser) -> None:
         help="keep DDS on the loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, a random "
         "ROS_DOMAIN_ID unless set, config/fastdds_localhost.xml)",
     )
+    from ..live import add_mcp_arguments  # --mcp: the MCP tools on the node's cameras
+
+    add_mcp_arguments(parser)
 
 
 def add_parsers(subparsers: Any, common: Callable[[argparse.ArgumentParser], None]) -> None:
@@ -110,6 +113,10 @@ def cmd_ros(args: argparse.Namespace) -> int:
     ros_args = ["--ros-args", "--params-file", args.params_file] if args.params_file else []
     if args.params_file and not Path(args.params_file).is_file():
         raise InputError(f"--params-file {args.params_file} does not exist")
+    if getattr(args, "mcp", False) or getattr(args, "mcp_http", False):
+        from ..live import run_live
+
+        return run_live(args, args.node_name, _parameters(args), ros_args, not args.no_autostart)
     return run_server(args.node_name, _parameters(args), ros_args, not args.no_autostart)
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import logging
 import signal
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 __all__ = ["run_server"]
@@ -33,11 +33,15 @@ def run_server(
     ros_args: Sequence[str] = (),
     autostart: bool = True,
     threads: int = 0,
+    foreground: Callable[[Any, threading.Event], None] | None = None,
 ) -> int:
     """Run the node until SIGINT/SIGTERM; returns the process exit status: 0 after a
     signal, or at once when the autostart transitions fail, the failure's status
     (:func:`vlaskills.serving.exit_status`: 2 a bad config key, 1 a missing model).
-    ``parameters`` override any params file in ``ros_args``."""
+    ``parameters`` override any params file in ``ros_args``. ``foreground(node, stop)``,
+    when given, runs on the main thread once the node spins (e.g. an MCP server over the
+    node's cameras, :mod:`vlaskills.live`); the node stops when it returns or ``stop`` is
+    set (a signal), whichever comes first."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
     from rclpy.lifecycle import TransitionCallbackReturn
@@ -92,6 +96,11 @@ def run_server(
 
         spinner = threading.Thread(target=spin, name="vlaskills-executor", daemon=True)
         spinner.start()
+        if foreground is not None and not stop.is_set():
+            try:
+                foreground(node, stop)
+            finally:
+                stop.set()
         while not stop.wait(0.2):  # an Event wait with a timeout lets signal handlers run
             pass
         # stop everything that publishes while the context is still valid; goals are

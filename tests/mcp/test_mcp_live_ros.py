@@ -1,0 +1,192 @@
+"""`vlaskills ros --mcp`: an MCP client answered from frames published on the ROS graph.
+
+Three real processes on loopback DDS (a random domain): the node with its MCP server
+on stdio (started by the official MCP client), a camera driver publishing the real
+Middlebury RGB-D frame on two cameras when told to (tests/mcp/assets/ros_publisher.py,
+stamps = the wall clock at publishing), and this test as the planner. The proof that an
+answer comes from the live camera: the frame is published only after the call began,
+and the answer names that frame's stamp.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import random
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import anyio
+import pytest
+from conftest import ASSETS
+from mcp import Client, MCPError, StdioServerParameters
+from test_mcp_tool_listing import listing_tokens
+
+from vlaskills.mcp.tools import LISTING_TOKEN_BUDGET
+
+pytestmark = [pytest.mark.model, pytest.mark.ros]
+
+NODE = "vlaskills_live_mcp_test"
+INVALID_PARAMS = -32602
+MOTORCYCLE_LABEL = "motorcycle"
+
+
+@pytest.fixture(scope="module")
+def ros_env() -> Iterator[dict[str, str]]:
+    """The loopback DDS environment for the child processes (this process runs no rclpy);
+    the Fast DDS shared-memory files the run leaves behind are removed after it."""
+    if importlib.util.find_spec("rclpy") is None:
+        pytest.skip("rclpy is not installed (pip install -e '.[ros]')")
+    if importlib.util.find_spec("vlaskills_interfaces") is None:
+        pytest.fail("ROS interfaces not built: run scripts/build_interfaces.sh")
+    from vlaskills.ros.env import localhost_env, remove_shm_zombies, shm_files
+
+    before = shm_files()
+    env = dict(os.environ)
+    localhost_env(env, random.randint(1, 100))
+    yield env
+    remove_shm_zombies(shm_files() - before)
+
+
+class Publisher:
+    """The camera driver process: ``publish("/head")`` sends one RGB-D frame, returns its
+    stamp (ns)."""
+
+    def __init__(self, env: dict[str, str], *prefixes: str) -> None:
+        self.proc = subprocess.Popen(
+            [sys.executable, str(ASSETS / "ros_publisher.py"), *prefixes],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            env=env,
+            cwd=Path(__file__).resolve().parents[2],
+        )
+        assert self.proc.stdout is not None and self.proc.stdout.readline().strip() == "ready"
+
+    def publish(self, prefix: str) -> int:
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        self.proc.stdin.write(prefix + "\n")
+        self.proc.stdin.flush()
+        word, stamp = self.proc.stdout.readline().split()
+        assert word == "stamp"
+        return int(stamp)
+
+    def stop(self) -> None:
+        assert self.proc.stdin is not None
+        self.proc.stdin.close()  # its loop ends, rclpy shuts down
+        try:
+            self.proc.wait(15)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait(5)
+        assert self.proc.stdout is not None
+        self.proc.stdout.close()
+
+
+def _live_server(env: dict[str, str]) -> StdioServerParameters:
+    return StdioServerParameters(
+        command=sys.executable,
+        args=[
+            "-m",
+            "vlaskills",
+            "ros",
+            "--localhost",
+            "--mcp",
+            "--node-name",
+            NODE,
+            "-p",
+            "cameras:=[head, wrist]",
+            "-p",
+            "max_frame_age:=30.0",  # "recent" spans the whole test: the default takes the latest
+            "-p",
+            "frame_timeout:=1.0",  # a call with no frame coming gives up after 1 s
+        ],
+        env=env,
+    )
+
+
+def _payload(reply: Any) -> dict[str, Any]:
+    assert reply.structured_content is not None
+    assert json.loads(reply.content[0].text) == reply.structured_content
+    return dict(reply.structured_content)
+
+
+def test_mcp_calls_are_answered_from_frames_published_after_they_began(
+    ros_env: dict[str, str],
+):
+    publisher = Publisher(ros_env, "/head", "/wrist")
+
+    async def scenario() -> None:
+        async with Client(_live_server(ros_env)) as client:
+            tools = {t.name: t for t in (await client.list_tools()).tools}
+            find = tools["find_object"].input_schema["properties"]
+            assert find["camera"]["enum"] == ["head", "wrist"]
+            assert find["fresh_frame"]["type"] == "boolean"
+            assert "depth" not in find and "intrinsics" not in find  # no files: cameras only
+            tokens, _ = listing_tokens(list(tools.values()))
+            assert tokens <= LISTING_TOKEN_BUDGET, tokens
+
+            # nothing published yet: a structured failure naming what is missing
+            stale = _payload(await client.call_tool("find_object", {"query": "motorcycle"}))
+            assert stale["ok"] is False and stale["failure"]["code"] == "STALE_INPUT"
+            assert "/head/color/image_raw" in stale["failure"]["message"]
+            assert stale["frame"] == {"source": "head"}
+
+            # a camera the node does not have: an MCP error, and the server keeps serving
+            with pytest.raises(MCPError) as err:
+                await client.call_tool("find_object", {"query": "motorcycle", "camera": "rear"})
+            assert err.value.code == INVALID_PARAMS and "head" in err.value.message
+
+            old = publisher.publish("/head")  # a frame from before the call
+            await anyio.sleep(0.5)
+            started = time.time_ns()
+            published: list[int] = []
+            replies: list[Any] = []
+
+            async def call() -> None:
+                replies.append(
+                    await client.call_tool(
+                        "find_object", {"query": "motorcycle", "fresh_frame": True}
+                    )
+                )
+
+            async with anyio.create_task_group() as group:
+                group.start_soon(call)
+                await anyio.sleep(0.5)  # the call waits: nothing newer than it has come
+                assert not replies
+                published.append(publisher.publish("/head"))
+            fresh = _payload(replies[0])
+            assert fresh["ok"] is True, fresh.get("failure")
+            assert fresh["result"]["target"]["label"] == MOTORCYCLE_LABEL
+            frame = fresh["frame"]
+            assert frame["stamp_ns"] == published[0] > started > old
+            assert frame["source"] == "head" and frame["id"].startswith("head:ros:")
+            assert fresh["result"]["frame"]["stamp_ns"] == published[0]
+
+            # the default: the latest frame while it is recent (max_frame_age), no waiting
+            latest = _payload(await client.call_tool("find_object", {"query": "motorcycle"}))
+            assert latest["ok"] is True and latest["frame"]["stamp_ns"] == published[0]
+
+            # the other camera, with depth: a pose in its optical frame
+            for _ in range(2):  # its first frame may beat its CameraInfo to the node
+                wrist = publisher.publish("/wrist")
+                await anyio.sleep(0.3)
+            located = _payload(
+                await client.call_tool("localize_pose", {"query": "motorcycle", "camera": "wrist"})
+            )
+            assert located["ok"] is True, located.get("failure")
+            assert located["frame"]["source"] == "wrist"
+            assert located["frame"]["stamp_ns"] == wrist
+            pose = located["result"]["pose"]
+            assert pose["frame_id"] == "camera_color_optical_frame"
+            assert 1.0 < pose["position"][2] < 6.0  # metres ahead (z forward), Middlebury
+
+    try:
+        anyio.run(scenario)
+    finally:
+        publisher.stop()
