@@ -18,6 +18,7 @@ if TYPE_CHECKING:
 
     import numpy as np
 
+    from .perception.tf_buffer import TransformSource
     from .timing import RunContext
     from .types import Detections, Frame
 
@@ -38,8 +39,12 @@ class Perception:
         registry: Registry | None = None,
         models: ModelStore | None = None,
         frame_cache: FrameCache | None = None,
+        transforms: TransformSource | None = None,
     ) -> None:
         self.config = config or Config()
+        # camera → config.frames.base_frame at an image's stamp (a TF buffer, e.g. the ROS
+        # node's); None: the config's fixed camera transform
+        self.transforms = transforms
         self.registry = registry or Registry.discover()
         self.models = models or ModelStore(
             default_cache_dir(self.config.model_cache), self.registry.models or None
@@ -65,7 +70,11 @@ class Perception:
         """
         same_size = config.frame_cache.size == self.frame_cache.size
         derived = Perception(
-            config, self.registry, self.models, self.frame_cache if same_size else None
+            config,
+            self.registry,
+            self.models,
+            self.frame_cache if same_size else None,
+            self.transforms,
         )
         for role, backend in self._backends.items():
             if config.role(role.value) == self.config.role(role.value):
