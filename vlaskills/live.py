@@ -241,21 +241,28 @@ def run_live(
 
 
 def _serve_stdio_until(server: Any, stop: threading.Event) -> None:
-    """Serve one client on stdin/stdout until it disconnects or ``stop`` is set."""
+    """Serve one client on stdin/stdout until it disconnects or ``stop`` is set (a signal).
+
+    The transport runs on a thread of its own: its stdin reader blocks in read(), which
+    no cancellation interrupts, so on a signal the main thread leaves it behind (a daemon
+    thread: the process still exits once the node has shut down)."""
     import anyio
     from mcp.server.stdio import stdio_server
 
     async def main() -> None:
         async with stdio_server() as (read_stream, write_stream):
-            async with anyio.create_task_group() as group:
+            await server.run(read_stream, write_stream, server.create_initialization_options())
 
-                async def watch() -> None:
-                    while not stop.is_set():
-                        await anyio.sleep(0.2)
-                    group.cancel_scope.cancel()
+    done = threading.Event()
 
-                group.start_soon(watch)
-                await server.run(read_stream, write_stream, server.create_initialization_options())
-                group.cancel_scope.cancel()  # the client left: stop watching
+    def run() -> None:
+        try:
+            anyio.run(main)
+        except Exception:  # a transport fault: logged, and the node stops with it
+            log.exception("the MCP stdio server failed")
+        finally:
+            done.set()
 
-    anyio.run(main)
+    threading.Thread(target=run, name="vlaskills-mcp-stdio", daemon=True).start()
+    while not stop.is_set() and not done.wait(0.2):
+        pass
