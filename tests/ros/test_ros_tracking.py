@@ -227,3 +227,60 @@ def test_ids_start_again_after_deactivate(crossing, ros_client, tracking_node):
     assert ros_client.transition(NODE, TRANSITION_ACTIVATE)
     d2, _, _ = first_outputs(camera, frames[0], frames[-1].frame.stamp_ns + 1_000_000_000)
     assert sorted(d.id for d in d2.detections) == ["1", "2"]
+
+
+def _box_iou(a: np.ndarray, b: np.ndarray) -> float:
+    iw = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    ih = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - iw * ih
+    return iw * ih / union if union > 0 else 0.0
+
+
+def test_replay_json_carries_the_same_track_ids(tmp_path, rclpy_ready):
+    """A bag of the crossing (recorded by the node's BagRecorder, 16UC1 depth as a camera
+    sends it) replayed without a query: each detection row has a track_id, one per cup."""
+    from vlaskills.config import load_config
+    from vlaskills.ros.bags import BagRecorder, frame_json, replay
+    from vlaskills.ros.messages import header
+    from vlaskills.ros.sample_camera import camera_info
+    from vlaskills.runtime import Perception
+    from vlaskills.sources.conversions import image_from_array
+
+    frames = list(crossing_frames(FRAMES))[30:75]  # the crossing, the far cup hidden midway
+    recorder = BagRecorder(tmp_path / "crossing", max_queue=1000)
+    for item in frames:
+        head = header(item.frame.stamp_ns, item.frame.frame_id)
+        assert item.frame.depth is not None
+        depth_mm = np.round(item.frame.depth * 1000).astype(np.uint16)
+        recorder.write(f"{PREFIX}/color/camera_info", camera_info(item.frame, head))
+        recorder.write(f"{PREFIX}/depth/image_raw", image_from_array(depth_mm, "16UC1", head))
+        recorder.write(f"{PREFIX}/color/image_raw", image_from_array(item.frame.rgb, "rgb8", head))
+    recorder.close()
+    assert recorder.dropped == 0
+    perception = Perception(load_config(None, ["detector.backend=depth_objects"]))
+    rows = [
+        frame_json(r, None)
+        for r in replay(
+            tmp_path / "crossing",
+            perception,
+            None,
+            {},
+            color_topic=f"{PREFIX}/color/image_raw",
+            depth_topic=f"{PREFIX}/depth/image_raw",
+            camera_info_topic=f"{PREFIX}/color/camera_info",
+        )
+    ]
+    assert len(rows) == len(frames)
+    ids = defaultdict(set)
+    for item, row in zip(frames, rows, strict=True):
+        assert row["stamp_ns"] == item.frame.stamp_ns
+        for det in row["detections"]:
+            assert isinstance(det["track_id"], int) and det["track_id"] > 0
+            for cup in (NEAR, FAR):
+                v, u = np.nonzero(item.owner == cup)
+                if u.size == 0:
+                    continue
+                truth = np.array([u.min(), v.min(), u.max() + 1, v.max() + 1], float)
+                if det["label"] == "cylinder" and _box_iou(np.array(det["bbox"]), truth) > 0.5:
+                    ids[cup].add(det["track_id"])
+    assert len(ids[NEAR]) == 1 and len(ids[FAR]) == 1 and ids[NEAR] != ids[FAR], dict(ids)

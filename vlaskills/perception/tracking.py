@@ -36,12 +36,12 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["MAX_TRACK_ID", "Track", "TrackState", "Tracker", "TrackerParams"]
+__all__ = ["MAX_TRACK_ID", "Track", "TrackState", "Tracker", "TrackerParams", "load_solver"]
 
 MAX_TRACK_ID = 65535  # ids fit a mono16 instance image; 0 is its background
 _NO_MATCH = 1e6  # the cost of an inadmissible pair (never chosen)
@@ -102,6 +102,15 @@ class Track:
         centre = self.centre + self.velocity * dt
         half = self.size / 2
         return np.concatenate([centre - half, centre + half])
+
+
+def load_solver() -> Callable[..., tuple[np.ndarray, np.ndarray]]:
+    """scipy's linear_sum_assignment. Importing scipy.optimize takes a second or more: a
+    long-running caller (the ROS node, on activate) imports it up front with this, so the
+    first frame with tracks does not stall."""
+    from scipy.optimize import linear_sum_assignment
+
+    return linear_sum_assignment
 
 
 def _iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -170,8 +179,7 @@ class Tracker:
         ids: list[int] = [0] * n
         matched_tracks: set[int] = set()
         if n and self.tracks:
-            from scipy.optimize import linear_sum_assignment
-
+            linear_sum_assignment = load_solver()
             cost = np.array(
                 [
                     [self._cost(t, xyxy[j], labels[j], zs[j], stamp_ns) for j in range(n)]

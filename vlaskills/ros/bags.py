@@ -26,11 +26,13 @@ from typing import Any
 
 from ..failures import InputError
 from ..jsonio import envelope
+from ..perception.tracking import Tracker
 from ..runtime import Perception
 from ..skills.registry import Outcome
 from ..sources.bags import BagReader, find_topics, typestore
 from ..timing import RunContext
 from ..types import Detections, Frame
+from .instances import instances_of, tracked
 from .runner import SkillRunner
 
 __all__ = ["BagRecorder", "ReplayedFrame", "find_topics", "replay", "typestore"]
@@ -100,19 +102,21 @@ class ReplayedFrame:
     """One synchronised frame of a bag and what the skill made of it.
 
     index: the replayed frames' count (``every`` skips frames); the frame's ``source``
-    names its place in the bag.
+    names its place in the bag. track_ids: with plain detection, each detection's
+    track id over the replay (the node's continuous-mode tracker, one per bag).
     """
 
     index: int
     frame: Frame
     outcome: Outcome | Detections
     timings: RunContext
+    track_ids: tuple[int, ...] = ()
 
 
 def frame_json(item: ReplayedFrame, skill: str | None) -> dict[str, Any]:
     """One replayed frame as JSON: index, stamp (s), stamp_ns, source, frame_id, then the
     skill's envelope (``ok``, ``skill``, ``result`` | ``failure``, ``timing_ms``) or,
-    without a skill, ``detections`` ([{bbox, score, label}])."""
+    without a skill, ``detections`` ([{bbox, score, label, track_id}])."""
     head: dict[str, Any] = {
         "index": item.index,
         "stamp": item.frame.stamp,
@@ -127,6 +131,7 @@ def frame_json(item: ReplayedFrame, skill: str | None) -> dict[str, Any]:
                 "bbox": [round(float(v), 1) for v in outcome.xyxy[i]],
                 "score": round(float(outcome.scores[i]), 3),
                 "label": outcome.labels[i],
+                **({"track_id": item.track_ids[i]} if item.track_ids else {}),
             }
             for i in range(len(outcome))
         ]
@@ -163,6 +168,7 @@ def replay(
         max_skew=slop,
     ) as reader:
         runner = SkillRunner(perception.config, perception)
+        tracker = Tracker()  # plain detection: ids across the bag's frames
         seen, index = 0, 0
         for frame in reader.frames():
             seen += 1
@@ -170,12 +176,16 @@ def replay(
                 continue
             timings = RunContext()
             outcome: Outcome | Detections
+            track_ids: tuple[int, ...] = ()
             if skill is None:
                 with timings.stage("detect"):
                     outcome = runner.detect(frame)
+                if isinstance(outcome, Detections):
+                    found = instances_of(frame, outcome, perception.config.pose)
+                    track_ids = tuple(f.track_id for f in tracked(tracker, frame, found))
             else:
                 outcome = runner.run(skill, frame, args, context=timings)
-            yield ReplayedFrame(index, frame, outcome, timings)
+            yield ReplayedFrame(index, frame, outcome, timings, track_ids)
             index += 1
             if max_frames and index >= max_frames:
                 break

@@ -28,7 +28,7 @@ from collections.abc import Callable
 from typing import Any
 
 from ..failures import SkillFailure
-from ..perception.tracking import Tracker, TrackerParams
+from ..perception.tracking import Tracker, TrackerParams, load_solver
 from ..serving.server import SkillServer
 from .instances import instances_of, tracked
 from .messages import outcome_objects
@@ -67,6 +67,7 @@ class ContinuousDetector:
     def start(self) -> None:
         if self._thread is not None:
             return
+        load_solver()  # on activate, not on the first frame with tracks (a second or more)
         self._stop.clear()
         self._thread = threading.Thread(target=self._loop, name="vlaskills-continuous", daemon=True)
         self._thread.start()
