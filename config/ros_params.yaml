@@ -40,11 +40,15 @@ vlaskills_node:
     publish_debug_image: true  # live; draw and publish the debug image (when subscribed)
     action_namespace: vlaskills  # actions are <namespace>/<skill>
     max_active_goals: 4  # goals accepted at once (all skills); more are rejected
+    target_frame: ''  # poses and grasps also in this frame (e.g. base_link), through /tf and /tf_static at each image's stamp
     frames:
-      tf_static: false  # camera -> frames.base_frame from /tf_static
+      tf_static: false  # frames.base_frame through TF too (as target_frame:=<frames.base_frame>)
       base_frame: ''  # live; frame poses are also given in (e.g. base_link); empty: camera only
       camera_translation: [0.0, 0.0, 0.0]  # live; m: camera optical frame origin in the base frame
       camera_rotation: [0.0, 0.0, 0.0, 1.0]  # live; camera optical frame orientation in the base frame (xyzw)
+      tf_history: 10.0  # live; s: transforms kept per /tf edge
+      tf_tolerance: 0.0  # live; s: an image stamp this far outside the transforms held takes the nearest; farther: TF_UNAVAILABLE
+      tf_wait: 0.1  # live; s: how long a lookup waits for a transform at least as new as the image
     record:
       path: ''  # record inputs and outputs to this bag; empty: off
       storage: mcap  # bag storage: mcap or sqlite3

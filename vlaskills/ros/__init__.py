@@ -5,7 +5,7 @@ need them do, when used. Modules, one concept each:
 
 - :mod:`vlaskills.sources.conversions` Image/CameraInfo ↔ numpy (no rclpy to read);
 - :mod:`~vlaskills.ros.sync` approximate time sync, the latest-frame slot;
-- :mod:`~vlaskills.ros.tf_static` static transforms chained from /tf_static;
+- :mod:`~vlaskills.ros.tf` /tf and /tf_static into the TF buffer (target_frame);
 - :mod:`~vlaskills.ros.params` the node's parameters ↔ the vlaskills config;
 - :mod:`~vlaskills.ros.runner` running skills for the node (one at a time);
 - :mod:`~vlaskills.ros.inputs` / :mod:`~vlaskills.ros.outputs` topics in and out;

@@ -42,7 +42,6 @@ from ..sources.sync import ApproximateSync, Stamped
 from ..types import CameraIntrinsics, Frame
 from .params import InputSettings
 from .sync import LatestSlot
-from .tf_static import StaticTfBuffer
 
 __all__ = ["CameraInputs", "StreamStats", "sensor_qos"]
 
@@ -58,18 +57,6 @@ def sensor_qos(depth: int) -> Any:
         durability=DurabilityPolicy.VOLATILE,
         history=HistoryPolicy.KEEP_LAST,
         depth=depth,
-    )
-
-
-def tf_static_qos() -> Any:
-    """/tf_static as tf2 publishes it: reliable, transient local (late joiners get it)."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-        history=HistoryPolicy.KEEP_LAST,
-        depth=100,
     )
 
 
@@ -114,12 +101,10 @@ class CameraInputs:
         self.slot: LatestSlot[Frame] = LatestSlot()
         # the latest colour image alone (depth None), for skills that need no depth
         self.color_slot: LatestSlot[Frame] | None = LatestSlot() if settings.depth_topic else None
-        self.tf = StaticTfBuffer()
         self.stats = {
             "color": StreamStats(settings.color_topic),
             "depth": StreamStats(settings.depth_topic),
             "camera_info": StreamStats(settings.camera_info_topic),
-            "tf_static": StreamStats("/tf_static"),
         }
         self.problems: deque[str] = deque(maxlen=8)  # the latest problems, any stream
         self._info: tuple[CameraIntrinsics, str] | None = None  # latest valid, its frame
@@ -151,13 +136,6 @@ class CameraInputs:
             node.create_subscription(Image, s.depth_topic, self.on_depth, qos)
         if s.camera_info_topic:
             node.create_subscription(CameraInfo, s.camera_info_topic, self.on_info, qos)
-        if s.tf_static:
-            try:
-                from tf2_msgs.msg import TFMessage  # built by scripts/build_interfaces.sh
-            except ImportError:
-                node.destroy_node()
-                raise
-            node.create_subscription(TFMessage, "/tf_static", self.on_tf_static, tf_static_qos())
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         thread = threading.Thread(target=self._spin, args=(executor,), name=name, daemon=True)
@@ -247,15 +225,6 @@ class CameraInputs:
         with self._lock:
             self._info = (intrinsics, str(msg.header.frame_id))
 
-    def on_tf_static(self, msg: Any) -> None:
-        self._received("tf_static", "/tf_static", msg)
-        try:
-            self.tf.add(msg.transforms)
-        except ValueError as exc:
-            self._reject("tf_static", str(exc))
-            return
-        self._accepted("tf_static")
-
     def _accepted(self, stream: str) -> None:
         self.stats[stream].last_accepted = time.monotonic()
 
@@ -313,11 +282,7 @@ class CameraInputs:
         """JSON-ready input status: per-stream counters, the latest frame's age, problems."""
         now = time.monotonic()
         latest = self.slot.latest()
-        streams = {
-            name: stats.as_dict(now)
-            for name, stats in self.stats.items()
-            if stats.topic and (name != "tf_static" or self.settings.tf_static)
-        }
+        streams = {name: stats.as_dict(now) for name, stats in self.stats.items() if stats.topic}
         return {
             "streams": streams,
             "frames_synchronised": self.sync.emitted,

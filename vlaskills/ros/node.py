@@ -18,6 +18,7 @@ lock). Spin the node with a MultiThreadedExecutor (``run_server`` does).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import traceback
 from collections.abc import Callable
@@ -30,6 +31,11 @@ from rclpy.parameter import Parameter
 
 from ..config import Config, FramesConfig, load_config, override_config
 from ..failures import BackendError, ConfigError, InputError, SkillFailure, VlaskillsError
+from ..perception.tf_buffer import TfBuffer
+from ..perception.transforms import StaticTransform
+from ..runtime import Perception
+from ..skills.localize_pose import base_transform
+from ..types import Frame
 from .actions import SkillActions
 from .bags import BagRecorder
 from .continuous import ContinuousDetector
@@ -44,6 +50,7 @@ from .params import (
     yaml_scalar,
 )
 from .runner import SkillRunner
+from .tf import TfListener
 
 __all__ = ["DEFAULT_CAMERA", "VlaskillsNode"]
 
@@ -81,6 +88,7 @@ class VlaskillsNode(LifecycleNode):
         self.settings: NodeSettings | None = None
         self.runner: SkillRunner | None = None
         self.inputs: CameraInputs | None = None
+        self.tf: TfListener | None = None  # /tf and /tf_static, with target_frame
         self.outputs: Outputs | None = None
         self.actions: SkillActions | None = None
         self.continuous: ContinuousDetector | None = None
@@ -166,6 +174,7 @@ class VlaskillsNode(LifecycleNode):
         ]
         if items:
             self.runner.set_config(override_config(self.runner.config, items))
+            self._tf_settings()
         later = [p.name for p in params if not self._live(p.name)]
         if later:
             self.get_logger().info(f"{', '.join(later)}: applied on the next configure")
@@ -177,7 +186,9 @@ class VlaskillsNode(LifecycleNode):
         try:
             values = self._values()
             settings = NodeSettings.from_values(values)
-            runner = SkillRunner(self._build_config(values))
+            config = self._build_config(values)
+            tf, config = self._tf_for(settings, config)
+            runner = SkillRunner(config, Perception(config, transforms=tf))
             recorder = None
             if settings.record_path:
                 recorder = BagRecorder(
@@ -189,6 +200,7 @@ class VlaskillsNode(LifecycleNode):
             return FAILURE
         self.settings, self.runner, self.recorder = settings, runner, recorder
         record = recorder.write if recorder is not None else None
+        self.tf = None if tf is None else TfListener(tf, self.get_logger(), record)
         self.inputs = CameraInputs(settings.inputs, self.get_logger(), record)
         self.outputs = Outputs(self, settings)
         self.outputs.record = record
@@ -224,7 +236,9 @@ class VlaskillsNode(LifecycleNode):
             return FAILURE
         try:
             self.inputs.subscribe(f"{self.get_name()}_camera", self.get_namespace(), self.context)
-        except ImportError as exc:  # frames.tf_static without tf2_msgs
+            if self.tf is not None:
+                self.tf.subscribe(self)
+        except ImportError as exc:  # target_frame (TF) without tf2_msgs
             self.get_logger().error(f"activate failed: {exc}; run scripts/build_interfaces.sh")
             self.failure = BackendError(f"{exc}; run scripts/build_interfaces.sh").to_failure()
             self.runner.unload()
@@ -266,6 +280,8 @@ class VlaskillsNode(LifecycleNode):
             self.continuous.stop()
         if self.inputs is not None:
             self.inputs.unsubscribe()
+        if self.tf is not None:
+            self.tf.unsubscribe()
         if self.runner is not None:
             self.runner.unload()
 
@@ -281,7 +297,7 @@ class VlaskillsNode(LifecycleNode):
         if self.recorder is not None:
             self.recorder.close()
         self.outputs = self.recorder = self.continuous = None
-        self.inputs = self.runner = None
+        self.inputs = self.runner = self.tf = None
         self.settings = None
 
     def stop_activity(self) -> None:
@@ -332,17 +348,37 @@ class VlaskillsNode(LifecycleNode):
         raise InputError(f"unknown camera {name!r}; known cameras: {known}")
 
     def frames_for(self, camera_frame: str) -> FramesConfig | None:
-        """With frames.tf_static: the camera → base transform from /tf_static (no base
-        frame when it is not known yet); otherwise None (the parameters' transform)."""
-        if self.settings is None or self.runner is None or not self.settings.tf_static:
+        """A per-call frames section for a camera's frame; None: the runtime's own. With
+        target_frame the skills look the camera up in the TF buffer at each image's
+        stamp (:func:`vlaskills.skills.localize_pose.base_transform`), so nothing here."""
+        return None
+
+    def target_transform(self, frame: Frame) -> StaticTransform | SkillFailure | None:
+        """The pose of ``frame``'s camera in the target frame (target_frame, else
+        frames.base_frame) at the image's stamp; TF_UNAVAILABLE as a failure; None
+        without a target frame. ``.pose(p)`` / ``.point(p)`` of the result carry a
+        Pose6D or a point (camera optical frame) into it."""
+        if self.runner is None:
             return None
-        base = self.runner.config.frames.base_frame
-        if not base or self.inputs is None:
-            return None
-        found = self.inputs.tf.lookup(base, camera_frame)
-        if found is None:
-            return FramesConfig()
-        return FramesConfig(base, found.translation, found.rotation)
+        return base_transform(self.runner.perception, frame)
+
+    @staticmethod
+    def _tf_for(settings: NodeSettings, config: Config) -> tuple[TfBuffer | None, Config]:
+        """The TF buffer and the config it serves: target_frame (or frames.tf_static with
+        frames.base_frame) becomes the config's base frame, looked up through TF."""
+        target = settings.target_frame or (config.frames.base_frame if settings.tf_static else "")
+        if not target:
+            return None, config
+        frames = dataclasses.replace(config.frames, base_frame=target)
+        buffer = TfBuffer(frames.tf_history, frames.tf_tolerance)
+        return buffer, dataclasses.replace(config, frames=frames)
+
+    def _tf_settings(self) -> None:
+        """Live frames.tf_history / tf_tolerance reach the buffer (tf_wait is read per lookup)."""
+        if self.tf is not None and self.runner is not None:
+            frames = self.runner.config.frames
+            self.tf.buffer.history_s = frames.tf_history
+            self.tf.buffer.tolerance_s = frames.tf_tolerance
 
     def _publish_diagnostics(self) -> None:
         if self.outputs is None or self.inputs is None or self.settings is None:
@@ -360,6 +396,8 @@ class VlaskillsNode(LifecycleNode):
         values: dict[str, Any] = {"inputs": status, "active": self._active}
         if self.continuous is not None:
             values["continuous"] = self.continuous.status()
+        if self.tf is not None:
+            values["tf"] = self.tf.status()
         if self.recorder is not None:
             values["recorder"] = {
                 "path": str(self.recorder.path),

@@ -123,7 +123,17 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec("action_namespace", "vlaskills", "actions are <namespace>/<skill>"),
     ParamSpec("max_active_goals", 4, "goals accepted at once (all skills); more are rejected"),
-    ParamSpec("frames.tf_static", False, "camera -> frames.base_frame from /tf_static"),
+    ParamSpec(
+        "target_frame",
+        "",
+        "poses and grasps also in this frame (e.g. base_link), the camera's transform looked "
+        "up in /tf and /tf_static at each image's stamp; empty: frames.base_frame",
+    ),
+    ParamSpec(
+        "frames.tf_static",
+        False,
+        "frames.base_frame through TF too (as target_frame:=<frames.base_frame>)",
+    ),
     ParamSpec("record.path", "", "record inputs and outputs to this bag; empty: off"),
     ParamSpec("record.storage", "mcap", "bag storage: mcap or sqlite3"),
     ParamSpec("record.max_queue", 64, "messages buffered for the bag writer; more are dropped"),
@@ -251,7 +261,6 @@ class InputSettings:
     slop: float = 0.02  # seconds
     queue_size: int = 5
     qos_depth: int = 2
-    tf_static: bool = False
 
 
 def _tracker_params(v: Mapping[str, Any]) -> TrackerParams:
@@ -302,6 +311,7 @@ class NodeSettings:
     publish_debug_image: bool
     action_namespace: str
     max_active_goals: int
+    target_frame: str
     tf_static: bool
     record_path: str
     record_storage: str
@@ -335,6 +345,7 @@ class NodeSettings:
             publish_debug_image=bool(v["publish_debug_image"]),
             action_namespace=str(v["action_namespace"]),
             max_active_goals=int(v["max_active_goals"]),
+            target_frame=str(v["target_frame"]).lstrip("/"),
             tf_static=bool(v["frames.tf_static"]),
             record_path=str(v["record.path"]),
             record_storage=str(v["record.storage"]),
@@ -355,7 +366,6 @@ class NodeSettings:
             self.slop,
             self.queue_size,
             self.qos_depth,
-            self.tf_static,
         )
 
     def check(self) -> None:

@@ -2,8 +2,8 @@
 
 The node's actions, its continuous mode and bag replay run skills through
 :class:`vlaskills.serving.SkillServer` exactly as the CLI and the MCP server
-do: one inference at a time, per-goal overrides, the camera → base transform
-from /tf_static. Pure Python: tests drive it without rclpy.
+do: one inference at a time, per-goal overrides, the camera → target transform
+from the node's TF buffer at each image's stamp. Pure Python: tests drive it without rclpy.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from ..serving.server import SkillServer
 
 __all__ = ["SkillRunner"]
 
-_DERIVED_CACHE = 8  # goals' distinct override sets (and /tf_static transforms) kept
+_DERIVED_CACHE = 8  # goals' distinct override sets kept
 
 
 class SkillRunner(SkillServer):

@@ -105,7 +105,7 @@ def publish_static_transform(
     from geometry_msgs.msg import TransformStamped
     from tf2_msgs.msg import TFMessage
 
-    from .inputs import tf_static_qos
+    from .tf import tf_static_qos
 
     pub = node.create_publisher(TFMessage, "/tf_static", tf_static_qos())
     t = TransformStamped()
