@@ -101,17 +101,7 @@ class NodeCamera:
         node = self.node
         settings, actions = node.settings, node.actions
         if not node.active or settings is None or actions is None:
-            name = node.get_fully_qualified_name()
-            return SkillFailure(
-                FailureCode.BACKEND_UNAVAILABLE,
-                "the ROS node is not active",
-                {"state": "inactive", "camera": self.name},
-                (
-                    Hint.fix_setup(
-                        f"ros2 lifecycle set {name} activate", f"activate the node {name}"
-                    ),
-                ),
-            )
+            return _inactive(node, {"camera": self.name})
         try:
             inputs = node.camera_inputs(self.name)
         except InputError as exc:  # the camera went away on a reconfigure
@@ -165,9 +155,20 @@ def node_cameras(node: Any) -> dict[str, NodeCamera]:
     return {name: NodeCamera(node, name) for name in names}
 
 
+def _inactive(node: Any, evidence: dict[str, Any] | None = None) -> SkillFailure:
+    name = node.get_fully_qualified_name()
+    return SkillFailure(
+        FailureCode.BACKEND_UNAVAILABLE,
+        f"the ROS node {name} is not active",
+        {"state": "inactive", **(evidence or {})},
+        (Hint.fix_setup(f"ros2 lifecycle set {name} activate", f"activate the node {name}"),),
+    )
+
+
 def _runner_of(node: Any) -> Any:
-    """The node's skill server while it is active (None otherwise)."""
-    return node.runner if node.active else None
+    """The node's skill server while it is active, else why there is none."""
+    runner = node.runner
+    return runner if node.active and runner is not None else _inactive(node)
 
 
 class _Stdout:

@@ -14,6 +14,7 @@ import importlib.util
 import json
 import os
 import random
+import signal
 import subprocess
 import sys
 import time
@@ -190,3 +191,73 @@ def test_mcp_calls_are_answered_from_frames_published_after_they_began(
         anyio.run(scenario)
     finally:
         publisher.stop()
+
+
+def _rpc(proc: subprocess.Popen[str], message: dict[str, Any]) -> dict[str, Any] | None:
+    """Send one JSON-RPC line; read the answer when it is a request (it has an id)."""
+    assert proc.stdin is not None and proc.stdout is not None
+    proc.stdin.write(json.dumps({"jsonrpc": "2.0", **message}) + "\n")
+    proc.stdin.flush()
+    if "id" not in message:
+        return None
+    line = proc.stdout.readline()
+    assert line, "the server closed stdout"
+    answer: dict[str, Any] = json.loads(line)
+    assert answer.get("id") == message["id"], answer
+    return answer
+
+
+def test_an_inactive_node_answers_unavailable_and_sigint_ends_the_process(
+    ros_env: dict[str, str],
+):
+    """--no-autostart: the node stays unconfigured (no models load), MCP is up at once; a
+    call is a structured BACKEND_UNAVAILABLE, and SIGINT stops node and server, exit 0,
+    with nothing but protocol on stdout."""
+    command = ["-m", "vlaskills", "ros", "--localhost", "--mcp", "--no-autostart"]
+    proc = subprocess.Popen(
+        [sys.executable, *command, "--node-name", f"{NODE}_idle"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ros_env,
+    )
+    try:
+        hello = _rpc(
+            proc,
+            {
+                "id": 1,
+                "method": "initialize",
+                "params": {
+                    "protocolVersion": "2025-06-18",
+                    "capabilities": {},
+                    "clientInfo": {"name": "test", "version": "0"},
+                },
+            },
+        )
+        assert hello is not None and hello["result"]["serverInfo"]["name"] == "vlaskills"
+        _rpc(proc, {"method": "notifications/initialized"})
+        called = _rpc(
+            proc,
+            {
+                "id": 2,
+                "method": "tools/call",
+                "params": {"name": "find_object", "arguments": {"query": "mug"}},
+            },
+        )
+        assert called is not None
+        payload = called["result"]["structuredContent"]
+        assert payload["ok"] is False and payload["failure"]["code"] == "BACKEND_UNAVAILABLE"
+        assert any("activate" in h["text"] for h in payload["failure"]["hints"])
+        started = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(30) == 0
+        assert time.monotonic() - started < 30
+        assert proc.stdout is not None and proc.stdout.read() == ""  # no stray output
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+        for stream in (proc.stdin, proc.stdout, proc.stderr):
+            if stream is not None:
+                stream.close()

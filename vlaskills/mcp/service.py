@@ -96,7 +96,7 @@ class SkillService:
         perception: Perception | None = None,
         cameras: Mapping[str, FrameSource] | None = None,
         *,
-        runner: Callable[[], SkillServer | None] | None = None,
+        runner: Callable[[], SkillServer | SkillFailure | None] | None = None,
         trees: TreeBook | None = None,
         image_root: Path | None = None,
         allow_any_path: bool = False,
@@ -116,6 +116,7 @@ class SkillService:
         self.allow_any_path = allow_any_path and image_root is None
         self.tree_timeout_s = tree_timeout_s
         current = runner()
+        current = current if isinstance(current, SkillServer) else None
         self.tools: dict[str, ToolDef] = build_tools(
             list(self.cameras),
             self.trees.names,
@@ -128,15 +129,24 @@ class SkillService:
         self._static: dict[str, Any] | None = None
         self._static_lock = threading.Lock()
 
-    @property
-    def server(self) -> SkillServer:
-        """The skill server calls run on now; BackendError while there is none."""
+    def server_now(self) -> SkillServer | SkillFailure:
+        """The skill server calls run on now, or why there is none (BACKEND_UNAVAILABLE:
+        the runner's own explanation when it gives one)."""
         server = self._runner()
         if server is None:
-            raise BackendError(
+            return SkillFailure(
+                FailureCode.BACKEND_UNAVAILABLE,
                 "the skill server is not active",
                 hints=(Hint.advice("retry once the robot's perception node is active"),),
             )
+        return server
+
+    @property
+    def server(self) -> SkillServer:
+        """The skill server calls run on now; BackendError while there is none."""
+        server = self.server_now()
+        if isinstance(server, SkillFailure):
+            raise BackendError(server.message, server.hints)
         return server
 
     @property
@@ -164,10 +174,9 @@ class SkillService:
         cancel = cancel or threading.Event()
         if name == "capabilities":
             return self.capabilities()
-        try:
-            server = self.server
-        except VlaskillsError as exc:
-            return envelope(name, exc.to_failure())
+        server = self.server_now()
+        if isinstance(server, SkillFailure):
+            return envelope(name, server)
         got = self._frame(name, arguments, server, cancel)
         if isinstance(got, dict):  # the camera had no usable frame: its failure
             return _finished(got)
@@ -270,7 +279,11 @@ class SkillService:
                 warm_up(self.perception, self.latency)
 
     def capabilities(self) -> dict[str, Any]:
-        """The capabilities object (the static part once, latency as of now)."""
+        """The capabilities object (the static part once, latency as of now); while there
+        is no skill server, its failure envelope."""
+        unavailable = self.server_now()
+        if isinstance(unavailable, SkillFailure):
+            return envelope("capabilities", unavailable)
         with self._static_lock:
             if self._static is None:
                 self._static = describe_perception(self.perception)
