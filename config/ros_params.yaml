@@ -12,6 +12,9 @@ vlaskills_node:
     color_topic: /camera/color/image_raw  # colour Image (rgb8, bgr8 or mono8)
     depth_topic: /camera/aligned_depth_to_color/image_raw  # 16UC1 mm or 32FC1 m; empty: none
     camera_info_topic: /camera/color/camera_info  # CameraInfo of the colour image
+    depth_camera_info_topic: ''  # CameraInfo of depth not on the colour pixels: registered with TF; empty: registered
+    optical_frame: ''  # the colour optical frame; empty: CameraInfo's frame_id
+    cameras: []  # camera names (default first), each with cameras.<name>.*: config/ros_two_cameras.yaml
     depth_scale: 0.001  # metres per 16UC1 depth unit (0.001: millimetres)
     sync:
       slop: 0.02  # s: largest colour/depth header stamp difference to pair

@@ -32,6 +32,7 @@ from __future__ import annotations
 import array
 import dataclasses
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -43,15 +44,21 @@ from ..failures import ConfigError
 from ..perception.tracking import TrackerParams
 
 __all__ = [
+    "CAMERA_FIELDS",
+    "DEFAULT_CAMERA",
     "NODE_PARAMS",
     "InputSettings",
     "NodeSettings",
     "ParamSpec",
+    "camera_names",
+    "camera_param_specs",
     "check_config_values",
     "config_overrides",
     "config_param_specs",
     "yaml_scalar",
 ]
+
+DEFAULT_CAMERA = "default"  # the camera's name when only the single-camera parameters are set
 
 
 @dataclass(frozen=True)
@@ -80,6 +87,21 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
         "depth Image on the colour pixels (16UC1 mm, 32FC1 m); empty: none",
     ),
     ParamSpec("camera_info_topic", "/camera/color/camera_info", "CameraInfo of the colour image"),
+    ParamSpec(
+        "depth_camera_info_topic",
+        "",
+        "CameraInfo of depth that is not on the colour pixels (its own size and frame): "
+        "registered to colour with the depth -> colour transform from TF; empty: registered",
+    ),
+    ParamSpec("optical_frame", "", "the colour optical frame; empty: CameraInfo's frame_id"),
+    ParamSpec(
+        "cameras",
+        None,
+        "camera names, the default one first; each reads cameras.<name>.color_topic, "
+        "depth_topic, camera_info_topic, depth_camera_info_topic, optical_frame; "
+        "empty: one camera, 'default', from color_topic, depth_topic, ...",
+        string_array=True,
+    ),
     ParamSpec("depth_scale", 0.001, "metres per 16UC1 depth unit (0.001: millimetres)"),
     ParamSpec("sync.slop", 0.02, "s: largest colour/depth header stamp difference to pair"),
     ParamSpec("sync.queue_size", 5, "messages per stream held for pairing"),
@@ -261,6 +283,65 @@ class InputSettings:
     slop: float = 0.02  # seconds
     queue_size: int = 5
     qos_depth: int = 2
+    # set: depth has its own CameraInfo (size, frame) and is registered to colour
+    depth_camera_info_topic: str = ""
+    optical_frame: str = ""  # overrides CameraInfo's frame_id
+    name: str = DEFAULT_CAMERA
+
+
+# a camera's own parameters, cameras.<name>.<field>: (field, default topic, description)
+CAMERA_FIELDS: tuple[tuple[str, str, str], ...] = (
+    ("color_topic", "/{name}/color/image_raw", "colour Image (rgb8, bgr8 or mono8)"),
+    (
+        "depth_topic",
+        "/{name}/aligned_depth_to_color/image_raw",
+        "depth Image (16UC1 mm, 32FC1 m); empty: none",
+    ),
+    ("camera_info_topic", "/{name}/color/camera_info", "CameraInfo of the colour image"),
+    (
+        "depth_camera_info_topic",
+        "",
+        "CameraInfo of unregistered depth (registered to colour with TF); empty: registered",
+    ),
+    ("optical_frame", "", "the colour optical frame; empty: CameraInfo's frame_id"),
+)
+_CAMERA_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+
+
+def camera_param_specs(name: str) -> list[ParamSpec]:
+    """The parameters of camera ``name`` (declared by the node for each name in ``cameras``)."""
+    return [
+        ParamSpec(f"cameras.{name}.{field}", default.format(name=name), f"{name}: {about}")
+        for field, default, about in CAMERA_FIELDS
+    ]
+
+
+def camera_names(value: Any) -> list[str]:
+    """The ``cameras`` parameter checked: unique names of letters, digits and _ (ConfigError)."""
+    names = [str(n) for n in value or ()]
+    for n in names:
+        if not _CAMERA_NAME.fullmatch(n):
+            raise ConfigError(
+                f"parameter 'cameras': expected names of letters, digits and _, got {n!r}"
+            )
+    if len(set(names)) != len(names):
+        raise ConfigError(f"parameter 'cameras': names must be unique, got {names}")
+    return names
+
+
+def _cameras(v: Mapping[str, Any], base: InputSettings) -> tuple[InputSettings, ...]:
+    """Each listed camera's settings (the shared sync, QoS and depth scale of ``base``)."""
+    out = []
+    for name in camera_names(v.get("cameras")):
+        fields: dict[str, Any] = {}
+        for field, default, _ in CAMERA_FIELDS:
+            fields[field] = str(v.get(f"cameras.{name}.{field}", default.format(name=name)))
+        if not fields["color_topic"]:
+            raise ConfigError(
+                f"parameter 'cameras.{name}.color_topic': expected a topic name, got ''"
+            )
+        out.append(dataclasses.replace(base, name=name, **fields))
+    return tuple(out)
 
 
 def _tracker_params(v: Mapping[str, Any]) -> TrackerParams:
@@ -317,6 +398,9 @@ class NodeSettings:
     record_storage: str
     record_max_queue: int
     diagnostics_period: float
+    depth_camera_info_topic: str = ""
+    optical_frame: str = ""
+    listed_cameras: tuple[InputSettings, ...] = ()  # from ``cameras``; empty: the one camera
 
     @classmethod
     def from_values(cls, v: Mapping[str, Any]) -> NodeSettings:
@@ -351,7 +435,10 @@ class NodeSettings:
             record_storage=str(v["record.storage"]),
             record_max_queue=int(v["record.max_queue"]),
             diagnostics_period=float(v["diagnostics_period"]),
+            depth_camera_info_topic=str(v.get("depth_camera_info_topic", "")),
+            optical_frame=str(v.get("optical_frame", "")),
         )
+        settings = dataclasses.replace(settings, listed_cameras=_cameras(v, settings.inputs))
         settings.check()
         check_config_values(v)
         return settings
@@ -366,7 +453,15 @@ class NodeSettings:
             self.slop,
             self.queue_size,
             self.qos_depth,
+            self.depth_camera_info_topic,
+            self.optical_frame,
         )
+
+    @property
+    def cameras(self) -> tuple[InputSettings, ...]:
+        """Every camera, the default first: those of ``cameras``, else the one of
+        ``color_topic``, ``depth_topic``, ... (named ``default``)."""
+        return self.listed_cameras or (self.inputs,)
 
     def check(self) -> None:
         positive = {
