@@ -3,9 +3,12 @@
 ``<action_namespace>/<skill>`` (default ``vlaskills/find_object``, ...) with the
 types of ``vlaskills_interfaces/action`` (FindObject, LocalizePose, ...). A goal
 carries the skill's arguments under their own names (``query``,
-``description``, ``box``, ``max_opening``) plus ``overrides``, ``fresh_frame``
-and ``timeout``. The skill runs on the latest synchronised frame when it is at
-most ``max_frame_age`` seconds old (or, with ``fresh_frame``, on the first frame
+``description``, ``box``, ``max_opening``) plus ``overrides``, ``fresh_frame``,
+``timeout`` and ``camera`` (a name of the node's ``cameras``; empty: the default,
+first one; an unknown name: INVALID_INPUT naming the cameras; the result's
+``camera`` says which served it, ``header.frame_id`` is its optical frame).
+The skill runs on the latest synchronised frame when it is at most
+``max_frame_age`` seconds old (or, with ``fresh_frame``, on the first frame
 that arrives after the goal), waiting up to ``timeout`` seconds (0: the
 ``frame_timeout`` parameter) — else STALE_INPUT, naming only the inputs that
 skill needs and what is wrong with them now. A skill that needs no depth
@@ -32,18 +35,19 @@ from typing import Any, Protocol
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 
 from ..config import FramesConfig
-from ..failures import FailureCode, SkillFailure
+from ..failures import FailureCode, InputError, SkillFailure
 from ..hints import Hint
 from ..serving import envelope
 from ..serving.server import SkillServer
 from ..skills.registry import SKILLS, Outcome
 from ..types import Frame
 from .inputs import CameraInputs
-from .messages import action_result, header
+from .instances import instances_of
+from .messages import action_result, header, outcome_objects
 from .outputs import Outputs
 from .params import NodeSettings
 
-__all__ = ["SkillActions", "SkillHost", "action_type_name", "goal_arguments"]
+__all__ = ["SkillActions", "SkillHost", "action_type_name", "goal_arguments", "pick_camera"]
 
 
 def action_type_name(skill: str) -> str:
@@ -76,6 +80,25 @@ class SkillHost(Protocol):
     def active(self) -> bool: ...
 
     def frames_for(self, camera_frame: str) -> FramesConfig | None: ...
+
+    def camera_names(self) -> list[str]: ...
+
+    def camera_inputs(self, name: str = "") -> CameraInputs: ...
+
+
+def pick_camera(host: SkillHost, name: str) -> CameraInputs | SkillFailure:
+    """The inputs of the goal's camera ('' = the default one); an unknown name is
+    INVALID_INPUT naming the cameras there are."""
+    try:
+        return host.camera_inputs(name)
+    except InputError as exc:
+        known = host.camera_names()
+        return SkillFailure(
+            FailureCode.INVALID_INPUT,
+            exc.message,
+            {"camera": name, "cameras": known},
+            (Hint.fix_input(f"name one of the cameras: {', '.join(known)}", "camera"),),
+        )
 
 
 class SkillActions:
@@ -164,7 +187,9 @@ class SkillActions:
             goal_handle.publish_feedback(fb)
 
         camera: Frame | None = None
+        camera_name = ""  # the camera the goal was served from, once known
         timings = SkillServer.context(cancel, feedback)
+        picked = pick_camera(host, str(goal.camera)) if inputs is not None else None
         if not host.active or runner is None or inputs is None or settings is None:
             outcome: Outcome = SkillFailure(
                 FailureCode.BACKEND_UNAVAILABLE,
@@ -178,7 +203,11 @@ class SkillActions:
                     ),
                 ),
             )
+        elif isinstance(picked, SkillFailure):
+            outcome = picked
         else:
+            inputs = picked or inputs
+            camera_name = inputs.settings.name
             got = self._frame(goal, inputs, settings, cancel, feedback, SKILLS[skill].needs_depth)
             if isinstance(got, SkillFailure):
                 outcome = got
@@ -199,11 +228,16 @@ class SkillActions:
                         message=f"{outcome.message}: {inputs.camera_info_problem()}",
                         evidence={**outcome.evidence, "inputs": inputs.status()},
                     )
-        if camera is not None and outputs is not None and not isinstance(outcome, SkillFailure):
-            outputs.publish_outcome(camera, outcome)
+        succeeded = not isinstance(outcome, SkillFailure)
+        if succeeded and camera is not None and outputs is not None and runner is not None:
+            # a goal's objects are published without track ids (the tracker follows
+            # continuous mode's stream)
+            objects = instances_of(camera, outcome_objects(outcome), runner.config.pose)
+            outputs.publish_outcome(camera, outcome, objects)
         head = header(camera.stamp_ns, camera.frame_id) if camera is not None else header(0, "")
         result_json = json.dumps(envelope(skill, outcome, timings.rounded()), default=str)
         result = action_result(action_type.Result, outcome, head, result_json)
+        result.camera = camera_name
         cancelled = isinstance(outcome, SkillFailure) and outcome.code is FailureCode.CANCELLED
         if cancelled and goal_handle.is_cancel_requested:
             goal_handle.canceled()
@@ -284,10 +318,11 @@ class SkillActions:
         streams = ("color", "depth", "camera_info") if needs_depth else ("color",)
         missing = inputs.describe_missing(streams, max_age)
         needed = "colour, depth and CameraInfo" if needs_depth else "colour images"
+        prefix = f"cameras.{inputs.settings.name}." if settings.listed_cameras else ""
         topics = (
-            "the color_topic, depth_topic and camera_info_topic parameters"
+            f"the {prefix}color_topic, {prefix}depth_topic and {prefix}camera_info_topic parameters"
             if needs_depth
-            else "the color_topic parameter"
+            else f"the {prefix}color_topic parameter"
         )
         return SkillFailure(
             FailureCode.STALE_INPUT,
