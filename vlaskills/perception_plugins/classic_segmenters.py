@@ -36,16 +36,29 @@ class DepthSegmenterParams:
     min_tolerance: float = doc(0.03, help="the object's depth band is at least ±this", unit="m")
     mad_k: float = doc(3.0, help="band half-width in robust sigmas of the box centre's depth")
     core_fraction: float = doc(0.5, help="the central part of the box assumed to be on the object")
+    supports: bool = doc(
+        True, help="take the scene's support surfaces (tables, boards, walls) out of each box"
+    )
+    normal_tolerance_deg: float = doc(
+        40.0, help="a support pixel's surface normal is within this of its plane's", unit="deg"
+    )
+    max_incidence_deg: float = doc(
+        75.0, help="depth steps of surfaces seen more obliquely split solids", unit="deg"
+    )
 
 
 class DepthSegmenter:
-    """The box's pixels whose depth matches the depth at the box centre.
+    """The solid in each box, from depth.
 
-    The object's depth is the median over the box's central ``core_fraction``;
-    pixels within max(min_tolerance, mad_k * 1.4826 * MAD) of it are kept, and
-    only the connected component that covers the core survives, so a table or
-    wall at the same depth elsewhere in the box does not join. Without depth
-    the masks are empty and the core falls back to the box.
+    With ``supports`` (and intrinsics), the frame's support surfaces are found once
+    (:func:`vlaskills.perception.support.find_supports`) and each box keeps the
+    depth-connected piece under its central ``core_fraction`` once the support pixels,
+    what lies beyond a support and the background past a depth jump are taken out
+    (:func:`vlaskills.perception.depth_mask.solid_in_box`): a table running under a box
+    seen obliquely is no part of it. Without supports (none found, or none asked for)
+    the object's depth is the median over the core; pixels within max(min_tolerance,
+    mad_k * 1.4826 * MAD) of it are kept, and only the connected component that covers
+    the core survives. Without depth the masks are empty.
     """
 
     def __init__(self, params: DepthSegmenterParams, models: ModelStore | None = None) -> None:
@@ -55,43 +68,79 @@ class DepthSegmenter:
         pass
 
     def segment(self, frame: Frame, xyxy: np.ndarray) -> np.ndarray:
-        import cv2
-
         masks = np.zeros((len(xyxy), frame.height, frame.width), dtype=bool)
         if frame.depth is None:
             return masks
         depth = frame.depth
+        surfaces, noise = self._supports(frame) if len(xyxy) else ([], 0.0)
         for i, box in enumerate(np.asarray(xyxy, dtype=np.float32)):
-            x1, y1 = int(np.floor(box[0])), int(np.floor(box[1]))
-            x2, y2 = int(np.ceil(box[2])), int(np.ceil(box[3]))
-            patch = depth[y1:y2, x1:x2]
-            if patch.size == 0:
+            x1, y1 = max(int(np.floor(box[0])), 0), max(int(np.floor(box[1])), 0)
+            x2 = min(int(np.ceil(box[2])), frame.width)
+            y2 = min(int(np.ceil(box[3])), frame.height)
+            h, w = y2 - y1, x2 - x1
+            if h <= 0 or w <= 0:
                 continue
-            h, w = patch.shape
             inset = (1 - self.params.core_fraction) / 2
             inner = (
                 slice(int(h * inset), max(int(h * (1 - inset)), 1)),
                 slice(int(w * inset), max(int(w * (1 - inset)), 1)),
             )
-            core = patch[inner]
-            core = core[np.isfinite(core) & (core > 0)]
-            if core.size == 0:
-                continue
-            center = float(np.median(core))
-            mad = float(np.median(np.abs(core - center)))
-            band = max(self.params.min_tolerance, self.params.mad_k * 1.4826 * mad)
-            with np.errstate(invalid="ignore"):
-                near = np.abs(patch - center) <= band
-            count, labels = cv2.connectedComponents(near.astype(np.uint8), connectivity=4)
-            if count <= 1:
-                continue
-            votes = np.bincount(np.asarray(labels)[inner].ravel(), minlength=count)
-            votes[0] = 0
-            if votes.max() == 0:  # the core has no depth of its own: nothing to anchor on
-                continue
-            keep = int(votes.argmax())
-            masks[i, y1:y2, x1:x2] = np.asarray(labels) == keep
+            if surfaces and frame.intrinsics is not None:
+                from ..perception.depth_mask import DepthMaskParams, solid_in_box
+
+                mask_params = DepthMaskParams(
+                    normal_tolerance_deg=self.params.normal_tolerance_deg,
+                    max_incidence_deg=self.params.max_incidence_deg,
+                )
+                solid = solid_in_box(
+                    depth,
+                    frame.intrinsics,
+                    (x1, y1, x2, y2),
+                    surfaces,
+                    inner,
+                    mask_params,
+                    noise_at_1m=noise,
+                )
+                if solid.any():
+                    masks[i, y1:y2, x1:x2] = solid
+                    continue
+            masks[i, y1:y2, x1:x2] = self._band(depth[y1:y2, x1:x2], inner)
         return masks
+
+    def _supports(self, frame: Frame) -> tuple[list[Any], float]:
+        """The frame's support surfaces and its depth sigma at 1 m (none when not asked)."""
+        if not self.params.supports or frame.intrinsics is None or frame.depth is None:
+            return [], 0.0
+        from ..perception.support import depth_noise_at_1m, find_supports
+
+        depth = np.asarray(frame.depth, np.float32)
+        valid = np.isfinite(depth) & (depth > 0)
+        surfaces = find_supports(depth, frame.intrinsics, valid=valid)
+        noise = max((s.noise_at_1m_m for s in surfaces), default=0.0)
+        return surfaces, min(max(noise, depth_noise_at_1m(depth, valid)), 0.01)
+
+    def _band(self, patch: np.ndarray, inner: tuple[slice, slice]) -> np.ndarray:
+        """The pixels at the core's depth (within the band), connected to the core."""
+        import cv2
+
+        empty = np.zeros(patch.shape, bool)
+        core = patch[inner]
+        core = core[np.isfinite(core) & (core > 0)]
+        if core.size == 0:
+            return empty
+        center = float(np.median(core))
+        mad = float(np.median(np.abs(core - center)))
+        band = max(self.params.min_tolerance, self.params.mad_k * 1.4826 * mad)
+        with np.errstate(invalid="ignore"):
+            near = np.abs(patch - center) <= band
+        count, labels = cv2.connectedComponents(near.astype(np.uint8), connectivity=4)
+        if count <= 1:
+            return empty
+        votes = np.bincount(np.asarray(labels)[inner].ravel(), minlength=count)
+        votes[0] = 0
+        if votes.max() == 0:  # the core has no depth of its own: nothing to anchor on
+            return empty
+        return np.asarray(labels) == int(votes.argmax())
 
 
 @dataclass(frozen=True)
@@ -142,7 +191,7 @@ def register_segmenters(register: Any) -> None:
         "depth",
         DepthSegmenter,
         params=DepthSegmenterParams,
-        description="pixels of the box at the depth of its centre (needs depth)",
+        description="the solid in the box, support surfaces taken out (needs depth)",
     )
     register(
         "grabcut", GrabCutSegmenter, params=GrabCutParams, description="OpenCV GrabCut in the box"
