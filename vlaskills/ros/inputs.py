@@ -108,57 +108,64 @@ class CameraInputs:
         }
         self.problems: deque[str] = deque(maxlen=8)  # the latest problems, any stream
         self._info: tuple[CameraIntrinsics, str] | None = None  # latest valid, its frame
-        self._node: Any = None
-        self._executor: Any = None
-        self._thread: threading.Thread | None = None
+        self._node: Any = None  # the node subscribed on, while subscribed
+        self._subscriptions: list[Any] = []
+        self._thread: Any = None  # the GroupThread serving them, if their own
         self._lock = threading.Lock()
         self._last_log = 0.0
 
     # --- subscriptions -----------------------------------------------------------------
-    def subscribe(self, name: str, namespace: str = "", context: Any = None) -> None:
-        """Subscribe on a node of our own, ``<name>`` (e.g. ``vlaskills_node_camera``), spun
-        by its own single-threaded executor thread.
+    def subscribe(self, node: Any, callback_group: Any = None) -> None:
+        """Subscribe on ``node`` itself (the lifecycle node a launch file names): topic
+        names resolve in its namespace and its ``--ros-args -r`` remaps apply, and the
+        graph (``ros2 node info``) lists the inputs under it.
 
-        Why not the main node: its MultiThreadedExecutor hands every callback to a pool
-        thread, which doubled the camera → callback latency here (13 ms against 7 ms
-        median, p95 39 ms against 8 ms for 640x480 frames); the hot path gets a thread
-        of its own, and the lifecycle node keeps services and actions.
+        The callbacks run one at a time (the synchroniser is not locked), in
+        ``callback_group`` when given (served by the node's executor), else in a
+        mutually exclusive group of their own served by a thread of their own
+        (:class:`~vlaskills.ros.camera_thread.GroupThread`, named ``<node>_camera``),
+        so goals, services and the node's executor never delay a frame. Measured by
+        scripts/camera_latency.py (640x480 rgb8 at 30 Hz, stamp → callback, medians /
+        p95 of two runs each on a 2-core machine at load 13-17): this group thread
+        12.6-25.5 ms / 21-76 ms, the former hidden helper node with an executor of its
+        own 16-24 / 32-63 ms, the same group served by the node's MultiThreadedExecutor
+        56-58 / 88-94 ms.
         """
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.node import Node
         from sensor_msgs.msg import CameraInfo, Image
 
+        from .camera_thread import GroupThread, OwnThreadGroup
+
         s = self.settings
-        node = Node(name, namespace=namespace, context=context, start_parameter_services=False)
+        own = OwnThreadGroup() if callback_group is None else None
+        group = callback_group or own
         qos = sensor_qos(s.qos_depth)
-        node.create_subscription(Image, s.color_topic, self.on_color, qos)
+        wanted: list[tuple[str, Any, str, Callable[[Any], None], Any]] = [
+            ("color", Image, s.color_topic, self.on_color, qos)
+        ]
         if s.depth_topic:
-            node.create_subscription(Image, s.depth_topic, self.on_depth, qos)
+            wanted.append(("depth", Image, s.depth_topic, self.on_depth, qos))
         if s.camera_info_topic:
-            node.create_subscription(CameraInfo, s.camera_info_topic, self.on_info, qos)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        thread = threading.Thread(target=self._spin, args=(executor,), name=name, daemon=True)
-        self._node, self._executor, self._thread = node, executor, thread
-        thread.start()
-
-    def _spin(self, executor: Any) -> None:
-        from rclpy.executors import ExternalShutdownException
-
-        try:
-            executor.spin()
-        except ExternalShutdownException:  # the context shut down (Ctrl-C): stop quietly
-            pass
+            wanted.append(("camera_info", CameraInfo, s.camera_info_topic, self.on_info, qos))
+        self.unsubscribe()
+        self._node = node
+        for stream, msg_type, topic, callback, profile in wanted:
+            sub = node.create_subscription(msg_type, topic, callback, profile, callback_group=group)
+            self._subscriptions.append(sub)
+            self.stats[stream].topic = sub.topic_name  # resolved: namespace and remaps
+        if own is not None:
+            self._thread = GroupThread(node, own, f"{node.get_name()}_camera")
+            self._thread.start()
 
     def unsubscribe(self) -> None:
-        """Stop the camera thread and destroy its node; forget the latest frame."""
-        if self._executor is not None:
-            self._executor.shutdown(timeout_sec=5.0)
+        """Stop the camera thread, destroy the subscriptions; forget the latest frame."""
         if self._thread is not None:
-            self._thread.join(5.0)
+            self._thread.stop()
+            self._thread = None
         if self._node is not None:
-            self._node.destroy_node()
-        self._node = self._executor = self._thread = None
+            for sub in self._subscriptions:
+                self._node.destroy_subscription(sub)
+        self._node = None
+        self._subscriptions = []
         self.slot.clear()
         if self.color_slot is not None:
             self.color_slot.clear()

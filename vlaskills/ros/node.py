@@ -9,9 +9,10 @@ Lifecycle (managed-node conventions, as yolo_ros):
 - ``deactivate`` cancels running goals, stops continuous mode, unsubscribes and
   frees the models; ``cleanup`` destroys what configure made.
 
-Threads: the camera subscriptions live on a helper node, ``<name>_camera``,
-spun by a thread of its own while active (their callbacks only convert and
-pair frames); inference runs in the continuous worker thread and in action
+Threads: the camera subscriptions belong to this node (so its namespace and
+remaps apply and the graph lists them), in a mutually exclusive callback group
+of their own served by a thread of their own while active (their callbacks only
+convert and pair frames); inference runs in the continuous worker thread and in action
 goals' executor threads, one at a time (:class:`~vlaskills.serving.SkillServer`'s
 lock). Spin the node with a MultiThreadedExecutor (``run_server`` does).
 """
@@ -235,7 +236,7 @@ class VlaskillsNode(LifecycleNode):
             self.failure = exc.to_failure()
             return FAILURE
         try:
-            self.inputs.subscribe(f"{self.get_name()}_camera", self.get_namespace(), self.context)
+            self.inputs.subscribe(self)  # on this node: its namespace and remaps apply
             if self.tf is not None:
                 self.tf.subscribe(self)
         except ImportError as exc:  # target_frame (TF) without tf2_msgs
