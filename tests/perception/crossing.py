@@ -38,7 +38,16 @@ class CrossingFrame:
     frame: Frame  # rgb, float32 depth (metres, 0 = none), intrinsics, stamp, frame id
     owner: np.ndarray  # (H, W) int32: NEAR, FAR, 2+ for the table and wall, -1 none
     centres: tuple[np.ndarray, np.ndarray]  # true cylinder centres, camera optical frame
+    world: tuple[np.ndarray, np.ndarray]  # the same in the table's frame (z up, table z = 0)
     occlusion: tuple[float, float]  # hidden share of each cup's silhouette (0..1)
+
+
+def camera_pose() -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+    """The camera optical frame's pose in the table's frame: translation (m), xyzw."""
+    from vlaskills.perception.geometry import rotation_to_quaternion
+
+    x, y, z = (float(v) for v in _CAMERA_POSITION)
+    return (x, y, z), rotation_to_quaternion(_camera_rotation())
 
 
 def _camera_rotation() -> np.ndarray:
@@ -91,6 +100,7 @@ def crossing_frames(count: int = 100) -> Iterator[CrossingFrame]:
             frame,
             rendering.owner,
             (in_camera(near), in_camera(far)),
+            (near, far),
             (rendering.occlusion(NEAR), rendering.occlusion(FAR)),
         )
 

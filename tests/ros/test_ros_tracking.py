@@ -19,10 +19,19 @@ from typing import Any
 import numpy as np
 import pytest
 
-from tests.perception.crossing import FAR, NEAR, RADIUS, CrossingFrame, crossing_frames, owner_of
+from tests.perception.crossing import (
+    FAR,
+    NEAR,
+    RADIUS,
+    CrossingFrame,
+    camera_pose,
+    crossing_frames,
+    owner_of,
+)
 from tests.ros.rosutil import Proc, start_node, wait_until
 
 NODE = "vlaskills_tracking"
+BASE = "table"  # the node's base frame: 3D detections are given there
 PREFIX = "/crossing"
 FRAMES = 100
 TRANSITION_ACTIVATE, TRANSITION_DEACTIVATE = 3, 4  # lifecycle_msgs/Transition
@@ -79,6 +88,7 @@ def mask_array(msg: Any) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def tracking_node(rclpy_ready: None, ros_client: Any) -> Iterator[Proc]:
+    translation, rotation = camera_pose()
     node = start_node(
         NODE,
         f"color_topic:={PREFIX}/color/image_raw",
@@ -95,6 +105,9 @@ def tracking_node(rclpy_ready: None, ros_client: Any) -> Iterator[Proc]:
         "continuous.max_rate:=100.0",
         "publish_debug_image:=false",
         "max_frame_age:=30.0",
+        f"frames.base_frame:={BASE}",
+        f"frames.camera_translation:={list(translation)}",
+        f"frames.camera_rotation:={list(rotation)}",
     )
     try:
         ros_client.wait_for_node_ready(NODE, 90)
@@ -107,10 +120,15 @@ def tracking_node(rclpy_ready: None, ros_client: Any) -> Iterator[Proc]:
 
 
 @pytest.fixture(scope="module")
-def crossing(ros_client: Any, tracking_node: Proc) -> dict[str, Any]:
+def rendered() -> list[CrossingFrame]:
+    return list(crossing_frames(FRAMES))
+
+
+@pytest.fixture(scope="module")
+def crossing(ros_client: Any, tracking_node: Proc, rendered: list[CrossingFrame]) -> dict[str, Any]:
     """The 100 frames through the node: per frame (truth, 2D, 3D, mask image)."""
     camera = CrossingCamera(ros_client)
-    frames = list(crossing_frames(FRAMES))
+    frames = rendered
     try:
         # until the node has the CameraInfo and sees the mask subscriber: frame 0, stamped
         # before the sequence (the tracker sees the cups standing still there)
@@ -159,8 +177,9 @@ def test_3d_detections_and_instance_masks_agree_with_the_2d_ones(crossing):
     for item, d2, d3, image_msg in crossing["results"]:
         image = mask_array(image_msg)
         stamp = item.frame.stamp_ns
-        for msg in (d2, d3, image_msg):
+        for msg in (d2, image_msg):
             assert (stamp_ns(msg.header), msg.header.frame_id) == (stamp, item.frame.frame_id)
+        assert (stamp_ns(d3.header), d3.header.frame_id) == (stamp, BASE)  # the base frame
         assert (image_msg.width, image_msg.height) == (item.frame.width, item.frame.height)
         ids_2d = [d.id for d in d2.detections]
         assert len(set(ids_2d)) == len(ids_2d)
@@ -180,13 +199,15 @@ def test_3d_detections_and_instance_masks_agree_with_the_2d_ones(crossing):
                 assert list(hyp.pose.covariance) == [-1.0] * 36
                 assert hyp.pose.pose.orientation.w == 1.0
             cup = owner_of(item.owner, image == int(det.id))
-            centre = box.bbox.center.position
-            assert box.bbox.center.orientation.w == 1.0 and box.bbox.size.z > 0
+            centre, q = box.bbox.center.position, box.bbox.center.orientation
+            # the box's axes are the camera's: its orientation is the camera's in the base
+            assert [q.x, q.y, q.z, q.w] == pytest.approx(list(camera_pose()[1]), abs=1e-6)
+            assert box.bbox.size.z > 0 and box.header.frame_id == BASE
             if cup is not None and item.occlusion[cup] < 0.05:
-                error = np.array([centre.x, centre.y, centre.z]) - item.centres[cup]
+                error = np.array([centre.x, centre.y, centre.z]) - item.world[cup]
                 errors.append(float(np.linalg.norm(error)))
     print(
-        f"3D box centres: median {np.median(errors) * 1000:.1f} mm, max "
+        f"3D box centres (table frame): median {np.median(errors) * 1000:.1f} mm, max "
         f"{max(errors) * 1000:.1f} mm from the true centres ({len(errors)} unoccluded)"
     )
     assert len(errors) >= 150 and max(errors) < RADIUS  # the visible front: ~3 cm nearer
@@ -236,7 +257,7 @@ def _box_iou(a: np.ndarray, b: np.ndarray) -> float:
     return iw * ih / union if union > 0 else 0.0
 
 
-def test_replay_json_carries_the_same_track_ids(tmp_path, rclpy_ready):
+def test_replay_json_carries_the_same_track_ids(tmp_path, rclpy_ready, rendered):
     """A bag of the crossing (recorded by the node's BagRecorder, 16UC1 depth as a camera
     sends it) replayed without a query: each detection row has a track_id, one per cup."""
     from vlaskills.config import load_config
@@ -246,7 +267,7 @@ def test_replay_json_carries_the_same_track_ids(tmp_path, rclpy_ready):
     from vlaskills.runtime import Perception
     from vlaskills.sources.conversions import image_from_array
 
-    frames = list(crossing_frames(FRAMES))[30:75]  # the crossing, the far cup hidden midway
+    frames = rendered[30:75]  # the crossing, the far cup hidden midway
     recorder = BagRecorder(tmp_path / "crossing", max_queue=1000)
     for item in frames:
         head = header(item.frame.stamp_ns, item.frame.frame_id)

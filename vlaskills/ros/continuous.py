@@ -15,7 +15,9 @@ Identity: one :class:`~vlaskills.perception.tracking.Tracker` per camera stream
 (Detection2D.id, Detection3D.id, the instance-mask pixels; see
 :mod:`vlaskills.ros.instances`), with the live ``tracking.*`` parameters. A frame
 whose detection failed does not reach the tracker; ``stop()`` (deactivate) forgets
-every track, so ids start again at 1 on the next activation.
+every track, so ids start again at 1 on the next activation. The 3D detections
+are given in the base (target) frame at the frame's stamp
+(:func:`vlaskills.skills.localize_pose.base_transform`, as poses and grasps are).
 """
 
 from __future__ import annotations
@@ -29,7 +31,9 @@ from typing import Any
 
 from ..failures import SkillFailure
 from ..perception.tracking import Tracker, TrackerParams, load_solver
+from ..perception.transforms import StaticTransform
 from ..serving.server import SkillServer
+from ..skills.localize_pose import base_transform
 from .instances import instances_of, tracked
 from .messages import outcome_objects
 from .outputs import Outputs
@@ -128,7 +132,8 @@ class ContinuousDetector:
             )
             instances = instances_of(camera, outcome_objects(outcome), pose)
             tracker = self.tracker(camera.frame_id, tracking)
-            self.outputs.publish_outcome(camera, outcome, tracked(tracker, camera, instances))
+            found = tracked(tracker, camera, instances)
+            self.outputs.publish_outcome(camera, outcome, found, self._target(camera))
             return
         detections = self.runner.detect(camera)
         if isinstance(detections, SkillFailure):
@@ -136,7 +141,20 @@ class ContinuousDetector:
             return
         instances = instances_of(camera, detections, pose)
         tracker = self.tracker(camera.frame_id, tracking)
-        self.outputs.publish_detections(camera, detections, tracked(tracker, camera, instances))
+        found = tracked(tracker, camera, instances)
+        self.outputs.publish_detections(camera, detections, found, self._target(camera))
+
+    def _target(self, camera: Any) -> StaticTransform | None:
+        """The camera's pose in the base (target) frame at the frame's stamp, for the 3D
+        detections; None without one, or when TF cannot give it (logged: the 3D
+        detections then stay in the camera optical frame their header names)."""
+        found = base_transform(self.runner.perception, camera)
+        if isinstance(found, SkillFailure):
+            self.logger.warning(
+                f"3D detections in {camera.frame_id}: {found.message}", throttle_duration_sec=5.0
+            )
+            return None
+        return found
 
     def status(self) -> dict[str, Any]:
         def median(values: deque[float]) -> float | None:

@@ -31,6 +31,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from ..failures import SkillFailure
+from ..perception.transforms import StaticTransform
 from ..skills.localize_pose import Localization
 from ..skills.propose_grasp import Grasp
 from ..skills.registry import GraspPlan, Outcome, VerifiedObject
@@ -224,28 +225,42 @@ def detection_array(
     return msg
 
 
-def detection_3d_array(head: Any, instances: Sequence[Instance]) -> Any:
+def detection_3d_array(
+    head: Any, instances: Sequence[Instance], target: StaticTransform | None = None
+) -> Any:
     """vision_msgs/Detection3DArray: a Detection3D per instance with a 3D box, in order.
 
-    bbox: the box of the mask's depth points (centre, size in metres, camera
-    optical frame = ``head.frame_id``, orientation identity); id and hypothesis as
-    the instance's Detection2D. Instances without a 3D box are left out.
+    bbox: the box of the mask's depth points (centre, size in metres), in the camera
+    optical frame (``head.frame_id``, orientation identity) or, with ``target`` (the
+    camera's pose in the target frame at the image's stamp), in ``target.parent``:
+    the centre moved there and the orientation the camera's (the box's axes stay the
+    optical frame's), the hypothesis pose moved too. id and hypothesis as the
+    instance's Detection2D. Instances without a 3D box are left out.
     """
     from vision_msgs.msg import Detection3D, Detection3DArray
 
     msg = Detection3DArray()
-    msg.header = head
+    msg.header = head if target is None else _with_frame(head, target.parent)
     for inst in instances:
         if inst.box3d is None:
             continue
         det = Detection3D()
-        det.header = head
+        det.header = msg.header
         det.id = inst.id_text
         centre = det.bbox.center
-        centre.position.x, centre.position.y, centre.position.z = inst.box3d.centre
-        centre.orientation.w = 1.0
+        pose = inst.pose
+        if target is None:
+            centre.position.x, centre.position.y, centre.position.z = inst.box3d.centre
+            centre.orientation.w = 1.0
+        else:
+            p = target.point(inst.box3d.centre)
+            centre.position.x, centre.position.y, centre.position.z = (float(v) for v in p)
+            q = centre.orientation
+            q.x, q.y, q.z, q.w = target.rotation
+            if pose is not None and pose.frame_id == target.child:
+                pose = target.pose(pose)
         det.bbox.size.x, det.bbox.size.y, det.bbox.size.z = inst.box3d.size
-        det.results.append(_hypothesis(inst.label, inst.score, inst.pose))
+        det.results.append(_hypothesis(inst.label, inst.score, pose))
         msg.detections.append(det)
     return msg
 

@@ -7,9 +7,10 @@ Topics (names are parameters):
   ``Detection2D.id`` is the object's track id ("7"), stable across frames
   (:mod:`vlaskills.perception.tracking`, one tracker per camera stream);
 - ``/vision/detections_3d`` vision_msgs/Detection3DArray, every processed frame:
-  the detections with a 3D box from their mask's depth points (camera optical
-  frame, same ids, labels and scores as their Detection2D; the others are left
-  out: their 3D is unknown);
+  the detections with a 3D box from their mask's depth points (same ids, labels
+  and scores as their Detection2D; the others are left out: their 3D is unknown),
+  in the base (target) frame at the image's stamp when one is configured, else —
+  or when TF cannot give it — in the camera optical frame; the header says which;
 - ``/vision/instance_mask`` sensor_msgs/Image mono16, the colour image's size,
   stamp and frame_id: each detection's mask pixels hold its track id (Detection2D.id
   "7" ↔ pixel value 7), 0 is background; only segmentation masks are drawn (a
@@ -38,6 +39,7 @@ import numpy as np
 from rclpy.qos import QoSProfile
 
 from ..failures import SkillFailure
+from ..perception.transforms import StaticTransform
 from ..skills.registry import Outcome
 from ..skills.results import FindResult, FoundObject
 from ..sources.conversions import image_from_array
@@ -129,22 +131,34 @@ class Outputs:
             self.node.destroy_lifecycle_publisher(pub)
         self.node.destroy_publisher(self.diagnostics)
 
-    def _publish_instances(self, camera: Frame, head: Any, instances: Sequence[Instance]) -> None:
-        """The 2D and 3D detections and the instance-mask image of one frame."""
+    def _publish_instances(
+        self,
+        camera: Frame,
+        head: Any,
+        instances: Sequence[Instance],
+        target: StaticTransform | None,
+    ) -> None:
+        """The 2D and 3D detections (the 3D ones in ``target.parent`` when given) and the
+        instance-mask image of one frame."""
         self._publish(self.detections, detection_array(head, instances))
-        self._publish(self.detections_3d, detection_3d_array(head, instances))
+        self._publish(self.detections_3d, detection_3d_array(head, instances, target))
         if self.settings.publish_instance_mask and self.instance_mask.get_subscription_count():
             image = instance_mask_image(head, instances, camera.height, camera.width)
             self._publish(self.instance_mask, image)
         self.published += 1
 
     def publish_detections(
-        self, camera: Frame, detections: Detections, instances: Sequence[Instance]
+        self,
+        camera: Frame,
+        detections: Detections,
+        instances: Sequence[Instance],
+        target: StaticTransform | None = None,
     ) -> None:
         """Every detection of a frame (continuous mode without a target query);
-        ``instances``: the same detections with their track ids, masks and 3D boxes."""
+        ``instances``: the same detections with their track ids, masks and 3D boxes;
+        ``target``: the camera in the target frame (3D detections are given there)."""
         head = header(camera.stamp_ns, camera.frame_id)
-        self._publish_instances(camera, head, instances)
+        self._publish_instances(camera, head, instances, target)
         if self._wants_debug_image():
             boxes = [
                 (tuple(detections.xyxy[i]), detections.labels[i], float(detections.scores[i]))
@@ -153,13 +167,17 @@ class Outputs:
             self._publish_image(camera, draw_boxes(camera.rgb, boxes))
 
     def publish_outcome(
-        self, camera: Frame, outcome: Outcome, instances: Sequence[Instance]
+        self,
+        camera: Frame,
+        outcome: Outcome,
+        instances: Sequence[Instance],
+        target: StaticTransform | None = None,
     ) -> None:
         """A skill's objects (the target first), its pose and markers; nothing found: empty.
         ``instances``: the outcome's objects, in that order, with their track ids."""
         head = header(camera.stamp_ns, camera.frame_id)
         objects: list[FoundObject] = outcome_objects(outcome)
-        self._publish_instances(camera, head, instances)
+        self._publish_instances(camera, head, instances, target)
         if objects and objects[0].pose is not None:
             self._publish(self.pose, pose_stamped(objects[0].pose, head))
         self.markers.publish(marker_array(head, objects))
