@@ -48,6 +48,31 @@ def test_half_resolution_plane_fills_every_colour_pixel():
     assert np.all(out == np.float32(1.25))
 
 
+def test_one_pixel_gaps_on_a_slope_are_closed_but_not_across_a_depth_edge():
+    """A plane slanted in depth, half resolution, from 25 mm to the side: neighbouring
+    depth pixels' rectangles (each at its own depth) leave one-pixel gaps between them;
+    they are closed with their neighbours' mean, and nothing else changes."""
+    u = np.mgrid[0 : DEPTH_K.height, 0 : DEPTH_K.width][1].astype(np.float32)
+    depth = (0.8 + 0.004 * u).astype(np.float32)  # 0.8 m on the left, ~2 m on the right
+    shift = transform_matrix(np.eye(3), (-0.025, 0.0, 0.0))
+    raw = register_depth(depth, DEPTH_K, COLOR_K, shift, close_gaps=False)
+    closed = register_depth(depth, DEPTH_K, COLOR_K, shift)
+    inner = (slice(2, -2), slice(2, -12))  # the offset leaves the right border empty
+    assert np.count_nonzero(raw[inner] == 0) > 100  # the gaps are there without step 5
+    assert np.count_nonzero(closed[inner] == 0) == 0
+    changed = raw != closed
+    assert np.all(raw[changed] == 0)  # holes only
+    rows, cols = np.nonzero(changed[inner])
+    rows, cols = rows + 2, cols + 2
+    between = 0.5 * (raw[rows, cols - 1] + raw[rows, cols + 1])
+    np.testing.assert_allclose(closed[rows, cols], between, rtol=1e-6)
+    # a one-pixel hole between a foreground (1 m) and a background (2 m) reading stays
+    edge = np.zeros((5, 5), np.float32)
+    edge[:, :2], edge[:, 3:] = 1.0, 2.0
+    k = CameraIntrinsics(10.0, 10.0, 2.0, 2.0, 5, 5)
+    assert np.all(register_depth(edge, k, k)[:, 2] == 0)
+
+
 def test_nearest_surface_wins():
     """Two depth pixels land on one colour pixel (a depth camera 10 cm to the left): the
     nearer one (1 m) is kept, the farther (2 m) one it hides is not."""

@@ -22,10 +22,19 @@ on the colour pixels (``Frame.depth`` has the colour image's size), so
 4. z-buffer: where several depth pixels land on one colour pixel the nearest wins
    (a foreground edge occludes what is behind it, as the colour camera sees it).
 
-Nothing else is filled: a colour pixel no valid depth pixel covers stays 0 —
-the depth sensor's own holes, what the depth camera could not see (the shadow
-beside a foreground edge), and the rare colour pixel whose centre falls between
-two neighbours' rectangles on a steep slope. Distortion is not modelled (both
+5. one kind of gap is closed: on a sloped surface two neighbouring depth pixels'
+   rectangles (each drawn at its own depth) need not touch, and a colour pixel
+   centre can fall between them — a one-pixel gap, typically every other column or
+   row of a slanted face at half resolution. A hole whose two neighbours along a row
+   (else along a column) both hold depth that agrees within ``GAP_TOLERANCE`` of
+   their depth (1 %: 1 cm at 1 m) gets their mean: it lies between two readings of
+   one continuous surface one pixel apart. Across a depth edge the neighbours
+   disagree and the hole stays (a real shadow is never bridged this way: one side
+   of it is the foreground).
+
+Nothing else is filled: a colour pixel no valid depth pixel covers stays 0 — the
+depth sensor's own holes, what the depth camera could not see (the shadow beside a
+foreground edge), gaps wider than one pixel. Distortion is not modelled (both
 images are taken as rectified, as :func:`camera_info_to_intrinsics` does).
 
 Pure numpy, face-neutral: the ROS node calls it on every depth message of an
@@ -38,12 +47,15 @@ import numpy as np
 
 from ..types import CameraIntrinsics
 
-__all__ = ["MAX_FOOTPRINT_PX", "register_depth"]
+__all__ = ["GAP_TOLERANCE", "MAX_FOOTPRINT_PX", "register_depth"]
 
 # the widest colour-pixel rectangle one depth pixel may fill: a depth pixel close to
 # the colour camera (or a far lower depth resolution) would otherwise smear one reading
 # over a large patch; 8 covers a quarter-resolution depth stream at equal distances
 MAX_FOOTPRINT_PX = 8
+# a one-pixel hole between two readings within this fraction of their depth is a gap
+# between two depth pixels' rectangles on one surface (step 5 above), not a shadow
+GAP_TOLERANCE = 0.01
 
 
 def _check(depth: np.ndarray, k: CameraIntrinsics, extrinsic: np.ndarray) -> None:
@@ -64,11 +76,13 @@ def register_depth(
     depth_intrinsics: CameraIntrinsics,
     color_intrinsics: CameraIntrinsics,
     depth_to_color: np.ndarray | None = None,
+    close_gaps: bool = True,
 ) -> np.ndarray:
     """``depth`` (HdxWd metres, its own camera) → HcxWc float32 metres on the colour pixels.
 
     ``depth_to_color``: 4x4, maps depth optical frame coordinates to colour optical
     frame coordinates (None: the same frame). 0 where no depth pixel lands.
+    ``close_gaps``: close the one-pixel gaps between rectangles (step 5).
     """
     extrinsic = np.eye(4) if depth_to_color is None else np.asarray(depth_to_color, np.float64)
     depth = np.asarray(depth)
@@ -121,4 +135,24 @@ def register_depth(
     np.minimum.at(buffer, index, value)  # the z-buffer: the nearest surface wins
     filled = np.isfinite(buffer)
     out.reshape(-1)[filled] = buffer[filled]
+    return _close_gaps(out) if close_gaps else out
+
+
+def _close_gaps(depth: np.ndarray) -> np.ndarray:
+    """One-pixel holes between two agreeing readings (along a row, else a column) get
+    their mean; every decision reads the input, so a closed gap never closes another."""
+    out = depth.copy()
+    hole = depth == 0
+    for axis in (1, 0):  # rows first: a row's neighbours, then a column's
+        before = np.roll(depth, 1, axis=axis)
+        after = np.roll(depth, -1, axis=axis)
+        both = (before > 0) & (after > 0)
+        agree = np.abs(before - after) <= GAP_TOLERANCE * np.maximum(before, after)
+        gap = hole & both & agree
+        edge = [slice(None), slice(None)]
+        for index in (0, -1):  # np.roll wraps around: the border has one neighbour only
+            edge[axis] = slice(index, index + 1) if index == 0 else slice(-1, None)
+            gap[tuple(edge)] = False
+        out[gap] = 0.5 * (before[gap] + after[gap])
+        hole &= ~gap
     return out
