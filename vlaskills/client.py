@@ -39,13 +39,15 @@ _INHERIT_EXACT = ("PYTHONPATH", "VIRTUAL_ENV", "LD_LIBRARY_PATH", "AMENT_PREFIX_
 
 @dataclass(frozen=True)
 class Source:
-    """Where the frame comes from: image (+ depth) files, or a named camera."""
+    """Where the frame comes from: image (+ depth) files, or a camera (``fresh``: a live
+    camera's frame taken after the call began, ``fresh_frame``)."""
 
     image: str | None = None
     depth: str | None = None
     intrinsics: tuple[float, float, float, float] | None = None
     depth_scale: float | None = None
     camera: str | None = None
+    fresh: bool = False
 
     @classmethod
     def file(
@@ -59,8 +61,10 @@ class Source:
         return cls(str(image), None if depth is None else str(depth), k, depth_scale)  # type: ignore[arg-type]
 
     @classmethod
-    def live(cls, camera: str = "camera") -> Source:
-        return cls(camera=camera)
+    def live(cls, camera: str | None = None, fresh: bool = False) -> Source:
+        """A camera of the server (None: its default, the first); ``fresh``: wait for a
+        frame newer than the call (live cameras, e.g. ``vlaskills ros --mcp``)."""
+        return cls(camera=camera, fresh=fresh)
 
     def arguments(self) -> dict[str, Any]:
         args: dict[str, Any] = {
@@ -69,6 +73,7 @@ class Source:
             "intrinsics": None if self.intrinsics is None else list(self.intrinsics),
             "depth_scale": self.depth_scale,
             "camera": self.camera,
+            "fresh_frame": True if self.fresh else None,
         }
         return {k: v for k, v in args.items() if v is not None}
 

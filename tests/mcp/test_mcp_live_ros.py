@@ -25,9 +25,10 @@ from typing import Any
 import anyio
 import pytest
 from conftest import ASSETS
-from mcp import Client, MCPError, StdioServerParameters
+from mcp import MCPError, StdioServerParameters
 from test_mcp_tool_listing import listing_tokens
 
+from vlaskills.client import SkillClient, Source
 from vlaskills.mcp.tools import LISTING_TOKEN_BUDGET
 
 pytestmark = [pytest.mark.model, pytest.mark.ros]
@@ -123,7 +124,8 @@ def test_mcp_calls_are_answered_from_frames_published_after_they_began(
     publisher = Publisher(ros_env, "/head", "/wrist")
 
     async def scenario() -> None:
-        async with Client(_live_server(ros_env)) as client:
+        async with SkillClient(_live_server(ros_env)) as robot:
+            client = robot.mcp
             tools = {t.name: t for t in (await client.list_tools()).tools}
             find = tools["find_object"].input_schema["properties"]
             assert find["camera"]["enum"] == ["head", "wrist"]
@@ -149,19 +151,15 @@ def test_mcp_calls_are_answered_from_frames_published_after_they_began(
             published: list[int] = []
             replies: list[Any] = []
 
-            async def call() -> None:
-                replies.append(
-                    await client.call_tool(
-                        "find_object", {"query": "motorcycle", "fresh_frame": True}
-                    )
-                )
+            async def call() -> None:  # the planner's client: Source.live(fresh=True)
+                replies.append(await robot.find_object("motorcycle", Source.live(fresh=True)))
 
             async with anyio.create_task_group() as group:
                 group.start_soon(call)
                 await anyio.sleep(0.5)  # the call waits: nothing newer than it has come
                 assert not replies
                 published.append(publisher.publish("/head"))
-            fresh = _payload(replies[0])
+            fresh = dict(replies[0].raw)
             assert fresh["ok"] is True, fresh.get("failure")
             assert fresh["result"]["target"]["label"] == MOTORCYCLE_LABEL
             frame = fresh["frame"]
