@@ -19,6 +19,18 @@ depth (``color_slot``): skills that need no depth (find_object, verify_object,
 ground_query) are served from it when depth stops or no longer pairs, instead of
 being refused with STALE_INPUT for an input they do not use.
 
+Depth that is not on the colour pixels (another resolution, its own sensor):
+with ``depth_camera_info_topic`` set, depth keeps its own CameraInfo (size and
+frame: the CameraInfo's frame_id, else the depth image's) and every paired frame's
+depth is registered into the colour image by
+:func:`vlaskills.sources.registration.register_depth`, with the depth → colour
+transform looked up in the node's TF buffer (/tf_static, or /tf at the image's
+stamp) — before any skill sees it. That costs ~30-50 ms per paired frame (320x240
+depth onto 640x480 here), paid in the camera callbacks, once per frame that pairs.
+A depth frame that cannot be registered (no depth CameraInfo of its size, no
+colour CameraInfo, no transform) is rejected like any unusable message; the colour
+image alone still serves the skills that need no depth.
+
 Only ``subscribe`` needs rclpy (tests feed the callbacks directly).
 """
 
@@ -31,13 +43,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from ..failures import InputError
+from ..failures import InputError, VlaskillsError
 from ..sources.conversions import (
     camera_info_to_intrinsics,
     depth_from_image,
     rgb_from_image,
     stamp_to_nanoseconds,
 )
+from ..sources.registration import register_depth
 from ..sources.sync import ApproximateSync, Stamped
 from ..types import CameraIntrinsics, Frame
 from .params import InputSettings
@@ -46,6 +59,9 @@ from .sync import LatestSlot
 __all__ = ["CameraInputs", "StreamStats", "sensor_qos"]
 
 Recorder = Callable[[str, Any], None]  # (topic, message): e.g. BagRecorder.write
+# what depth registration looks the depth → colour transform up in: a TfBuffer's
+# lookup(target, source, stamp_ns) (raises TransformUnavailable when it cannot)
+Transforms = Any
 
 
 def sensor_qos(depth: int) -> Any:
@@ -92,10 +108,17 @@ class StreamStats:
 class CameraInputs:
     """Subscriptions, validation, synchronisation and the latest frame."""
 
-    def __init__(self, settings: InputSettings, logger: Any, record: Recorder | None = None):
+    def __init__(
+        self,
+        settings: InputSettings,
+        logger: Any,
+        record: Recorder | None = None,
+        transforms: Transforms | None = None,
+    ):
         self.settings = settings
         self.logger = logger
         self.record = record
+        self.transforms = transforms  # for depth registration (the node's TF buffer)
         streams = ["color", "depth"] if settings.depth_topic else ["color"]
         self.sync = ApproximateSync(streams, settings.slop, settings.queue_size)
         self.slot: LatestSlot[Frame] = LatestSlot()
@@ -105,9 +128,11 @@ class CameraInputs:
             "color": StreamStats(settings.color_topic),
             "depth": StreamStats(settings.depth_topic),
             "camera_info": StreamStats(settings.camera_info_topic),
+            "depth_camera_info": StreamStats(settings.depth_camera_info_topic),
         }
         self.problems: deque[str] = deque(maxlen=8)  # the latest problems, any stream
         self._info: tuple[CameraIntrinsics, str] | None = None  # latest valid, its frame
+        self._depth_info: tuple[CameraIntrinsics, str] | None = None  # of unregistered depth
         self._node: Any = None  # the node subscribed on, while subscribed
         self._subscriptions: list[Any] = []
         self._thread: Any = None  # the GroupThread serving them, if their own
@@ -146,6 +171,9 @@ class CameraInputs:
             wanted.append(("depth", Image, s.depth_topic, self.on_depth, qos))
         if s.camera_info_topic:
             wanted.append(("camera_info", CameraInfo, s.camera_info_topic, self.on_info, qos))
+        if s.depth_topic and s.depth_camera_info_topic:
+            topic = s.depth_camera_info_topic
+            wanted.append(("depth_camera_info", CameraInfo, topic, self.on_depth_info, qos))
         self.unsubscribe()
         self._node = node
         for stream, msg_type, topic, callback, profile in wanted:
@@ -217,7 +245,20 @@ class CameraInputs:
             self._reject("depth", exc.message)
             return
         self._accepted("depth")
-        self._offer("depth", stamp, depth)
+        self._offer("depth", stamp, (depth, str(msg.header.frame_id)))
+
+    def on_depth_info(self, msg: Any) -> None:
+        self._received("depth_camera_info", self.settings.depth_camera_info_topic, msg)
+        try:
+            intrinsics = camera_info_to_intrinsics(msg)
+        except InputError as exc:
+            self._reject("depth_camera_info", exc.message)
+            with self._lock:
+                self._depth_info = None
+            return
+        self._accepted("depth_camera_info")
+        with self._lock:
+            self._depth_info = (intrinsics, str(msg.header.frame_id))
 
     def on_info(self, msg: Any) -> None:
         self._received("camera_info", self.settings.camera_info_topic, msg)
@@ -242,27 +283,25 @@ class CameraInputs:
             self._emit(matched)
 
     def _emit(self, matched: dict[str, Stamped]) -> None:
-        depth = matched["depth"].value if "depth" in matched else None
+        depth = matched["depth"].value if "depth" in matched else None  # (array, frame_id)
         camera = self._camera_frame(matched["color"].value, depth, matched["color"].stamp_ns)
         if camera is not None:
             self.slot.put(camera)
 
     def _camera_frame(
-        self, image: tuple[Any, str, int], depth: Any, stamp_ns: int, report: bool = True
+        self,
+        image: tuple[Any, str, int],
+        depth: tuple[Any, str] | None,
+        stamp_ns: int,
+        report: bool = True,
     ) -> Frame | None:
-        """The frame of a colour image ``(rgb, header frame_id, n)`` (with its depth, if
-        any) and the latest CameraInfo of its size; None when the depth does not fit.
+        """The frame of a colour image ``(rgb, header frame_id, n)`` (with its depth
+        ``(array, header frame_id)``, if any, registered when it has its own CameraInfo)
+        and the latest CameraInfo of its size; None when the depth does not fit.
         ``report``: count and log what does not fit (once per set: the colour-only frames
         pass False). Its source: ``"ros:<n> (<colour topic>)"``."""
         rgb, image_frame, n = image
         height, width = rgb.shape[:2]
-        if depth is not None and depth.shape != (height, width):
-            self._reject(
-                "depth",
-                f"depth is {depth.shape[1]}x{depth.shape[0]} but the colour image is "
-                f"{width}x{height}; register depth to colour",
-            )
-            return None
         intrinsics, frame_id = None, image_frame
         with self._lock:
             info = self._info
@@ -275,14 +314,67 @@ class CameraInputs:
                     f"CameraInfo is for {info[0].width}x{info[0].height} but the image is "
                     f"{width}x{height}",
                 )
+        frame_id = self.settings.optical_frame or frame_id or "camera_color_optical_frame"
+        depth_array = None
+        if depth is not None and self.settings.depth_camera_info_topic:
+            depth_array = self._registered(depth, intrinsics, frame_id, stamp_ns)
+            if depth_array is None:
+                return None
+        elif depth is not None:
+            depth_array = depth[0]
+            if depth_array.shape != (height, width):
+                self._reject(
+                    "depth",
+                    f"depth is {depth_array.shape[1]}x{depth_array.shape[0]} but the colour "
+                    f"image is {width}x{height}; set depth_camera_info_topic to register it",
+                )
+                return None
         return Frame(
             rgb=rgb,
-            depth=depth,
+            depth=depth_array,
             intrinsics=intrinsics,
-            frame_id=frame_id or "camera_color_optical_frame",
+            frame_id=frame_id,
             stamp_ns=stamp_ns,
             source=f"ros:{n} ({self.settings.color_topic})",
         )
+
+    def _registered(
+        self,
+        depth: tuple[Any, str],
+        colour: CameraIntrinsics | None,
+        colour_frame: str,
+        stamp_ns: int,
+    ) -> Any:
+        """Unregistered depth on the colour pixels (HxW float32 metres), or None (rejected:
+        no colour or depth CameraInfo that fits, or no depth → colour transform)."""
+        array, image_frame = depth
+        with self._lock:
+            info = self._depth_info
+        if colour is None:
+            self._reject("depth", "no colour CameraInfo of the image's size to register depth to")
+            return None
+        if info is None:
+            self._reject("depth_camera_info", "no valid depth CameraInfo yet: depth not registered")
+            return None
+        depth_k, depth_frame = info[0], info[1] or image_frame
+        if (depth_k.height, depth_k.width) != array.shape:
+            self._reject(
+                "depth_camera_info",
+                f"depth CameraInfo is for {depth_k.width}x{depth_k.height} but the depth image "
+                f"is {array.shape[1]}x{array.shape[0]}",
+            )
+            return None
+        extrinsic = None  # the same frame: no transform to look up
+        if depth_frame and depth_frame.lstrip("/") != colour_frame.lstrip("/"):
+            if self.transforms is None:
+                self._reject("depth", "depth registration needs TF, and the node has no buffer")
+                return None
+            try:
+                extrinsic = self.transforms.lookup(colour_frame, depth_frame, stamp_ns).matrix
+            except VlaskillsError as exc:
+                self._reject("depth", f"no transform {depth_frame} -> {colour_frame}: {exc}")
+                return None
+        return register_depth(array, depth_k, colour, extrinsic)
 
     # --- reporting -----------------------------------------------------------------------
     def status(self) -> dict[str, Any]:
@@ -308,6 +400,8 @@ class CameraInputs:
         than ``max_age`` seconds. A rejection that later messages healed is not listed."""
         now = time.monotonic()
         parts = []
+        if "depth" in streams and "depth_camera_info" not in streams:
+            streams = (*streams, "depth_camera_info")  # unregistered depth needs its CameraInfo
         for name in streams:
             stats = self.stats[name]
             if not stats.topic:

@@ -9,6 +9,13 @@ Lifecycle (managed-node conventions, as yolo_ros):
 - ``deactivate`` cancels running goals, stops continuous mode, unsubscribes and
   frees the models; ``cleanup`` destroys what configure made.
 
+Cameras: the ``cameras`` parameter lists several (``cameras.<name>.color_topic``,
+... per name: config/ros_two_cameras.yaml), each paired and validated on its own
+(a :class:`~vlaskills.ros.inputs.CameraInputs` each); without it the single-camera
+parameters (``color_topic``, ...) make one camera named ``default``. A goal names
+its camera (empty: the first); continuous mode and /diagnostics' ``inputs`` follow
+the first camera.
+
 Threads: the camera subscriptions belong to this node (so its namespace and
 remaps apply and the graph lists them), in a mutually exclusive callback group
 of their own served by a thread of their own while active (their callbacks only
@@ -43,9 +50,12 @@ from .continuous import ContinuousDetector
 from .inputs import CameraInputs
 from .outputs import Outputs
 from .params import (
+    DEFAULT_CAMERA,
     NODE_PARAMS,
     NodeSettings,
     ParamSpec,
+    camera_names,
+    camera_param_specs,
     config_overrides,
     config_param_specs,
     yaml_scalar,
@@ -54,8 +64,6 @@ from .runner import SkillRunner
 from .tf import TfListener
 
 __all__ = ["DEFAULT_CAMERA", "VlaskillsNode"]
-
-DEFAULT_CAMERA = "default"  # the camera's name when only the single-camera parameters are set
 
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 ERROR = TransitionCallbackReturn.ERROR
@@ -88,7 +96,8 @@ class VlaskillsNode(LifecycleNode):
         self._declare()
         self.settings: NodeSettings | None = None
         self.runner: SkillRunner | None = None
-        self.inputs: CameraInputs | None = None
+        self.inputs: CameraInputs | None = None  # the default camera's (the first)
+        self.cameras: dict[str, CameraInputs] = {}  # every camera's, by name, default first
         self.tf: TfListener | None = None  # /tf and /tf_static, with target_frame
         self.outputs: Outputs | None = None
         self.actions: SkillActions | None = None
@@ -130,6 +139,20 @@ class VlaskillsNode(LifecycleNode):
         for spec in NODE_PARAMS:
             if spec.name != "config_file":
                 self._declare_one(spec)
+        self._declare_cameras()
+
+    def _declare_cameras(self) -> None:
+        """Declare ``cameras.<name>.*`` for each name in ``cameras`` not declared yet (ROS
+        parameters cannot nest a list of dicts); names set later: on the next configure."""
+        try:
+            names = camera_names(self.get_parameter("cameras").value)
+        except ConfigError:  # configure reports it (NodeSettings.from_values)
+            return
+        for name in names:
+            for spec in camera_param_specs(name):
+                if spec.name not in self._node_specs:
+                    self._node_specs[spec.name] = spec
+                    self._declare_one(spec)
 
     def _values(self, changed: list[Parameter] | None = None) -> dict[str, Any]:
         names = [s.name for s in self._config_specs] + list(self._node_specs)
@@ -184,11 +207,17 @@ class VlaskillsNode(LifecycleNode):
     @_logged
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.failure = None
+        self._declare_cameras()
         try:
             values = self._values()
             settings = NodeSettings.from_values(values)
             config = self._build_config(values)
             tf, config = self._tf_for(settings, config)
+            # unregistered depth reads its depth -> colour transform from TF too
+            registering = any(c.depth_camera_info_topic for c in settings.cameras)
+            tf_buffer = tf
+            if tf_buffer is None and registering:
+                tf_buffer = TfBuffer(config.frames.tf_history, config.frames.tf_tolerance)
             runner = SkillRunner(config, Perception(config, transforms=tf))
             recorder = None
             if settings.record_path:
@@ -201,8 +230,12 @@ class VlaskillsNode(LifecycleNode):
             return FAILURE
         self.settings, self.runner, self.recorder = settings, runner, recorder
         record = recorder.write if recorder is not None else None
-        self.tf = None if tf is None else TfListener(tf, self.get_logger(), record)
-        self.inputs = CameraInputs(settings.inputs, self.get_logger(), record)
+        self.tf = None if tf_buffer is None else TfListener(tf_buffer, self.get_logger(), record)
+        self.cameras = {
+            camera.name: CameraInputs(camera, self.get_logger(), record, tf_buffer)
+            for camera in settings.cameras
+        }
+        self.inputs = next(iter(self.cameras.values()))
         self.outputs = Outputs(self, settings)
         self.outputs.record = record
         self.continuous = ContinuousDetector(
@@ -218,8 +251,13 @@ class VlaskillsNode(LifecycleNode):
         self._timer = self.create_timer(settings.diagnostics_period, self._publish_diagnostics)
         self.get_logger().info(
             f"configured: detector {runner.config.detector.backend}, segmenter "
-            f"{runner.config.segmenter.backend}; colour {settings.color_topic}, depth "
-            f"{settings.depth_topic or '(none)'}, info {settings.camera_info_topic or '(none)'}"
+            f"{runner.config.segmenter.backend}; "
+            + "; ".join(
+                f"camera {c.name}: colour {c.color_topic}, depth {c.depth_topic or '(none)'}, "
+                f"info {c.camera_info_topic or '(none)'}"
+                + (f", depth info {c.depth_camera_info_topic}" if c.depth_camera_info_topic else "")
+                for c in settings.cameras
+            )
         )
         return super().on_configure(state)
 
@@ -236,7 +274,8 @@ class VlaskillsNode(LifecycleNode):
             self.failure = exc.to_failure()
             return FAILURE
         try:
-            self.inputs.subscribe(self)  # on this node: its namespace and remaps apply
+            for camera in self.cameras.values():  # on this node: its namespace and remaps
+                camera.subscribe(self)
             if self.tf is not None:
                 self.tf.subscribe(self)
         except ImportError as exc:  # target_frame (TF) without tf2_msgs
@@ -279,8 +318,8 @@ class VlaskillsNode(LifecycleNode):
             self.actions.cancel_all()
         if self.continuous is not None:
             self.continuous.stop()
-        if self.inputs is not None:
-            self.inputs.unsubscribe()
+        for camera in self.cameras.values():
+            camera.unsubscribe()
         if self.tf is not None:
             self.tf.unsubscribe()
         if self.runner is not None:
@@ -299,6 +338,7 @@ class VlaskillsNode(LifecycleNode):
             self.recorder.close()
         self.outputs = self.recorder = self.continuous = None
         self.inputs = self.runner = self.tf = None
+        self.cameras = {}
         self.settings = None
 
     def stop_activity(self) -> None:
@@ -332,9 +372,7 @@ class VlaskillsNode(LifecycleNode):
 
     def camera_names(self) -> list[str]:
         """The configured cameras' names, the default (first) one first; [] unconfigured."""
-        if self.inputs is None:
-            return []
-        return [DEFAULT_CAMERA]
+        return list(self.cameras)
 
     def camera_inputs(self, name: str = "") -> CameraInputs:
         """The inputs of camera ``name`` ('' = the default, first camera).
@@ -343,9 +381,11 @@ class VlaskillsNode(LifecycleNode):
         known cameras)."""
         if self.inputs is None:
             raise InputError("the node is not configured: no camera inputs yet")
-        if name in ("", DEFAULT_CAMERA):
+        if not name:
             return self.inputs
-        known = ", ".join(self.camera_names())
+        if name in self.cameras:
+            return self.cameras[name]
+        known = ", ".join(self.cameras)
         raise InputError(f"unknown camera {name!r}; known cameras: {known}")
 
     def frames_for(self, camera_frame: str) -> FramesConfig | None:
@@ -395,6 +435,8 @@ class VlaskillsNode(LifecycleNode):
         else:
             level, message = _OK, "frames arrive"
         values: dict[str, Any] = {"inputs": status, "active": self._active}
+        if len(self.cameras) > 1:  # "inputs" is the default camera's; every camera's here
+            values["cameras"] = {name: c.status() for name, c in self.cameras.items()}
         if self.continuous is not None:
             values["continuous"] = self.continuous.status()
         if self.tf is not None:
