@@ -87,7 +87,9 @@ def evaluate(
     def frames() -> Iterator[Any]:
         for case in dataset.frames(only):
             if feed is not None:
-                case = dataclasses.replace(case, feed=feed)
+                # a frame whose true boxes are no longer fed measures its detector
+                measure = case.measure_detection or "boxes" not in feed
+                case = dataclasses.replace(case, feed=feed, measure_detection=measure)
             if export:
                 exported.append(write_frame(case, f"{export}/{case.name}").name)
             yield case

@@ -17,12 +17,21 @@ from typing import Any
 
 import numpy as np
 
+from .cases import SHAPES
 from .metrics import OUTCOMES
 from .noise import NOISE_PRESETS
-from .runner import EvalRun, ObjectDetection, PoseRecord, QueryRecord, noise_of
+from .runner import (
+    DetectionRecord,
+    EvalRun,
+    ObjectDetection,
+    PoseRecord,
+    QueryRecord,
+    noise_of,
+)
 
 __all__ = [
     "GROUNDING_KINDS",
+    "LOCATE_MAX_OCCLUSION",
     "POSE_MAX_OCCLUSION",
     "POSE_RANGE_M",
     "check_thresholds",
@@ -34,6 +43,9 @@ __all__ = [
 
 POSE_RANGE_M = (0.5, 1.5)
 POSE_MAX_OCCLUSION = 0.3
+# class-agnostic recall counts the objects at most this occluded (a detection on a more
+# occluded one is still correct for precision)
+LOCATE_MAX_OCCLUSION = 0.3
 # queries that need attributes, relations or selectors resolved (not just a noun)
 GROUNDING_KINDS = ("colour", "absent_colour", "relation", "superlative", "position")
 _CORRECT = ("correct_target", "correct_failure")
@@ -99,6 +111,54 @@ def _recall(objects: Sequence[ObjectDetection]) -> float | None:
     return round(sum(o.detected for o in objects) / len(objects), 4) if objects else None
 
 
+def _located(records: Sequence[DetectionRecord]) -> dict[str, Any]:
+    """Class-agnostic figures of some detection frames: is each object held by some
+    detection (recall over objects at most LOCATE_MAX_OCCLUSION occluded), does each
+    detection hold some labelled object (precision), and, for the found objects with
+    a labelled shape, is the detection's label that shape (a shape detector's)."""
+    objects = [o for d in records for o in d.objects]
+    visible = [o for o in objects if (o.occlusion or 0.0) <= LOCATE_MAX_OCCLUSION]
+    answers = sum(len(d.detections) for d in records)
+    on_objects = sum(d.on_objects for d in records)
+    shaped = [
+        o
+        for o in objects
+        if o.localised and o.shape is not None and o.found_label in (*SHAPES, "object")
+    ]
+    return {
+        "frames": len(records),
+        "objects": len(visible),
+        "found": sum(o.localised for o in visible),
+        "recall": _recall_of(visible),
+        "answers": answers,
+        "on_objects": on_objects,
+        "precision": round(on_objects / answers, 4) if answers else None,
+        "shaped": len(shaped),
+        "shape_accuracy": round(sum(o.found_label == o.shape for o in shaped) / len(shaped), 4)
+        if shaped
+        else None,
+    }
+
+
+def _recall_of(objects: Sequence[ObjectDetection]) -> float | None:
+    return round(sum(o.localised for o in objects) / len(objects), 4) if objects else None
+
+
+def _located_groups(run: EvalRun) -> dict[str, Any]:
+    """:func:`_located` over all frames, per noise preset, per clutter level, and both."""
+    groups: dict[str, list[DetectionRecord]] = {}
+    for d in run.detections:
+        noise = str(d.tags.get("noise", "untagged"))
+        clutter = str(d.tags.get("clutter", "untagged"))
+        for key in (f"noise: {noise}", f"clutter: {clutter}", f"{noise}, {clutter}"):
+            groups.setdefault(key, []).append(d)
+    return {
+        "max_occlusion": LOCATE_MAX_OCCLUSION,
+        "all": _located(run.detections),
+        "groups": {key: _located(groups[key]) for key in sorted(groups)},
+    }
+
+
 def _detection(run: EvalRun) -> dict[str, Any]:
     tp = sum(d.true_positives for d in run.detections)
     fp = sum(d.false_positives for d in run.detections)
@@ -131,6 +191,7 @@ def _detection(run: EvalRun) -> dict[str, Any]:
         # non-weak matches of the class name on the detector's vocabulary)
         "recall_in_vocabulary": round(tp / (tp + missed_known), 4) if tp + missed_known else None,
         "by_class": by_class,
+        "located": _located_groups(run),
         "by_frame": {
             d.frame: {
                 "objects": d.true_positives + d.missed,
@@ -303,6 +364,23 @@ def to_markdown(summary: Mapping[str, Any]) -> str:
             labels = ", ".join(c["labels"]) or "none (unknown class)"
             lines.append(
                 f"| {name} | {c['objects']} | {c['detected']} | {_fmt(c['recall'])} | {labels} |"
+            )
+    located = d.get("located")
+    if located and located["all"]["frames"]:
+        lines += [
+            "",
+            f"### Where the objects are, whatever named (objects <= "
+            f"{located['max_occlusion']:g} occluded for recall)",
+            "",
+            "| frames | objects | found | recall | answers | on an object | precision "
+            "| shape accuracy |",
+            "|---" * 8 + "|",
+        ]
+        for name, g in [("all", located["all"]), *located["groups"].items()]:
+            lines.append(
+                f"| {name} ({g['frames']}) | {g['objects']} | {g['found']} | "
+                f"{_fmt(g['recall'])} | {g['answers']} | {g['on_objects']} | "
+                f"{_fmt(g['precision'])} | {_fmt(g['shape_accuracy'])} |"
             )
     if d["by_frame"]:
         lines += ["", "| frame | objects | known | TP | FP | recall | recall (known) |"]

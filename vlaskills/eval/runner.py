@@ -3,9 +3,12 @@
 Per frame (an :class:`~.cases.EvalFrame`):
 
 - detection (``measure_detection``): the configured detector's boxes at the score
-  threshold, after class-aware NMS, matched to the labels at IoU 0.5; the labels
-  that count as an object's class are the text matcher's non-weak matches of its
-  class name on the detector's vocabulary (:func:`class_labels`);
+  threshold (the detector gets the whole frame, depth too, through
+  :func:`~vlaskills.backends.detect_frame`), after class-aware NMS, matched to the
+  labels at IoU 0.5; the labels that count as an object's class are the text
+  matcher's non-weak matches of its class name on the detector's vocabulary
+  (:func:`class_labels`); matched again with any label accepted, for where the
+  objects are whatever they are called (and, for a shape detector, its shape labels);
 - pose: :func:`~vlaskills.perception.geometry.estimate_pose` on each posed object's
   labelled mask (the pose stage alone), compared with the true visible-surface
   centroid and the true centre, plus the shape-aware centre of :mod:`vlaskills.perception.centre`;
@@ -26,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..backends import detect_frame
 from ..config import override_config
 from ..failures import SkillFailure, VlaskillsError
 from ..perception.boxes import select
@@ -117,6 +121,10 @@ class ObjectDetection:
     label: str
     detected: bool
     labels: tuple[str, ...]
+    occlusion: float | None = None  # the labelled share of its silhouette hidden
+    shape: str | None = None  # its true shape, when its pose is labelled
+    localised: bool = False  # some detection of any label holds it (IoU >= 0.5, one each)
+    found_label: str | None = None  # that detection's label
 
     @property
     def known(self) -> bool:
@@ -135,6 +143,9 @@ class DetectionRecord:
     ]  # label, score, box, id
     tags: Tags
     objects: tuple[ObjectDetection, ...] = ()  # every labelled object of the frame
+    # class-agnostic: detections that hold some labelled object, however occluded (one
+    # detection per object, greedy by score as the class-aware match)
+    on_objects: int = 0
 
 
 @dataclass
@@ -218,7 +229,7 @@ def _detections(case: EvalFrame, perception: Perception) -> DetectionRecord:
     detector.load()
     names = [c.name for c in case.categories] or sorted({o.label for o in case.objects})
     vocabulary = detector.vocabulary
-    raw = detector.detect(case.frame.rgb, prompts=None if vocabulary is not None else names)
+    raw = detect_frame(detector, case.frame, prompts=None if vocabulary is not None else names)
     settings = perception.config.detection
     found = select(raw, settings.score_threshold, settings.nms_iou, settings.max_detections)
     accepts = class_labels((o.label for o in case.objects), vocabulary, perception)
@@ -226,6 +237,10 @@ def _detections(case: EvalFrame, perception: Perception) -> DetectionRecord:
     match = match_detections(found.xyxy, found.scores, found.labels, case.objects, classes)
     matched = dict(match.true_positives)
     hit = set(matched.values())
+    # the same matching with every label accepted: where the objects are, whatever named
+    anything = {o.label: set(found.labels) for o in case.objects}
+    located = match_detections(found.xyxy, found.scores, found.labels, case.objects, anything)
+    label_of = {obj: found.labels[i] for i, obj in located.true_positives}
     missed_known = sum(1 for i in match.missed if accepts.get(case.object(i).label))
     return DetectionRecord(
         frame=case.name,
@@ -244,9 +259,19 @@ def _detections(case: EvalFrame, perception: Perception) -> DetectionRecord:
         ),
         tags=case.tags,
         objects=tuple(
-            ObjectDetection(o.id, o.label, o.id in hit, tuple(sorted(accepts[o.label])))
+            ObjectDetection(
+                o.id,
+                o.label,
+                o.id in hit,
+                tuple(sorted(accepts[o.label])),
+                occlusion=o.occlusion,
+                shape=None if o.pose is None else o.pose.shape,
+                localised=o.id in label_of,
+                found_label=label_of.get(o.id),
+            )
             for o in case.objects
         ),
+        on_objects=len(located.true_positives),
     )
 
 

@@ -82,6 +82,11 @@ class SupportParams:
     # down by up to 45 degrees still sees its table as horizontal with the default up)
     max_behind_share: float = 0.1  # a wall has at most this share of its surround behind it
     min_piece_share: float = 0.25  # a surface's connected pieces cover this share of min area
+    # a narrow board: a horizontal plane spanning at least board_span_m (0: off) is a
+    # surface from board_area_m2 on (a shelf board seen edge-on covers little area, but
+    # spans wider than any object; a box's top face does not)
+    board_span_m: float = 0.0
+    board_area_m2: float = 0.03
     seed: int = 0  # RANSAC draws are deterministic for a given seed
 
     def __post_init__(self) -> None:
@@ -99,6 +104,8 @@ class SupportParams:
                 "horizontal_deg": (0.0, 90.0),
                 "max_behind_share": (0.0, 1.0),
                 "min_piece_share": (0.0, 1.0),
+                "board_span_m": (0.0, 100.0),
+                "board_area_m2": (0.0001, 1000.0),
                 "seed": (0, 2**32 - 1),
             },
         )
@@ -249,6 +256,20 @@ def _behind_share(
     return float(np.count_nonzero(z > z_plane + margin)) / len(z)
 
 
+def _span(rays: np.ndarray, depth: np.ndarray, mask: np.ndarray) -> float:
+    """The largest extent (metres, 2nd to 98th percentile along the points' main axis)
+    of the masked readings."""
+    points = (rays[mask] * depth[mask][:, None]).astype(np.float64)
+    if len(points) < 10:
+        return 0.0
+    centred = points - points.mean(axis=0)
+    axis = np.linalg.eigh(centred.T @ centred)[1][:, 2]
+    along = centred @ axis
+    k = len(along) // 50
+    part = np.partition(along, (k, len(along) - 1 - k))
+    return float(part[len(along) - 1 - k] - part[k])
+
+
 def find_supports(
     depth: np.ndarray,
     intrinsics: CameraIntrinsics,
@@ -296,6 +317,11 @@ def find_supports(
     # a plane needs at least this many grid samples to reach min_area_m2 at the median depth
     z_typical = float(np.median(grid_points[:, 2])) if len(grid_points) else 1.0
     min_samples = params.min_area_m2 / ((z_typical * s) ** 2 / (intrinsics.fx * intrinsics.fy))
+    smallest = (
+        min(params.min_area_m2, params.board_area_m2)
+        if params.board_span_m
+        else (params.min_area_m2)
+    )
     for _ in range(params.max_surfaces * 2):  # a few misses allowed (a winner too small)
         if len(surfaces) >= params.max_surfaces:
             break
@@ -337,7 +363,7 @@ def find_supports(
         # the metric area its grid samples stand for (each covers (z s / f)^2 / cos)
         cos_inc = np.abs(pts[inl] @ normal) / np.linalg.norm(pts[inl], axis=1)
         grid_area = float(np.sum(pts[inl, 2] ** 2 / np.maximum(cos_inc, 0.05))) * cell
-        if grid_area < 0.5 * params.min_area_m2:
+        if grid_area < 0.5 * smallest:
             break  # RANSAC takes the largest plane first: none left is a surface
         # full-resolution inliers among the pixels no earlier surface took
         n32 = normal.astype(np.float32)
@@ -350,14 +376,26 @@ def find_supports(
         incidence = np.abs(toward[inside]) / ray_norm[inside]
         piece_of = labels[inside]
         piece_area = np.bincount(piece_of, weights=pixel_area[inside] / np.maximum(incidence, 0.05))
-        big = piece_area >= params.min_piece_share * params.min_area_m2
+        kind = _kind(normal, up_vector, params.horizontal_deg)
+        need = params.min_area_m2
+        if kind == "horizontal" and params.board_span_m:
+            need = min(need, params.board_area_m2)
+        big = piece_area >= params.min_piece_share * need
         big[0] = False
         area = float(piece_area[big].sum())
-        if area < params.min_area_m2:
+        if area < need:
             continue  # too small: an object face, not a surface
+        if area < params.min_area_m2:
+            # a board: only its pieces that each span wider than any object (the tops of
+            # a box and a bottle at one height are two pieces, each object-sized)
+            for piece in np.flatnonzero(big):
+                if _span(rays, z_img, labels == piece) < params.board_span_m:
+                    big[piece] = False
+            area = float(piece_area[big].sum())
+            if area < need:
+                continue
         mask = inside & big[labels]
         inside = mask
-        kind = _kind(normal, up_vector, params.horizontal_deg)
         if kind != "horizontal" and _behind_share(
             depth, valid, rays, mask, normal, offset, intrinsics.fx
         ) > (params.max_behind_share):

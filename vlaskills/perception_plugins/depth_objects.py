@@ -37,6 +37,7 @@ from ..hookspecs import hookimpl
 from ..models import ModelStore
 from ..perception.clusters import Cluster, ClusterParams, find_clusters
 from ..perception.pieces import PieceParams, surface_piece
+from ..perception.rejoin import rejoin
 from ..perception.shapes import SHAPES, ShapeEstimate, ShapeParams, classify_shape
 from ..perception.support import (
     SupportParams,
@@ -115,6 +116,7 @@ class DepthObjectsParams:
             max_surfaces=self.max_surfaces,
             band_m=self.surface_band_m,
             min_area_m2=self.min_surface_area_m2,
+            board_span_m=self.max_size_m,  # wider than any object: structure
         )
 
     def cluster_params(self) -> ClusterParams:
@@ -277,6 +279,44 @@ def _solid(
     return estimate
 
 
+def _rejoined(
+    clusters: list[Cluster],
+    depth: np.ndarray,
+    focal: float,
+    p: DepthObjectsParams,
+    shape_params: ShapeParams,
+    up: np.ndarray | None,
+    noise: float,
+) -> list[Cluster]:
+    """Pieces of one solid that noise cut apart joined again (:mod:`.rejoin`): the
+    same jump rule as the clusters' edges, and one named primitive for the union."""
+    slope = math.tan(math.radians(p.max_incidence_deg)) / max(focal, 1e-6)
+
+    def jump(z: float) -> float:
+        return p.jump_m + slope * z + 3 * math.sqrt(2) * noise * z * z
+
+    shares: dict[int, float] = {}  # a cluster's own best fit share, by id, computed once
+
+    def fit(points: np.ndarray) -> ShapeEstimate:
+        return classify_shape(points, shape_params, up=up, noise_at_1m=noise)
+
+    def fits(a: Cluster, b: Cluster, points: np.ndarray) -> bool:
+        k = len(points) // 50
+        part = np.partition(points, (k, len(points) - 1 - k), axis=0)
+        if float((part[len(points) - 1 - k] - part[k]).max()) > p.max_size_m:
+            return False
+        union = fit(points)
+        if union.shape == "object":
+            return False
+        for c in (a, b):
+            if id(c) not in shares:
+                shares[id(c)] = max(fit(c.points).shares.values(), default=0.0)
+        # the union explained as well as its pieces: two objects side by side are not
+        return union.score >= min(shares[id(a)], shares[id(b)]) - shape_params.share_margin
+
+    return rejoin(clusters, depth, jump=jump, fits=fits)
+
+
 class DepthObjectDetector:
     """Boxes, cylinders, spheres and other solids standing off the scene's surfaces."""
 
@@ -338,9 +378,10 @@ class DepthObjectDetector:
             clusters = find_clusters(
                 depth, free, rays, p.cluster_params(), noise_at_1m=noise, focal=k.fx
             )
-        with ctx.stage("depth_shapes"):
             up = _scene_up(surfaces, hint)
             shape_params = p.shape_params()
+            clusters = _rejoined(clusters, depth, k.fx, p, shape_params, up, noise)
+        with ctx.stage("depth_shapes"):
             estimates = []
             solids = []
             for c in clusters:

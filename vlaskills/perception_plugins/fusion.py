@@ -28,6 +28,20 @@ Why each step:
 - **Provenance**: every fused detection keeps ``data["source"]`` (the members
   that saw it, comma-separated) and ``data["member_scores"]``, so a miss can
   say what each member saw.
+- **Shapes join names**: a member whose detections carry ``data["shape"]`` (the
+  ``depth_objects`` detector: solids from depth, labelled by shape) names no
+  class. Its segment of an object that a named member also saw (box IoU of at
+  least ``shape_iou`` with a named detection scoring ``name_score`` or more)
+  becomes one candidate: the named member's label, box and score, the segment's
+  shape fit and its mask in ``data["depth_mask"]`` (measured pixels of one solid:
+  tighter than a box, so a segmenter may take it). A segment no confident name
+  covers stays a candidate of its shape ("box", "cylinder", "sphere", "object"):
+  the text matcher lets it answer a shape word or "object", and treats it as the
+  more general, weak evidence for a specific noun ("the can" needs confirmation).
+  Its score is its fit share times ``shape_score``: a share says how well a solid
+  fits, not how sure a name is, so unnamed solids rank below confident names.
+  Members that need a frame get it (:func:`vlaskills.backends.detect_frame`); a
+  frame without depth skips the depth member (NO_DEPTH) and fuses the rest.
 """
 
 from __future__ import annotations
@@ -39,13 +53,14 @@ from typing import Any
 
 import numpy as np
 
-from ..backends import Detector
+from ..backends import Detector, detect_frame
+from ..failures import FailureCode, InputError
 from ..hookspecs import hookimpl
 from ..models import ModelStore
 from ..perception.boxes import box_iou, nms
 from ..schema import doc
 from ..timing import RunContext
-from ..types import Detections
+from ..types import Detections, Frame
 
 __all__ = ["CONFUSION_OVERLAP", "HARMONISED_LABELS", "FusedDetector", "FusionParams", "fuse"]
 
@@ -85,6 +100,17 @@ class FusionParams:
         0.55, help="same label, different members, this much overlap: one object"
     )
     agnostic_iou: float = doc(0.8, help="two labels on one box: the weaker is dropped")
+    shape_iou: float = doc(
+        0.5, help="a shape member's segment and a named detection this much overlapping: one"
+    )
+    name_score: float = doc(
+        0.3, help="a named detection this confident gives its label to the segment it covers"
+    )
+    shape_score: float = doc(
+        0.5,
+        help="a segment no name covers scores its fit share times this: a fit share is no "
+        "detection confidence, and a solid nothing names ranks below confident names",
+    )
 
     def __post_init__(self) -> None:
         if not self.members:
@@ -104,7 +130,11 @@ class FusionParams:
                 )
         calibration = {name: (float(a), float(b)) for name, (a, b) in self.calibration.items()}
         object.__setattr__(self, "calibration", calibration)
-        for key in ("member_nms_iou", "fusion_iou", "agnostic_iou"):
+        if not 0.0 < self.shape_score <= 1.0:
+            raise ValueError(f"shape_score: expected a factor in (0, 1], got {self.shape_score}")
+        if not 0.0 <= self.name_score <= 1.0:
+            raise ValueError(f"name_score: expected a score in [0, 1], got {self.name_score}")
+        for key in ("member_nms_iou", "fusion_iou", "agnostic_iou", "shape_iou"):
             value = getattr(self, key)
             if not 0.0 < value <= 1.0:
                 raise ValueError(f"{key}: expected an IoU in (0, 1], got {value}")
@@ -158,12 +188,23 @@ class FusedDetector:
         *,
         prompts: Sequence[str] | None = None,
         timings: RunContext | None = None,
+        frame: Frame | None = None,
     ) -> Detections:
+        """Every member's detections fused; ``frame`` (with depth) reaches the members
+        that take one, and a depth member without depth is skipped."""
         timings = timings or RunContext()
         parts = []
         for name, member in self.members:
             own = timings.fork()
-            raw = member.detect(rgb, timings=own)
+            try:
+                if frame is not None:
+                    raw = detect_frame(member, frame, timings=own)
+                else:
+                    raw = member.detect(rgb, timings=own)
+            except InputError as exc:
+                if exc.code is not FailureCode.NO_DEPTH:
+                    raise
+                continue  # a depth member on a colour-only frame adds nothing
             for stage, ms in own.timings.ms.items():  # "model" sums every member's pass
                 timings.timings.record(stage, ms)
                 timings.timings.record(f"{stage}.{name}", ms)
@@ -183,8 +224,10 @@ def fuse(
     With ``vocabularies`` (member → its harmonised labels), a lone member's
     detection inside a better one of a class it has no word for is dropped.
     """
+    shaped = [(name, raw) for name, raw in parts if "shape" in raw.data and len(raw)]
+    named = [(name, raw) for name, raw in parts if "shape" not in raw.data]
     kept = []
-    for name, raw in parts:
+    for name, raw in named:
         if len(raw) == 0:
             continue
         scale, offset = params.scale_offset(name)
@@ -204,11 +247,74 @@ def fuse(
             )
         )
     merged = Detections.merge(kept)
-    if len(merged) == 0:
-        return merged
-    fused = _fuse_boxes(merged, params.fusion_iou)
-    fused = fused[nms(fused.xyxy, fused.scores, params.agnostic_iou)]  # one name per box
-    return fused if vocabularies is None else _drop_confusions(fused, vocabularies)
+    fused = merged
+    if len(merged):
+        fused = _fuse_boxes(merged, params.fusion_iou)
+        fused = fused[nms(fused.xyxy, fused.scores, params.agnostic_iou)]  # one name per box
+        if vocabularies is not None:
+            fused = _drop_confusions(fused, vocabularies)
+    for name, raw in shaped:
+        fused = _attach_shapes(fused, name, raw, params)
+    return fused
+
+
+_SHAPE_KEYS = ("shape", "centre_m", "size_m", "depth_mask")
+
+
+def _attach_shapes(
+    named: Detections, member: str, shapes: Detections, params: FusionParams
+) -> Detections:
+    """Each shape segment joins the confident named detection it overlaps most (by box
+    IoU >= ``shape_iou``; one segment per detection, best overlap first), else stays a
+    candidate of its own, labelled by its shape."""
+    masks = shapes.masks
+    n = len(named)
+    joined: dict[int, int] = {}  # named index → segment index
+    if n:
+        iou = box_iou(shapes.xyxy, named.xyxy)  # (segments, named)
+        iou[:, named.scores < params.name_score] = 0.0
+        for flat in np.argsort(-iou, axis=None, kind="stable"):
+            s, d = divmod(int(flat), n)
+            if iou[s, d] < params.shape_iou:
+                break
+            if d not in joined and s not in joined.values():
+                joined[d] = s
+    taken = set(joined.values())
+    alone = [s for s in range(len(shapes)) if s not in taken]
+
+    def extras(s: int | None) -> dict[str, Any]:
+        if s is None:
+            return dict.fromkeys(_SHAPE_KEYS)
+        return {
+            "shape": shapes.data["shape"][s],
+            "centre_m": shapes.data.get("centre_m", (None,) * len(shapes))[s],
+            "size_m": shapes.data.get("size_m", (None,) * len(shapes))[s],
+            "depth_mask": None if masks is None else masks[s],
+        }
+
+    rows = [extras(joined.get(d)) for d in range(n)] + [extras(s) for s in alone]
+    source = [
+        f"{named.data['source'][d]},{member}" if d in joined else named.data["source"][d]
+        for d in range(n)
+    ] + [member] * len(alone)
+    member_scores = [
+        {**named.data["member_scores"][d], member: round(float(shapes.scores[joined[d]]), 3)}
+        if d in joined
+        else named.data["member_scores"][d]
+        for d in range(n)
+    ] + [{member: round(float(shapes.scores[s]), 3)} for s in alone]
+    return Detections(
+        np.concatenate([named.xyxy, shapes.xyxy[alone]]).astype(np.float32).reshape(-1, 4),
+        np.concatenate([named.scores, shapes.scores[alone] * params.shape_score]).astype(
+            np.float32
+        ),
+        named.labels + tuple(shapes.labels[s] for s in alone),
+        data={
+            "source": tuple(source),
+            "member_scores": tuple(member_scores),
+            **{key: tuple(row[key] for row in rows) for key in _SHAPE_KEYS},
+        },
+    )
 
 
 def _drop_confusions(fused: Detections, vocabularies: Mapping[str, frozenset[str]]) -> Detections:
