@@ -39,7 +39,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .failures import FailureCode, InputError, SkillFailure
-from .hints import Hint
+from .hints import Hint, HintAction
 from .mcp.sources import Captured, FrameRequest
 from .types import Frame
 
@@ -88,6 +88,17 @@ def _no_feedback(stage: str) -> None:
     """MCP calls report no per-stage progress."""
 
 
+def _mcp_hints(failure: SkillFailure) -> tuple[Hint, ...]:
+    """The wait's hints as an MCP planner can act on them: a goal's ``timeout`` field is
+    no tool argument, so "raise the timeout" becomes "call again"."""
+    hints = []
+    for hint in failure.hints:
+        if hint.action is HintAction.FIX_INPUT and hint.args.get("argument") == "timeout":
+            hint = Hint.advice("call again: the camera may not have published yet")
+        hints.append(hint)
+    return tuple(hints)
+
+
 class NodeCamera:
     """Camera ``name`` of a running :class:`~vlaskills.ros.node.VlaskillsNode` as an MCP
     live source. Thread-safe: every call reads the node's current inputs and settings
@@ -116,7 +127,9 @@ class NodeCamera:
             request.needs_depth,
         )
         if isinstance(got, SkillFailure):
-            return dataclasses.replace(got, evidence={**got.evidence, "camera": self.name})
+            return dataclasses.replace(
+                got, evidence={**got.evidence, "camera": self.name}, hints=_mcp_hints(got)
+            )
         frame = dataclasses.replace(got, source=f"{self.name}:{got.source}")
         return Captured(frame, node.frames_for(frame.frame_id))
 

@@ -139,6 +139,8 @@ def test_mcp_calls_are_answered_from_frames_published_after_they_began(
             assert stale["ok"] is False and stale["failure"]["code"] == "STALE_INPUT"
             assert "/head/color/image_raw" in stale["failure"]["message"]
             assert stale["frame"] == {"source": "head"}
+            # every hint is one an MCP planner can follow (a goal's timeout is no argument)
+            assert all(h["args"].get("argument") != "timeout" for h in stale["failure"]["hints"])
 
             # a camera the node does not have: an MCP error, and the server keeps serving
             with pytest.raises(MCPError) as err:
