@@ -38,16 +38,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from .failures import FailureCode, InputError, SkillFailure
+from .failures import FailureCode, InputError, SkillFailure, UsageError
 from .hints import Hint, HintAction
+from .mcp.cli import TOKEN_ENV  # the same variable as `vlaskills serve --http`
 from .mcp.sources import Captured, FrameRequest
 from .types import Frame
 
 __all__ = ["NodeCamera", "add_mcp_arguments", "node_cameras", "run_live"]
 
 log = logging.getLogger("vlaskills.live")
-
-TOKEN_ENV = "VLASKILLS_MCP_TOKEN"  # the same variable as `vlaskills serve --http`
 
 
 def add_mcp_arguments(parser: argparse.ArgumentParser) -> None:
@@ -212,9 +211,9 @@ def run_live(
     from .mcp.http import is_loopback
 
     if not 0 <= args.mcp_port <= 65_535:
-        raise InputError(f"--mcp-port: expected 0..65535, got {args.mcp_port}")
+        raise UsageError(f"--mcp-port: expected 0..65535, got {args.mcp_port}")
     if not 0.0 < args.mcp_call_timeout <= 86_400.0:  # NaN fails too
-        raise InputError(
+        raise UsageError(
             f"--mcp-call-timeout: expected seconds in (0, 86400], got {args.mcp_call_timeout}"
         )
     http = bool(args.mcp_http)
