@@ -27,12 +27,12 @@ vlaskills_node:
     continuous:
       enabled: true  # live; detect on incoming frames and publish
       max_rate: 10.0  # live; Hz: at most this many continuous detections
-    detections_topic: /vision/detections  # vision_msgs/Detection2DArray out
-    object_pose_topic: /vision/object_pose  # geometry_msgs/PoseStamped out
-    debug_image_topic: /vision/debug_image  # annotated rgb8 Image out
-    markers_topic: /vision/markers  # visualization_msgs/MarkerArray out
-    detections_3d_topic: /vision/detections_3d  # vision_msgs/Detection3DArray out: boxes from mask + depth, camera optical frame
-    instance_mask_topic: /vision/instance_mask  # mono16 Image out: each mask's pixels hold its track id (Detection2D.id), 0 background
+    detections_topic: vision/detections  # vision_msgs/Detection2DArray out
+    object_pose_topic: vision/object_pose  # geometry_msgs/PoseStamped out
+    debug_image_topic: vision/debug_image  # annotated rgb8 Image out
+    markers_topic: vision/markers  # visualization_msgs/MarkerArray out
+    detections_3d_topic: vision/detections_3d  # vision_msgs/Detection3DArray out: boxes from mask + depth, camera optical frame
+    instance_mask_topic: vision/instance_mask  # mono16 Image out: each mask's pixels hold its track id (Detection2D.id), 0 background
     publish_instance_mask: true  # live; publish the instance-mask image (when subscribed)
     tracking:
       min_iou: 0.1  # live; overlap with a track's predicted box that pairs

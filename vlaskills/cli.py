@@ -30,6 +30,7 @@ from . import commands
 from .commands import SKILL_OF, report
 from .failures import FailureCode, InputError, SkillFailure, UsageError
 from .hints import Hint
+from .ros.rosargs import split_ros_args
 from .serving.status import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_USAGE, exit_status
 
 __all__ = ["Parser", "UsageError", "build_parser", "main", "run_command_line"]
@@ -190,7 +191,12 @@ def run_command_line(
     sub-command's skill)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        args = parser.parse_args(argv)
+        own, ros_args = split_ros_args(argv)  # `--ros-args ...` is rcl's, not argparse's
+        args = parser.parse_args(own)
+        if ros_args and not hasattr(args, "ros_args"):
+            raise UsageError("--ros-args: only `vlaskills ros` takes ROS arguments")
+        if ros_args:
+            args.ros_args = ros_args
         check_numbers(args)
     except UsageError as exc:
         command = argv[0] if argv else ""

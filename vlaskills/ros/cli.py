@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -52,6 +53,14 @@ def add_ros_arguments(parser: argparse.ArgumentParser) -> None:
     from ..live import add_mcp_arguments  # --mcp: the MCP tools on the node's cameras
 
     add_mcp_arguments(parser)
+    # what follows --ros-args is rcl's (namespace, remaps, -p, --params-file, --log-level):
+    # run_command_line splits it off before argparse (vlaskills.ros.rosargs)
+    parser.set_defaults(ros_args=[])
+    parser.epilog = (
+        "ROS arguments follow --ros-args, as with ros2 run: --ros-args -r __ns:=/robot1 "
+        "-r __node:=NAME -r /camera/color/image_raw:=/head/rgb -p target_query:=mug "
+        "--params-file FILE --log-level debug"
+    )
 
 
 def add_parsers(subparsers: Any, common: Callable[[argparse.ArgumentParser], None]) -> None:
@@ -98,6 +107,19 @@ def _parameters(args: argparse.Namespace) -> dict[str, Any]:
     return parameters
 
 
+def _ros_args(args: argparse.Namespace) -> list[str]:
+    """The node's rcl arguments: ``--params-file`` given before ``--ros-args``, then the
+    ROS sections as given. A global ``--log-level`` there sets the vlaskills loggers too."""
+    from .rosargs import python_log_level
+
+    ros_args = ["--ros-args", "--params-file", args.params_file] if args.params_file else []
+    ros_args += list(getattr(args, "ros_args", []))
+    level = python_log_level(ros_args)
+    if level is not None:
+        logging.getLogger("vlaskills").setLevel(level)
+    return ros_args
+
+
 def cmd_ros(args: argparse.Namespace) -> int:
     if args.localhost:
         from .env import localhost_env
@@ -110,9 +132,9 @@ def cmd_ros(args: argparse.Namespace) -> int:
         raise BackendError(f"{_ROS_MISSING} ({exc})") from exc
     from .server import run_server
 
-    ros_args = ["--ros-args", "--params-file", args.params_file] if args.params_file else []
     if args.params_file and not Path(args.params_file).is_file():
         raise InputError(f"--params-file {args.params_file} does not exist")
+    ros_args = _ros_args(args)
     if getattr(args, "mcp", False) or getattr(args, "mcp_http", False):
         from ..live import run_live
 

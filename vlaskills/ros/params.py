@@ -16,6 +16,12 @@ When a parameter is applied:
 - the others (topics, backends, ``config_file``, ``overrides``, recording, QoS)
   are read on configure: deactivate, clean up and configure again to change them.
 
+Topic names resolve as ROS resolves them, with the node's namespace and
+``--ros-args -r`` remaps: the camera inputs default to a driver's absolute names
+(``/camera/color/image_raw``: remap them to the robot's camera), the outputs to
+relative ones (``vision/detections``: ``/robot1/vision/detections`` under
+``-r __ns:=/robot1``, ``/vision/detections`` without a namespace).
+
 A config parameter's description is the help and unit its field declares in
 :mod:`vlaskills.config` (``config.field_help``, the text config/default.yaml's
 comments are generated from), then its valid range, read from the same
@@ -111,18 +117,18 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("target_query", "", "continuous mode: find this on every frame; empty: all", True),
     ParamSpec("continuous.enabled", True, "detect on incoming frames and publish", True),
     ParamSpec("continuous.max_rate", 10.0, "Hz: at most this many continuous detections", True),
-    ParamSpec("detections_topic", "/vision/detections", "vision_msgs/Detection2DArray out"),
-    ParamSpec("object_pose_topic", "/vision/object_pose", "geometry_msgs/PoseStamped out"),
-    ParamSpec("debug_image_topic", "/vision/debug_image", "annotated rgb8 Image out"),
-    ParamSpec("markers_topic", "/vision/markers", "visualization_msgs/MarkerArray out"),
+    ParamSpec("detections_topic", "vision/detections", "vision_msgs/Detection2DArray out"),
+    ParamSpec("object_pose_topic", "vision/object_pose", "geometry_msgs/PoseStamped out"),
+    ParamSpec("debug_image_topic", "vision/debug_image", "annotated rgb8 Image out"),
+    ParamSpec("markers_topic", "vision/markers", "visualization_msgs/MarkerArray out"),
     ParamSpec(
         "detections_3d_topic",
-        "/vision/detections_3d",
+        "vision/detections_3d",
         "vision_msgs/Detection3DArray out: boxes from mask + depth, camera optical frame",
     ),
     ParamSpec(
         "instance_mask_topic",
-        "/vision/instance_mask",
+        "vision/instance_mask",
         "mono16 Image out: each mask's pixels hold its track id (Detection2D.id), 0 background",
     ),
     ParamSpec(

@@ -38,7 +38,10 @@ def run_server(
     """Run the node until SIGINT/SIGTERM; returns the process exit status: 0 after a
     signal, or at once when the autostart transitions fail, the failure's status
     (:func:`vlaskills.serving.exit_status`: 2 a bad config key, 1 a missing model).
-    ``parameters`` override any params file in ``ros_args``. ``foreground(node, stop)``,
+    ``ros_args``: rcl's arguments (``--ros-args -r __ns:=/robot1 ...``,
+    :mod:`vlaskills.ros.rosargs`); ones rcl cannot parse raise InputError (INVALID_INPUT,
+    exit status 2) before any node exists. ``parameters`` override any params file or
+    ``-p`` in ``ros_args``. ``foreground(node, stop)``,
     when given, runs on the main thread once the node spins (e.g. an MCP server over the
     node's cameras, :mod:`vlaskills.live`); the node stops when it returns or ``stop`` is
     set (a signal), whichever comes first."""
@@ -51,6 +54,7 @@ def run_server(
     from ..failures import FailureCode, SkillFailure
     from ..serving.status import exit_status
     from .node import VlaskillsNode
+    from .rosargs import ros_args_error
 
     stop = threading.Event()
     previous = {}
@@ -61,16 +65,27 @@ def run_server(
             stop.set()  # a second Ctrl-C while stopping changes nothing
 
         previous = {sig: signal.signal(sig, request_stop) for sig in _SIGNALS}
-    rclpy.init(
-        args=["vlaskills_node", *ros_args],
-        signal_handler_options=SignalHandlerOptions.NO if on_main else None,
-    )
+    try:
+        rclpy.init(
+            args=["vlaskills_node", *ros_args],
+            signal_handler_options=SignalHandlerOptions.NO if on_main else None,
+        )
+    except Exception as exc:  # rcl refused the ROS arguments: a usage error, no node yet
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        usage = ros_args_error(exc)
+        if usage is None:
+            raise
+        raise usage from None
     node = None
     executor = None
     status = 0
     try:
         overrides = [Parameter(name, value=value) for name, value in (parameters or {}).items()]
         node = VlaskillsNode(node_name, parameter_overrides=overrides)
+        node.get_logger().debug(
+            f"{node.get_fully_qualified_name()}: ROS arguments {' '.join(ros_args) or '(none)'}"
+        )
         # threads for subscriptions, lifecycle and parameter services, plus one per goal
         executor = MultiThreadedExecutor(num_threads=threads or 6 + node.max_active_goals)
         executor.add_node(node)
