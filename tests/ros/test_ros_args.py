@@ -271,3 +271,50 @@ def test_python_m_vlaskills_ros_takes_a_node_name_and_namespace(rclpy_ready, ros
         assert ros_client.lifecycle_state("robot2/renamed") == "unconfigured"
     finally:
         assert proc.stop() == 0, proc.log()[-3000:]
+
+
+# --- the launch example (launch_ros is not on PyPI: it is never run here) ----------------
+LAUNCH = ROOT / "examples" / "launch"
+PROVEN_NODE_ARGUMENTS = {  # what the tests above prove, in launch_ros's words
+    "package",
+    "executable",
+    "name",  # -r __node:=
+    "namespace",  # -r __ns:=
+    "remappings",  # -r FROM:=TO
+    "parameters",  # --params-file (a /** key), as launch_ros writes dicts too
+    "ros_arguments",  # --log-level
+    "output",  # launch's own: where the node's output goes
+}
+
+
+def test_the_launch_example_uses_only_proven_arguments():
+    import ast
+
+    import yaml
+
+    from vlaskills.config import Config
+    from vlaskills.ros.params import NODE_PARAMS, config_param_specs
+
+    tree = ast.parse((LAUNCH / "vlaskills.launch.py").read_text())
+    nodes = [
+        call
+        for call in ast.walk(tree)
+        if isinstance(call, ast.Call) and getattr(call.func, "id", "") == "Node"
+    ]
+    assert len(nodes) == 1
+    used = {keyword.arg for keyword in nodes[0].keywords}
+    assert used <= PROVEN_NODE_ARGUMENTS, used - PROVEN_NODE_ARGUMENTS
+    assert {"namespace", "remappings", "parameters", "ros_arguments"} <= used
+    remapped = ast.literal_eval(
+        next(
+            n.value
+            for n in ast.walk(tree)
+            if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "INPUTS"
+        )
+    )
+    assert set(remapped) == set(HEAD)  # the node's default inputs, as this module remaps
+
+    data = yaml.safe_load((LAUNCH / "vlaskills_params.yaml").read_text())
+    assert list(data) == ["/**"]  # matches the node under any namespace
+    known = {s.name for s in (*NODE_PARAMS, *config_param_specs(Config()))}
+    assert set(data["/**"]["ros__parameters"]) <= known
