@@ -35,7 +35,6 @@ import logging
 import os
 import threading
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 from .failures import FailureCode, InputError, SkillFailure, UsageError
@@ -75,18 +74,6 @@ def add_mcp_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-@dataclass(frozen=True)
-class _FrameGoal:
-    """What the node's frame wait reads from a goal (an action goal has these fields)."""
-
-    fresh_frame: bool
-    timeout: float = 0.0  # 0: the node's frame_timeout parameter
-
-
-def _no_feedback(stage: str) -> None:
-    """MCP calls report no per-stage progress."""
-
-
 def _mcp_hints(failure: SkillFailure) -> tuple[Hint, ...]:
     """The wait's hints as an MCP planner can act on them: a goal's ``timeout`` field is
     no tool argument, so "raise the timeout" becomes "call again"."""
@@ -117,13 +104,12 @@ class NodeCamera:
         except InputError as exc:  # the camera went away on a reconfigure
             return exc.to_failure({"camera": self.name, "cameras": node.camera_names()})
         # the node's own wait, so a call and a goal get the same frame for the same asks
-        got = actions._frame(
-            _FrameGoal(request.fresh),
+        got = actions.wait_for_frame(
             inputs,
             settings,
-            request.cancel or threading.Event(),
-            _no_feedback,
-            request.needs_depth,
+            fresh=request.fresh,
+            needs_depth=request.needs_depth,
+            cancel=request.cancel,
         )
         if isinstance(got, SkillFailure):
             return dataclasses.replace(

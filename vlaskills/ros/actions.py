@@ -30,6 +30,7 @@ import json
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -64,6 +65,18 @@ def goal_arguments(skill: str, goal: Any) -> dict[str, Any]:
             value = [float(v) for v in value]  # float64[] arrives as array/ndarray
         out[f.name] = value
     return out
+
+
+@dataclass(frozen=True)
+class _FrameAsk:
+    """The goal fields the frame wait reads, for :meth:`SkillActions.wait_for_frame`."""
+
+    fresh_frame: bool
+    timeout: float
+
+
+def _quiet(stage: str) -> None:
+    """No feedback channel: the stages go nowhere."""
 
 
 class SkillHost(Protocol):
@@ -246,6 +259,22 @@ class SkillActions:
         else:
             goal_handle.succeed()
         return result
+
+    def wait_for_frame(
+        self,
+        inputs: CameraInputs,
+        settings: NodeSettings,
+        *,
+        fresh: bool = False,
+        timeout: float = 0.0,
+        needs_depth: bool = True,
+        cancel: threading.Event | None = None,
+    ) -> Frame | SkillFailure:
+        """A goal's frame wait for a caller without a goal (``vlaskills ros --mcp``):
+        ``fresh`` as the goal's ``fresh_frame``, ``timeout`` as its ``timeout`` (0: the
+        ``frame_timeout`` parameter)."""
+        ask = _FrameAsk(fresh, timeout)
+        return self._frame(ask, inputs, settings, cancel or threading.Event(), _quiet, needs_depth)
 
     def _frame(
         self,
