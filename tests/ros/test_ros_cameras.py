@@ -352,6 +352,35 @@ def test_unregistered_half_resolution_depth_gives_the_registered_pose_within_5_m
     assert angle < 10.0
 
 
+def test_diagnostics_report_both_cameras_pairing_at_once(cameras_node, ros_client, poses):
+    """Both cameras' inputs run side by side: each pairs frames, the wrist's depth with
+    its own CameraInfo, and neither rejects anything once both CameraInfos arrived."""
+    import json
+
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from tests.ros.rosutil import wait_until
+
+    inbox = ros_client.subscribe(DiagnosticArray, "/diagnostics")
+
+    def cameras() -> dict[str, Any] | None:
+        for msg in reversed(inbox.snapshot()):
+            for status in msg.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if status.name.startswith(NODE) and "cameras" in values:
+                    return dict(json.loads(values["cameras"]))
+        return None
+
+    found = wait_until(cameras, 15, "diagnostics with both cameras")
+    assert set(found) == {"head", "wrist"}
+    for name, status in found.items():
+        assert status["frames_synchronised"] > 0, (name, status)
+    wrist = found["wrist"]["streams"]
+    assert wrist["depth_camera_info"]["topic"] == "/wrist/depth/camera_info"
+    assert wrist["depth_camera_info"]["received"] > 0
+    assert "depth_camera_info" not in found["head"]["streams"]  # registered: none
+
+
 def test_an_empty_camera_is_the_first_one(cameras_node, ros_client):
     status, result = _goal(ros_client, "find_object", "", query="box")
     assert status == SUCCEEDED, result.failure.message
