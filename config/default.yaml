@@ -117,6 +117,14 @@ grasp:                            # A parallel-jaw gripper and how grasps are pl
   pre_grasp_distance: 0.1         # back along the approach (m)
   max_reach: 0.0                  # from the base origin; 0: not checked (m)
   upright_tolerance_deg: 30.0     # major axis this close to vertical: a side grasp (deg)
+  # check fingers and approach against the support and the points near the object
+  check_scene: true
+  finger_width: 0.02              # a finger across its pad (m)
+  finger_thickness: 0.01          # a finger along the closing (m)
+  finger_length: 0.05             # a finger along the approach (m)
+  support_margin: 0.005           # the fingers stay this far above the support (m)
+  min_grip: 0.01                  # fingers lifted off the support still overlap this much (m)
+  min_obstacle_points: 10         # fewer depth points of a neighbour in the gripper's way are noise
 # How calls from several planners share the models (vlaskills.serving.queue)
 serving:
   # calls that may wait, first come first served, behind the running one; one more is refused at

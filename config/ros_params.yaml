@@ -101,6 +101,13 @@ vlaskills_node:
       pre_grasp_distance: 0.1  # live; see config/default.yaml
       max_reach: 0.0  # live; see config/default.yaml
       upright_tolerance_deg: 30.0  # live; see config/default.yaml
+      check_scene: true  # live; see config/default.yaml
+      finger_width: 0.02  # live; see config/default.yaml
+      finger_thickness: 0.01  # live; see config/default.yaml
+      finger_length: 0.05  # live; see config/default.yaml
+      support_margin: 0.005  # live; see config/default.yaml
+      min_grip: 0.01  # live; see config/default.yaml
+      min_obstacle_points: 10  # live; see config/default.yaml
     serving:
       queue_length: 8  # live; see config/default.yaml
     model_cache: ''  # model cache dir; empty: default

@@ -302,6 +302,31 @@ class GraspConfig(Checked):
     upright_tolerance_deg: float = ranged(
         30.0, 0.0, 90.0, help="major axis this close to vertical: a side grasp", unit="deg"
     )
+    check_scene: bool = doc(
+        True, help="check fingers and approach against the support and the points near the object"
+    )
+    finger_width: float = ranged(
+        0.02, 0.0, MAX_GRIPPER_METRES, lo_open=True, help="a finger across its pad", unit="m"
+    )
+    finger_thickness: float = ranged(
+        0.01, 0.0, MAX_GRIPPER_METRES, lo_open=True, help="a finger along the closing", unit="m"
+    )
+    finger_length: float = ranged(
+        0.05, 0.0, MAX_GRIPPER_METRES, lo_open=True, help="a finger along the approach", unit="m"
+    )
+    support_margin: float = ranged(
+        0.005, 0.0, MAX_GRIPPER_METRES, help="the fingers stay this far above the support", unit="m"
+    )
+    min_grip: float = ranged(
+        0.01,
+        0.0,
+        MAX_GRIPPER_METRES,
+        help="fingers lifted off the support still overlap this much",
+        unit="m",
+    )
+    min_obstacle_points: int = ranged(
+        10, 1, 1_000_000, help="fewer depth points of a neighbour in the gripper's way are noise"
+    )
 
     def __post_init__(self) -> None:
         check_fields(self)

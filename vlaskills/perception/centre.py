@@ -67,6 +67,7 @@ MAX_RESIDUAL_SIGMAS = 1.0
 _SIGMA_FLOOR_M = 0.0005  # exact depth still has pixel-grid residuals
 _FORM_SHARE = 0.02  # real solids deviate from the ideal (a mug's taper): 2 % of the radius
 UPRIGHT_DEG = 15.0  # a cylinder axis this close to up stands on its base: snap it
+MAX_WIDTH_RATIO = 1.3  # a cylinder's diameter is within this factor of the points' width
 SIZE_TOLERANCE = 0.35  # a sphere's diameter within this fraction of the mask's outline
 _BAND_M = 0.003  # the points' tolerance floor (metres); 3 depth sigmas are added to it
 _SOFT_L1_M = 0.003  # the free cylinder fit's residual scale (as the eval measured it)
@@ -234,17 +235,43 @@ def _cylinder(
     if axis is None:
         return None, 0.0, "no cylinder fits the points"
     fitted = silhouette_cylinder(points, _edge_rays(frame, mask), axis, tol)
-    why = "no cylinder fits the points"
-    share = 0.0
+    rejected: list[tuple[ShapeFit, float, str]] = []
     for fit in (None if fitted is None else fitted[0], free):  # the silhouette's first
         if fit is None or fit.axis is None:
             continue
         residual = _closed_cylinder(points, fit, tol)
         share, why = _judge(residual, points, tol, fit.radius, noise)
+        why = why or _width_mismatch(points, fit)
         if not why:
             return fit, share, ""
-    fit = free if fitted is None else fitted[0]
-    return fit, share, why
+        rejected.append((fit, share, why))
+    if not rejected:
+        return None, 0.0, "no cylinder fits the points"
+    return rejected[0]  # why the first (the silhouette's) did not hold
+
+
+def _width_mismatch(points: np.ndarray, fit: ShapeFit) -> str:
+    """"" when the diameter matches the points' width across the axis as seen, else why.
+
+    Seen side-on, depth points span a little less than the diameter (the grazing edges
+    keep fewer readings: 1.05-1.16 times on generated scenes); a mask that bleeds past
+    the object widens the silhouette, not the points.
+    """
+    assert fit.axis is not None
+    view = fit.centre / max(float(np.linalg.norm(fit.centre)), 1e-9)
+    across = np.cross(fit.axis, view)
+    norm = float(np.linalg.norm(across))
+    if norm < 0.5:  # looking along the axis: every width is a diameter, none is measured
+        return ""
+    low, high = np.percentile(points @ (across / norm), (1.0, 99.0))
+    width = float(high - low)
+    ratio = 2 * fit.radius / max(width, 1e-9)
+    if not 1 / MAX_WIDTH_RATIO <= ratio <= MAX_WIDTH_RATIO:
+        return (
+            f"the cylinder's diameter {2 * fit.radius * 1000:.0f} mm does not match the "
+            f"{width * 1000:.0f} mm the points span across it"
+        )
+    return ""
 
 
 def _sphere(

@@ -13,7 +13,7 @@ from ..perception.label_overrides import GENERIC_LABELS
 from ..perception.tf_buffer import TransformUnavailable
 from ..perception.transforms import StaticTransform
 from ..runtime import Perception
-from ..types import Frame, Pose6D
+from ..types import Detections, Frame, Pose6D
 from ._pipeline import BOX_LABEL
 from .results import FoundObject
 
@@ -27,6 +27,7 @@ class Localization:
     target: FoundObject
     pose: Pose6D
     pose_in_base: Pose6D | None = None
+    seen: Detections | None = None  # what the find saw around it (names a grasp's obstacles)
 
 
 def base_transform(perception: Perception, frame: Frame) -> StaticTransform | SkillFailure | None:
@@ -58,7 +59,7 @@ def _fixed(frames: FramesConfig, camera_frame: str) -> StaticTransform:
 
 
 def localize_pose(
-    perception: Perception, frame: Frame, target: FoundObject
+    perception: Perception, frame: Frame, target: FoundObject, seen: Detections | None = None
 ) -> Localization | SkillFailure:
     """NO_DEPTH / NO_CAMERA_INFO / DEPTH_INVALID / OUT_OF_RANGE / TF_UNAVAILABLE (a base
     frame through a TF buffer that has no transform at the image's stamp), or the pose.
@@ -86,7 +87,8 @@ def localize_pose(
     if isinstance(transform, SkillFailure):
         return _with_target(transform, target)
     pose = _centred(perception, frame, target, pose, transform)
-    return Localization(target, pose, None if transform is None else transform.pose(pose))
+    in_base = None if transform is None else transform.pose(pose)
+    return Localization(target, pose, in_base, seen)
 
 
 def solid_of(perception: Perception, label: str) -> str:

@@ -33,7 +33,7 @@ from ._pipeline import BOX_LABEL, ObjectContext, given_object, object_in_box
 from .find_object import find_object
 from .ground_query import ground_query
 from .localize_pose import Localization, base_transform, localize_pose
-from .propose_grasp import Grasp, propose_grasp
+from .propose_grasp import Grasp, grasp_scene, propose_grasp
 from .results import FindResult, FoundObject
 from .verify_object import Verification, read_description, verify_object
 
@@ -125,14 +125,14 @@ def _localize(
             "localizing needs camera intrinsics",
             hints=(Hint.fix_input("pass the camera's fx, fy, cx, cy", "intrinsics"),),
         )
-    target = given_object(context)
+    target, seen = given_object(context), None
     if target is None:
         found = find_object(perception, frame, args.query, context=context)
         if isinstance(found, SkillFailure):
             return found
-        target = found.target
+        target, seen = found.target, found.seen
     with context.stage("pose"):
-        return localize_pose(perception, frame, target)
+        return localize_pose(perception, frame, target, seen)
 
 
 def _verify(perception: Perception, frame: Frame, args: VerifyArgs, context: RunContext) -> Outcome:
@@ -168,7 +168,7 @@ def _grasp(perception: Perception, frame: Frame, args: GraspArgs, context: RunCo
     if isinstance(base, SkillFailure):
         return base
     with context.stage("grasp"):
-        grasp = propose_grasp(located.pose, config, base)
+        grasp = propose_grasp(located.pose, config, base, grasp_scene(frame, located, config, base))
     if isinstance(grasp, SkillFailure):
         return SkillFailure(
             grasp.code,
