@@ -142,17 +142,23 @@ def _close_gaps(depth: np.ndarray) -> np.ndarray:
     """One-pixel holes between two agreeing readings (along a row, else a column) get
     their mean; every decision reads the input, so a closed gap never closes another."""
     out = depth.copy()
-    hole = depth == 0
-    for axis in (1, 0):  # rows first: a row's neighbours, then a column's
-        before = np.roll(depth, 1, axis=axis)
-        after = np.roll(depth, -1, axis=axis)
-        both = (before > 0) & (after > 0)
-        agree = np.abs(before - after) <= GAP_TOLERANCE * np.maximum(before, after)
-        gap = hole & both & agree
-        edge = [slice(None), slice(None)]
-        for index in (0, -1):  # np.roll wraps around: the border has one neighbour only
-            edge[axis] = slice(index, index + 1) if index == 0 else slice(-1, None)
-            gap[tuple(edge)] = False
-        out[gap] = 0.5 * (before[gap] + after[gap])
-        hole &= ~gap
+    open_ = depth == 0
+    # (the hole, its neighbours before and after) as views: rows, then columns
+    for inner, before, after in (
+        (
+            (slice(None), slice(1, -1)),
+            (slice(None), slice(None, -2)),
+            (slice(None), slice(2, None)),
+        ),
+        (
+            (slice(1, -1), slice(None)),
+            (slice(None, -2), slice(None)),
+            (slice(2, None), slice(None)),
+        ),
+    ):
+        a, b = depth[before], depth[after]
+        gap = open_[inner] & (a > 0) & (b > 0)
+        gap &= np.abs(a - b) <= GAP_TOLERANCE * np.maximum(a, b)
+        out[inner][gap] = 0.5 * (a[gap] + b[gap])
+        open_[inner] &= ~gap
     return out
