@@ -86,13 +86,27 @@ def test_a_hidden_object_is_found_again_where_its_velocity_takes_it():
 
 
 def test_with_depth_two_objects_crossing_in_the_image_stay_apart():
-    """At the crossing both boxes overlap the other's prediction; depth keeps them apart."""
-    tracker = Tracker()
-    ids = set()
-    for k in range(20):
-        near, far = box(50 + 10 * k, 100, 40, 40), box(240 - 10 * k, 100, 30, 30)
-        ids.add(tracker.update([far, near], ["cup", "cup"], k * S, [1.0, 0.7]))
-    assert ids == {(1, 2)}
+    """A far cup slides behind a near one that stands still; on the frame where only the
+    far one is seen, its box lies closer to the near one's track. Depth decides."""
+
+    def run(with_depth: bool) -> tuple[int, ...]:
+        tracker = Tracker()
+        for k in range(10):  # near at u=146 (z 0.7 m), far from u=50 at 10 px a frame (z 1 m)
+            depths = [0.7, 1.0] if with_depth else None
+            seen = tracker.update(
+                [box(146, 100, 30, 30), box(50 + 10 * k, 100, 30, 30)],
+                ["cup", "cup"],
+                k * S,
+                depths,
+            )
+            assert seen == (1, 2)
+        # the near cup is hidden; the far one shows at u=147 (its track predicts 150)
+        return tracker.update(
+            [box(147, 100, 30, 30)], ["cup"], 10 * S, [1.0] if with_depth else None
+        )
+
+    assert run(with_depth=True) == (2,)
+    assert run(with_depth=False) == (1,)  # without depth the nearer box wins: an id swap
 
 
 def test_reset_forgets_every_track_and_ids_wrap_past_the_mono16_range():
