@@ -207,24 +207,54 @@ def _rpc(proc: subprocess.Popen[str], message: dict[str, Any]) -> dict[str, Any]
     return answer
 
 
-def test_an_inactive_node_answers_unavailable_and_sigint_ends_the_process(
-    ros_env: dict[str, str],
+def _idle_node(env: dict[str, str], name: str, log: Path, *transport: str) -> subprocess.Popen[str]:
+    """``ros --no-autostart`` with its MCP server: unconfigured, no models load."""
+    command = ["-m", "vlaskills", "ros", "--localhost", "--no-autostart", *transport]
+    with log.open("w") as stderr:  # a file: a full pipe would block the node's logging
+        return subprocess.Popen(
+            [sys.executable, *command, "--node-name", name],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=stderr,
+            text=True,
+            env=env,
+        )
+
+
+def _stop(proc: subprocess.Popen[str], sig: int = signal.SIGINT) -> tuple[int, str]:
+    """``sig``; then the exit status (the process must end by itself within 30 s) and
+    what it wrote on stdout after the last answer read."""
+    proc.send_signal(sig)
+    try:
+        status = proc.wait(30)
+        return status, proc.stdout.read() if proc.stdout is not None else ""
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+        for stream in (proc.stdin, proc.stdout):
+            if stream is not None:
+                stream.close()
+
+
+def _unavailable(payload: dict[str, Any]) -> None:
+    assert payload["ok"] is False and payload["failure"]["code"] == "BACKEND_UNAVAILABLE"
+    assert any("lifecycle set" in h["args"].get("command", "") for h in payload["failure"]["hints"])
+
+
+def test_an_inactive_node_answers_unavailable_and_a_signal_ends_the_process(
+    ros_env: dict[str, str], tmp_path: Path
 ):
-    """--no-autostart: the node stays unconfigured (no models load), MCP is up at once; a
-    call is a structured BACKEND_UNAVAILABLE, and SIGINT stops node and server, exit 0,
-    with nothing but protocol on stdout."""
-    command = ["-m", "vlaskills", "ros", "--localhost", "--mcp", "--no-autostart"]
-    proc = subprocess.Popen(
-        [sys.executable, *command, "--node-name", f"{NODE}_idle"],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=ros_env,
-    )
+    """--no-autostart: the node stays unconfigured, MCP is up at once; a call is a
+    structured BACKEND_UNAVAILABLE naming the lifecycle command, and SIGINT (stdio) or
+    SIGTERM (HTTP) stops node and server with exit 0 — on stdio with nothing but
+    protocol on stdout. Both servers start at once (their start-up is the slow part)."""
+    http_log = tmp_path / "http.log"
+    http = _idle_node(ros_env, f"{NODE}_idle_http", http_log, "--mcp-http", "--mcp-port", "0")
+    stdio = _idle_node(ros_env, f"{NODE}_idle_stdio", tmp_path / "stdio.log", "--mcp")
     try:
         hello = _rpc(
-            proc,
+            stdio,
             {
                 "id": 1,
                 "method": "initialize",
@@ -236,9 +266,9 @@ def test_an_inactive_node_answers_unavailable_and_sigint_ends_the_process(
             },
         )
         assert hello is not None and hello["result"]["serverInfo"]["name"] == "vlaskills"
-        _rpc(proc, {"method": "notifications/initialized"})
+        _rpc(stdio, {"method": "notifications/initialized"})
         called = _rpc(
-            proc,
+            stdio,
             {
                 "id": 2,
                 "method": "tools/call",
@@ -246,18 +276,24 @@ def test_an_inactive_node_answers_unavailable_and_sigint_ends_the_process(
             },
         )
         assert called is not None
-        payload = called["result"]["structuredContent"]
-        assert payload["ok"] is False and payload["failure"]["code"] == "BACKEND_UNAVAILABLE"
-        assert any("activate" in h["text"] for h in payload["failure"]["hints"])
-        started = time.monotonic()
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(30) == 0
-        assert time.monotonic() - started < 30
-        assert proc.stdout is not None and proc.stdout.read() == ""  # no stray output
+        _unavailable(called["result"]["structuredContent"])
+        assert _stop(stdio) == (0, "")  # exit 0, no stray output on the protocol's stdout
+
+        deadline = time.monotonic() + 60
+        while "listening on" not in http_log.read_text() and time.monotonic() < deadline:
+            assert http.poll() is None, http_log.read_text()
+            time.sleep(0.2)
+        url = http_log.read_text().split("listening on ")[1].split()[0]
+
+        async def over_http() -> None:
+            async with SkillClient.http(url) as robot:
+                reply = await robot.find_object("mug")
+                _unavailable(dict(reply.raw))
+
+        anyio.run(over_http)
+        assert _stop(http, signal.SIGTERM)[0] == 0, http_log.read_text()[-2000:]
+        assert "Traceback" not in http_log.read_text()
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(10)
-        for stream in (proc.stdin, proc.stdout, proc.stderr):
-            if stream is not None:
-                stream.close()
+        for proc in (stdio, http):
+            if proc.poll() is None:
+                _stop(proc, signal.SIGKILL)
