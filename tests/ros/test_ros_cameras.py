@@ -117,7 +117,12 @@ def _wrist_inputs(transforms: Any) -> tuple[Any, Log]:
     return CameraInputs(settings, log, transforms=transforms), log
 
 
-def _feed(inputs: Any, depth_k: Any = DEPTH_K, stamp_ns: int = 1_700_000_000_000_000_000) -> Any:
+def _feed(
+    inputs: Any,
+    depth_k: Any = DEPTH_K,
+    encoding: str = "16UC1",
+    stamp_ns: int = 1_700_000_000_000_000_000,
+) -> Any:
     from std_msgs.msg import Header
 
     from vlaskills.ros.messages import header
@@ -132,8 +137,11 @@ def _feed(inputs: Any, depth_k: Any = DEPTH_K, stamp_ns: int = 1_700_000_000_000
     depth_info.header = depth_head
     inputs.on_info(info)
     inputs.on_depth_info(depth_info)
-    depth_mm = np.round(views.depth * 1000.0).astype(np.uint16)
-    inputs.on_depth(image_from_array(depth_mm, "16UC1", depth_head))
+    if encoding == "16UC1":
+        depth = np.round(views.depth * 1000.0).astype(np.uint16)  # millimetres
+    else:
+        depth = views.depth.astype(np.float32)  # 32FC1 metres
+    inputs.on_depth(image_from_array(depth, encoding, depth_head))
     inputs.on_color(image_from_array(views.rgb, "rgb8", head))
     return views
 
@@ -149,18 +157,21 @@ def _tf_with_wrist() -> Any:
     return buffer
 
 
-def test_unregistered_16uc1_depth_is_registered_before_the_frame_is_made(rclpy_ready):
+@pytest.mark.parametrize("encoding", ["16UC1", "32FC1"])
+def test_unregistered_depth_is_registered_before_the_frame_is_made(rclpy_ready, encoding):
     from vlaskills.sources.registration import register_depth
 
     inputs, log = _wrist_inputs(_tf_with_wrist())
-    views = _feed(inputs)
+    views = _feed(inputs, encoding=encoding)
     entry = inputs.slot.latest()
     assert entry is not None, log.lines
     frame = entry.value
     assert frame.frame_id == FRAMES["wrist"]  # the optical_frame parameter, not the driver's
     assert frame.depth.shape == (480, 640) and frame.intrinsics == COLOR_K
-    millimetres = np.round(views.depth * 1000.0) * np.float32(0.001)
-    expected = register_depth(millimetres.astype(np.float32), DEPTH_K, COLOR_K, DEPTH_TO_COLOR)
+    metres = views.depth
+    if encoding == "16UC1":
+        metres = (np.round(views.depth * 1000.0) * np.float32(0.001)).astype(np.float32)
+    expected = register_depth(metres, DEPTH_K, COLOR_K, DEPTH_TO_COLOR)
     np.testing.assert_allclose(frame.depth, expected, atol=1e-6)
 
 
