@@ -14,7 +14,9 @@ the install space and its goals serialise through the built type support; the no
 ``lib/vlaskills/vlaskills_node`` and the ``vlaskills`` command run ``--help``; config/ is
 installed under share/vlaskills and is the installed package's default; the workspace's
 vision_msgs is the one imported and indexed, and nothing of the bundled one is built;
-tf2_msgs, missing, is built from the bundled definitions into the vlaskills prefix.
+tf2_msgs, missing, is built from the bundled definitions into the vlaskills prefix; rebuilt
+from that shell with tf2_msgs no longer missing, the venv's is found and the bundled copy
+removed.
 """
 
 from __future__ import annotations
@@ -107,12 +109,16 @@ class Workspace:
     def log(self, package: str) -> str:
         return (self.root / "log" / "latest_build" / package / "stdout_stderr.log").read_text()
 
-    def sourced(self, command: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-        """``command`` in bash after ``source install/setup.bash``, from outside the ws."""
+    def sourced(
+        self, command: str, timeout: float = 300, cwd: Path | None = None
+    ) -> subprocess.CompletedProcess[str]:
+        """``command`` in bash after ``source install/setup.bash`` (from outside the ws)."""
+        env = _env()
+        env["COLCON_HOME"] = str(self.root.parent / "colcon_home")
         return subprocess.run(
             ["bash", "-c", f"source {self.install}/setup.bash && {command}"],
-            env=_env(),
-            cwd=self.root.parent,
+            env=env,
+            cwd=cwd or self.root.parent,
             capture_output=True,
             text=True,
             timeout=timeout,
@@ -255,3 +261,31 @@ def test_a_missing_tf2_msgs_is_built_from_the_bundled_copy(workspace: Workspace)
     assert _under(probe["files"]["tf2_msgs"], prefix)
     assert probe["prefix"]["tf2_msgs"] == str(prefix)
     assert probe["tf"] == ["camera_optical", 0.25]
+
+
+def test_the_bundled_copy_goes_once_another_is_found(workspace: Workspace) -> None:
+    """Last in the module: it rebuilds vlaskills. From a shell that sourced the workspace
+    (install/vlaskills, holding the bundled tf2_msgs, is then first on CMAKE_PREFIX_PATH),
+    with tf2_msgs no longer made missing: the venv's is found, the bundled copy removed."""
+    rebuilt = workspace.sourced(
+        f"{COLCON} build --packages-select vlaskills --event-handlers desktop_notification- "
+        "--cmake-args -DCMAKE_DISABLE_FIND_PACKAGE_tf2_msgs=OFF",
+        timeout=BUILD_TIMEOUT,
+        cwd=workspace.root,
+    )
+    assert rebuilt.returncode == 0, rebuilt.stdout[-4000:] + rebuilt.stderr
+    log = workspace.log("vlaskills")
+    assert f"tf2_msgs provided by {VENV / 'share' / 'tf2_msgs'}" in log
+    assert "the bundled tf2_msgs of an earlier build is removed" in log
+    prefix = workspace.install / "vlaskills"
+    left = [
+        p
+        for p in prefix.rglob("*tf2_msgs*")
+        if not p.is_relative_to(prefix / "share" / "vlaskills" / "interfaces")
+    ]
+    assert left == []
+    found = workspace.sourced(
+        f"{VENV / 'bin' / 'python'} -c 'import tf2_msgs; print(tf2_msgs.__file__)'"
+    )
+    assert found.returncode == 0, found.stderr
+    assert _under(found.stdout.strip(), VENV)
