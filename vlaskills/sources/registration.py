@@ -97,7 +97,9 @@ def register_depth(
     rotation, translation = extrinsic[:3, :3], extrinsic[:3, 3]
     x = (u - kd.cx) * (z / kd.fx)
     y = (v - kd.cy) * (z / kd.fy)
-    centre = rotation @ np.stack([x, y, z]) + translation[:, None]  # (3, N) colour frame
+    # (3, N) in the colour frame; written out, not a matmul: a (3,3)@(3,N) product goes
+    # through multi-threaded BLAS, whose threads only cost time on a busy robot computer
+    centre = rotation[:, :1] * x + rotation[:, 1:2] * y + rotation[:, 2:] * z + translation[:, None]
     # the pixel's corners (u -+ 0.5, v -+ 0.5) at its depth: the centre -+ this vector
     half = np.outer(rotation[:, 0], 0.5 * z / kd.fx) + np.outer(rotation[:, 1], 0.5 * z / kd.fy)
     a, b = centre - half, centre + half
