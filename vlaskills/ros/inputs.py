@@ -148,7 +148,7 @@ class CameraInputs:
         The callbacks run one at a time (the synchroniser is not locked), in
         ``callback_group`` when given (served by the node's executor), else in a
         mutually exclusive group of their own served by a thread of their own
-        (:class:`~vlaskills.ros.camera_thread.GroupThread`, named ``<node>_camera``),
+        (:class:`~vlaskills.ros.camera_thread.GroupThread`, ``<node>_camera_<camera>``),
         so goals, services and the node's executor never delay a frame. Measured by
         scripts/camera_latency.py (640x480 rgb8 at 30 Hz, stamp → callback, medians /
         p95 of two runs each on a 2-core machine at load 13-17): this group thread
@@ -181,7 +181,7 @@ class CameraInputs:
             self._subscriptions.append(sub)
             self.stats[stream].topic = sub.topic_name  # resolved: namespace and remaps
         if own is not None:
-            self._thread = GroupThread(node, own, f"{node.get_name()}_camera")
+            self._thread = GroupThread(node, own, f"{node.get_name()}_camera_{s.name}")
             self._thread.start()
 
     def unsubscribe(self) -> None:
