@@ -13,6 +13,8 @@ need them do, when used. Modules, one concept each:
 - :mod:`~vlaskills.ros.continuous` continuous detection at a bounded rate;
 - :mod:`~vlaskills.ros.actions` one action server per skill;
 - :mod:`~vlaskills.ros.node` / :mod:`~vlaskills.ros.server` the LifecycleNode and its main;
+- :mod:`~vlaskills.ros.rosargs` ``--ros-args`` on the command line (namespace, remaps, ...);
+- :mod:`~vlaskills.ros.camera_thread` the camera callbacks' own thread on the node;
 - :mod:`~vlaskills.ros.bags` record and replay (rosbags, mcap or sqlite3);
 - :mod:`~vlaskills.ros.sample_camera` a camera replaying a real RGB-D frame;
 - (its latency on loopback: :mod:`vlaskills.bench.ros`, part of ``vlaskills bench``);
