@@ -21,6 +21,7 @@ Latency excludes the one-off model loading (the "load" stage).
 
 from __future__ import annotations
 
+import inspect
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -229,7 +230,11 @@ def _detections(case: EvalFrame, perception: Perception) -> DetectionRecord:
     detector.load()
     names = [c.name for c in case.categories] or sorted({o.label for o in case.objects})
     vocabulary = detector.vocabulary
-    raw = detect_frame(detector, case.frame, prompts=None if vocabulary is not None else names)
+    prompts = None if vocabulary is not None else names
+    if "frame" in inspect.signature(detector.detect).parameters:  # depth too, for a reader
+        raw = detect_frame(detector, case.frame, prompts=prompts)
+    else:  # the original protocol (test doubles may omit timings)
+        raw = detector.detect(case.frame.rgb, prompts=prompts)
     settings = perception.config.detection
     found = select(raw, settings.score_threshold, settings.nms_iou, settings.max_detections)
     accepts = class_labels((o.label for o in case.objects), vocabulary, perception)

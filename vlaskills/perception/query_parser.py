@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 from .colour_terms import ALIASES, COLOUR_WORDS
 
-__all__ = ["ParsedQuery", "Relation", "parse_query"]
+__all__ = ["SUPPORT_NOUNS", "ParsedQuery", "Relation", "parse_query", "support_reference"]
 
 _VERBS = {
     "find",
@@ -135,6 +135,35 @@ _RELATIONS: tuple[tuple[str, str], ...] = tuple(
         key=lambda kv: -len(kv[0].split()),
     )
 )
+# nouns that name a surface things rest on, and the words that pick one of several by height
+SUPPORT_NOUNS = frozenset(
+    {"table", "shelf", "shelves", "counter", "desk", "floor", "ground", "board", "worktop"}
+)
+_LEVELS = {
+    "top": "top",
+    "upper": "top",
+    "highest": "top",
+    "topmost": "top",
+    "bottom": "bottom",
+    "lower": "bottom",
+    "lowest": "bottom",
+    "bottommost": "bottom",
+    "middle": "middle",
+}
+
+
+def support_reference(reference: str) -> tuple[str, str | None] | None:
+    """("shelf", "bottom") for "bottom shelf", ("table", None) for "table": a relation's
+    reference that names a support surface, with the level asked for; else None."""
+    words = reference.lower().split()
+    if not words or words[-1] not in SUPPORT_NOUNS:
+        return None
+    levels = [_LEVELS[w] for w in words[:-1] if w in _LEVELS]
+    if len(levels) != len([w for w in words[:-1] if w not in ("the", "a")]):
+        return None  # other words ("wooden table"): not only a level
+    return words[-1], levels[0] if levels else None
+
+
 _UNKNOWN_RELATIONS = {"between", "among", "with", "without", "across", "around", "against"}
 
 

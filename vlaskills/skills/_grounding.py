@@ -16,7 +16,7 @@ from __future__ import annotations
 from ..failures import FailureCode, SkillFailure, VlaskillsError
 from ..hints import Hint
 from ..perception.colour_terms import colour_words
-from ..perception.query_parser import ParsedQuery
+from ..perception.query_parser import ParsedQuery, support_reference
 from ..perception.relations import apply_relation, pick_ordinal, pick_position, rank_superlative
 from ..runtime import Perception
 from ..timing import RunContext
@@ -24,6 +24,7 @@ from ..types import Frame
 from ._contrast import score_description
 from ._misses import ambiguous_failure, is_tie, miss_failure
 from ._pipeline import Query, detect_noun, locate
+from ._resting import on_support
 from .results import FindResult, FoundObject, Grounding
 
 __all__ = ["ground"]
@@ -56,7 +57,21 @@ def ground(
         relation = parsed.relation
         relation_words = relation.kind.replace("_", " ")
         references = None
-        if relation.reference is not None:
+        support = (
+            support_reference(relation.reference)
+            if relation.reference is not None and relation.kind in ("on", "in")
+            else None
+        )
+        resting: list[FoundObject] | None = None
+        if support is not None and frame.depth is not None and frame.intrinsics is not None:
+            # "on the bottom shelf": the surfaces the candidates rest on, from depth
+            on = on_support(frame, candidates, parsed.noun, support, steps)
+            if isinstance(on, SkillFailure):
+                return on
+            resting = on
+        if resting is not None:
+            candidates = resting
+        elif relation.reference is not None:
             ref = detect_noun(perception, frame, relation.reference, context, raw=detected.raw)
             if isinstance(ref, SkillFailure):  # no label for the reference: say so, go on
                 unevaluated.append(f"{relation.kind} {relation.reference}: {ref.message}")
