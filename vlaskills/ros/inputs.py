@@ -150,11 +150,11 @@ class CameraInputs:
         mutually exclusive group of their own served by a thread of their own
         (:class:`~vlaskills.ros.camera_thread.GroupThread`, ``<node>_camera_<camera>``),
         so goals, services and the node's executor never delay a frame. Measured by
-        scripts/camera_latency.py (640x480 rgb8 at 30 Hz, stamp → callback, medians /
-        p95 of two runs each on a 2-core machine at load 13-17): this group thread
-        12.6-25.5 ms / 21-76 ms, the former hidden helper node with an executor of its
-        own 16-24 / 32-63 ms, the same group served by the node's MultiThreadedExecutor
-        56-58 / 88-94 ms.
+        scripts/camera_latency.py (640x480 rgb8 at 30 Hz, stamp → callback, median / p95,
+        a 2-core machine shared with other work): at load ~5.5 this thread 8.9-10.3 /
+        18-23 ms, the former hidden helper node with an executor of its own 10.9 / 22 ms,
+        the same group served by the node's MultiThreadedExecutor 20.5 / 55 ms; at load
+        13-17: 12.6-25.5 / 21-76, 16-24 / 32-63 and 56-58 / 88-94 ms.
         """
         from sensor_msgs.msg import CameraInfo, Image
 
