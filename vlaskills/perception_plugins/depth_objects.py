@@ -238,6 +238,7 @@ def _solid(
     shape_params: ShapeParams,
     up: np.ndarray | None,
     noise: float,
+    fitted: dict[tuple[int, int], ShapeEstimate] | None = None,
 ) -> ShapeEstimate | None:
     """The cluster's shape, or None when it is a piece of a surface, not a solid.
 
@@ -271,12 +272,21 @@ def _solid(
         return None
     if not inside:
         return _unnamed(cluster, shape_params)
-    estimate = classify_shape(cluster.points, shape_params, up=up, noise_at_1m=noise)
+    key = _key(cluster.pixels)
+    estimate = fitted.get(key) if fitted is not None else None
+    if estimate is None:
+        estimate = classify_shape(cluster.points, shape_params, up=up, noise_at_1m=noise)
     if not flat and estimate.shape == "box":
         face = _dominant_face(cluster, estimate)
         if len(face) >= shape_params.min_points and piece(face):
             return None
     return estimate
+
+
+def _key(pixels: np.ndarray) -> tuple[int, int]:
+    """A cluster's identity by its pixels (their count and index sum): the same pixels
+    in the same order give the same points, so the same fit."""
+    return len(pixels), int(pixels.sum())
 
 
 def _rejoined(
@@ -287,6 +297,7 @@ def _rejoined(
     shape_params: ShapeParams,
     up: np.ndarray | None,
     noise: float,
+    fitted: dict[tuple[int, int], ShapeEstimate],
 ) -> list[Cluster]:
     """Pieces of one solid that noise cut apart joined again (:mod:`.rejoin`): the
     same jump rule as the clusters' edges, and one named primitive for the union."""
@@ -295,24 +306,23 @@ def _rejoined(
     def jump(z: float) -> float:
         return p.jump_m + slope * z + 3 * math.sqrt(2) * noise * z * z
 
-    shares: dict[int, float] = {}  # a cluster's own best fit share, by id, computed once
-
-    def fit(points: np.ndarray) -> ShapeEstimate:
-        return classify_shape(points, shape_params, up=up, noise_at_1m=noise)
+    def fit(pixels: np.ndarray, points: np.ndarray) -> ShapeEstimate:
+        key = _key(pixels)  # kept in ``fitted``: the shapes stage reuses every fit
+        if key not in fitted:
+            fitted[key] = classify_shape(points, shape_params, up=up, noise_at_1m=noise)
+        return fitted[key]
 
     def fits(a: Cluster, b: Cluster, points: np.ndarray) -> bool:
         k = len(points) // 50
         part = np.partition(points, (k, len(points) - 1 - k), axis=0)
         if float((part[len(points) - 1 - k] - part[k]).max()) > p.max_size_m:
             return False
-        union = fit(points)
+        union = fit(np.concatenate([a.pixels, b.pixels]), points)
         if union.shape == "object":
             return False
-        for c in (a, b):
-            if id(c) not in shares:
-                shares[id(c)] = max(fit(c.points).shares.values(), default=0.0)
+        own = [max(fit(c.pixels, c.points).shares.values(), default=0.0) for c in (a, b)]
         # the union explained as well as its pieces: two objects side by side are not
-        return union.score >= min(shares[id(a)], shares[id(b)]) - shape_params.share_margin
+        return union.score >= min(own) - shape_params.share_margin
 
     return rejoin(clusters, depth, jump=jump, fits=fits)
 
@@ -380,12 +390,13 @@ class DepthObjectDetector:
             )
             up = _scene_up(surfaces, hint)
             shape_params = p.shape_params()
-            clusters = _rejoined(clusters, depth, k.fx, p, shape_params, up, noise)
+            fitted: dict[tuple[int, int], ShapeEstimate] = {}
+            clusters = _rejoined(clusters, depth, k.fx, p, shape_params, up, noise, fitted)
         with ctx.stage("depth_shapes"):
             estimates = []
             solids = []
             for c in clusters:
-                estimate = _solid(c, depth, rays, k.fx, p, shape_params, up, noise)
+                estimate = _solid(c, depth, rays, k.fx, p, shape_params, up, noise, fitted)
                 if estimate is not None:
                     solids.append(c)
                     estimates.append(estimate)
