@@ -14,14 +14,18 @@ centroid stays in ``pose.centre.surface_centroid``.
   the centre lies on their bisector at a distance D with radius D sin(half angle);
   each side point gives D exactly (the far root of |p - D b| = D sin a), their median
   after one trim is the answer. The centre is midway along the side's axial extent.
-  A fit whose silhouette circle holds under ``min_share`` of the points falls back to
-  the free fit's centre, then to the surface centroid.
+  When that circle does not hold, the free fit's is tried, then the surface centroid
+  stays; a diameter more than ``MAX_WIDTH_RATIO`` off the points' width across the axis
+  (a mask bleeding past the object) does not hold.
 - sphere: :func:`.solids.fit_sphere`; its radius must match the mask's angular radius
   seen from the fitted centre (``size_tolerance``).
 - box: :func:`.shapes.classify_shape` with the scene's up; only a cuboid answer counts.
 
-Every fallback says why (``PoseCentre.fallback``). Points are metres in the camera
-optical frame; ``up`` is a unit vector in it (None: unknown).
+A fit holds when its points lie on it as depth noise alone would put them (median
+|residual| at most ``MAX_RESIDUAL_SIGMAS`` depth sigmas, measured around the mask) and
+it keeps ``MIN_SHARE`` of them within tolerance. Every fallback says why
+(``PoseCentre.fallback``). Points are metres in the camera optical frame; ``up`` is a
+unit vector in it (None: unknown).
 """
 
 from __future__ import annotations
@@ -251,7 +255,7 @@ def _cylinder(
 
 
 def _width_mismatch(points: np.ndarray, fit: ShapeFit) -> str:
-    """"" when the diameter matches the points' width across the axis as seen, else why.
+    """Empty when the diameter matches the points' width across the axis as seen, else why.
 
     Seen side-on, depth points span a little less than the diameter (the grazing edges
     keep fewer readings: 1.05-1.16 times on generated scenes); a mask that bleeds past
