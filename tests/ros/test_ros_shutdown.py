@@ -7,7 +7,6 @@ its outputs and actions under /shutdown so the other nodes' topics are left alon
 from __future__ import annotations
 
 import signal
-import time
 from typing import Any
 
 import pytest
@@ -41,8 +40,9 @@ def test_a_signal_while_publishing_stops_cleanly(ros_client, camera, sig):
         ros_client.wait_for_node_ready(name)
         wait_until(lambda: len(detections) >= 3, 60, "continuous detections from the node")
         count = len(detections)
-        time.sleep(0.3)
-        assert len(detections) > count, "continuous mode is not publishing"
+        # the signal must come while it publishes: right after a new detection arrives
+        # (waiting for one, not a fixed time, so a slow machine's rate does not matter)
+        wait_until(lambda: len(detections) > count, 30, "continuous mode to keep publishing")
         proc.popen.send_signal(sig)
         status = proc.popen.wait(30)
     finally:
