@@ -116,7 +116,7 @@ class NodeCamera:
                 got, evidence={**got.evidence, "camera": self.name}, hints=_mcp_hints(got)
             )
         frame = dataclasses.replace(got, source=f"{self.name}:{got.source}")
-        return Captured(frame, node.frames_for(frame.frame_id))
+        return Captured(frame, None)  # the runtime's frames: TF at the image's stamp
 
     def latest(self) -> Frame:
         got = self.capture(FrameRequest(needs_depth=False))

@@ -35,7 +35,6 @@ from typing import Any, Protocol
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 
-from ..config import FramesConfig
 from ..failures import FailureCode, InputError, SkillFailure
 from ..hints import Hint
 from ..serving import envelope
@@ -91,8 +90,6 @@ class SkillHost(Protocol):
 
     @property
     def active(self) -> bool: ...
-
-    def frames_for(self, camera_frame: str) -> FramesConfig | None: ...
 
     def camera_names(self) -> list[str]: ...
 
@@ -233,7 +230,6 @@ class SkillActions:
                     goal_arguments(skill, goal),
                     list(goal.overrides),
                     timings,
-                    host.frames_for(camera.frame_id),
                 )
                 if isinstance(outcome, SkillFailure) and outcome.code is FailureCode.NO_CAMERA_INFO:
                     outcome = dataclasses.replace(

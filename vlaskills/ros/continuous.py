@@ -52,14 +52,12 @@ class ContinuousDetector:
         runner: SkillServer,
         outputs: Outputs,
         settings: Callable[[], NodeSettings],
-        frames: Callable[[str], Any],
         logger: Any,
     ) -> None:
         self.slot = slot
         self.runner = runner
         self.outputs = outputs
         self.settings = settings
-        self.frames = frames  # camera frame id → FramesConfig | None (see SkillServer.run)
         self.logger = logger
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -127,9 +125,7 @@ class ContinuousDetector:
     def _process(self, camera: Any, query: str, tracking: TrackerParams) -> None:
         pose = self.runner.config.pose
         if query:
-            outcome = self.runner.run(
-                "find_object", camera, {"query": query}, frames=self.frames(camera.frame_id)
-            )
+            outcome = self.runner.run("find_object", camera, {"query": query})
             instances = instances_of(camera, outcome_objects(outcome), pose)
             tracker = self.tracker(camera.frame_id, tracking)
             found = tracked(tracker, camera, instances)

@@ -37,7 +37,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 
-from ..config import Config, FramesConfig, load_config, override_config
+from ..config import Config, load_config, override_config
 from ..failures import BackendError, ConfigError, InputError, SkillFailure, VlaskillsError
 from ..perception.tf_buffer import TfBuffer
 from ..perception.transforms import StaticTransform
@@ -243,7 +243,6 @@ class VlaskillsNode(LifecycleNode):
             runner,
             self.outputs,
             self._settings,
-            self.frames_for,
             self.get_logger(),
         )
         if self.actions is None:  # made once: see SkillActions
@@ -387,12 +386,6 @@ class VlaskillsNode(LifecycleNode):
             return self.cameras[name]
         known = ", ".join(self.cameras)
         raise InputError(f"unknown camera {name!r}; known cameras: {known}")
-
-    def frames_for(self, camera_frame: str) -> FramesConfig | None:
-        """A per-call frames section for a camera's frame; None: the runtime's own. With
-        target_frame the skills look the camera up in the TF buffer at each image's
-        stamp (:func:`vlaskills.skills.localize_pose.base_transform`), so nothing here."""
-        return None
 
     def target_transform(self, frame: Frame) -> StaticTransform | SkillFailure | None:
         """The pose of ``frame``'s camera in the target frame (target_frame, else
