@@ -203,3 +203,18 @@ def test_generated_scenes_recall_and_shapes():
     assert rates["realistic"]["recall"] >= 0.9 and rates["realistic"]["shape"] >= 0.9
     # answers that are no labelled object (IoU < 0.5): pieces of walls, boards, panels
     assert rates["none"]["precision"] >= 0.85 and rates["realistic"]["precision"] >= 0.85
+
+
+def test_a_dark_box_that_dropouts_cut_apart_is_one_solid():
+    """Generated shelf, seed 10 (medium clutter, realistic depth), worked on at stride 2: a
+    black box keeps half its readings and the edge rules cut it into strips (IoU 0.27
+    without perception/rejoin.py); rejoined, one detection covers it (0.57)."""
+    spec = SceneSpec(layout="shelf", seed=10, clutter="medium", noise=("realistic",), queries=0)
+    (case,) = generate_scene(spec)
+    found = DepthObjectDetector(DepthObjectsParams(stride_px=2)).detect(
+        case.frame.rgb, frame=case.frame
+    )
+    boxes = [t for t in case.objects if t.label == "box"]
+    truth = max(boxes, key=lambda t: (t.bbox[2] - t.bbox[0]) * (t.bbox[3] - t.bbox[1]))
+    best = max((_iou(b, truth.bbox) for b in found.xyxy), default=0.0)
+    assert best >= 0.5, (truth.id, truth.bbox, best)

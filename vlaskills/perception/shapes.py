@@ -48,7 +48,7 @@ SHAPES = ("object", "box", "cylinder", "sphere")
 _MAX_POINTS = 300  # a deterministic subsample: enough for a share, fast to fit
 _NONE = np.zeros(0)
 _SPECIFIC = ("sphere", "cylinder", "box")  # on a tie, the more specific solid is named
-_SAME_AXIS = 0.999  # cosine above which two candidate axes give the same cylinder (2.6 deg)
+_SAME_AXIS = 0.966  # cosine above which two candidate axes give nearly one cylinder (15 deg)
 
 
 @dataclass(frozen=True)

@@ -18,8 +18,8 @@ The detector needs the frame's depth and intrinsics: it takes the optional
 ``frame`` keyword of :meth:`vlaskills.backends.Detector.detect` (see
 :func:`vlaskills.backends.detect_frame`); without depth it raises
 :class:`~vlaskills.failures.InputError` with code NO_DEPTH. Work runs at
-1/``stride_px`` resolution (masks are brought back to full resolution against the
-full depth).
+1/``stride_px`` resolution, or finer for a far or small scene (``min_width_px``);
+masks are brought back to full resolution against the full depth.
 """
 
 from __future__ import annotations
@@ -66,7 +66,12 @@ _FLAT_NAMES = {
 class DepthObjectsParams:
     """Config section ``detector.depth_objects`` (metres, degrees, pixels)."""
 
-    stride_px: int = 2  # work on every stride-th pixel (2: 320x240 for VGA)
+    # at most every stride-th pixel is worked on (2: 320x240 for VGA; 3 halves the time
+    # and loses some shapes and precision, docs/depth_objects.md)
+    stride_px: int = 2
+    # ... and finer while the thinnest part kept (min_width_m) at the median depth spans
+    # fewer than this many working pixels (0: always stride_px)
+    min_width_px: int = 5
     min_depth: float = 0.1  # metres; nearer readings are sensor artefacts
     max_depth: float = 10.0  # metres; farther readings are not used
     up: tuple[float, ...] = (0.0, -1.0, 0.0)  # the world's up in the camera frame (a guess)
@@ -90,6 +95,7 @@ class DepthObjectsParams:
             self,
             {
                 "stride_px": (1, 8),
+                "min_width_px": (0, 100),
                 "min_depth": (0.0, 1000.0),
                 "max_depth": (0.0, 1000.0),
             },
@@ -161,12 +167,31 @@ def _working(frame: Frame, stride: int) -> tuple[np.ndarray, CameraIntrinsics]:
     return np.ascontiguousarray(depth), small
 
 
+def _stride(frame: Frame, p: DepthObjectsParams) -> int:
+    """The working stride: ``stride_px``, or finer so that ``min_width_m`` at the
+    scene's median depth spans ``min_width_px`` working pixels (a far or small scene,
+    Middlebury's shelf at 3.6 m, keeps its 45 x 25 px boxes; a table at 1 m is worked
+    on at the coarsest stride)."""
+    assert frame.depth is not None and frame.intrinsics is not None
+    if p.min_width_px <= 0:
+        return p.stride_px
+    sample = frame.depth[::8, ::8]
+    sample = sample[np.isfinite(sample) & (sample >= p.min_depth) & (sample <= p.max_depth)]
+    if sample.size == 0:
+        return p.stride_px
+    z = float(np.median(sample))
+    width_px = p.min_width_m * frame.intrinsics.fx / z
+    return int(min(p.stride_px, max(1, math.floor(width_px / p.min_width_px))))
+
+
 def _scene_up(surfaces: Sequence[Surface], hint: np.ndarray) -> np.ndarray | None:
-    """The largest horizontal support's normal, turned to the hint's side; else None."""
+    """The normal of the horizontal support with the most readings, turned to the hint's
+    side; else None. Readings, not metric area: a board seen at a grazing angle covers
+    much area in few readings, and its normal is the least certain."""
     flat = [s for s in surfaces if s.kind == "horizontal"]
     if not flat:
         return None
-    normal = max(flat, key=lambda s: s.area_m2).normal
+    normal = max(flat, key=lambda s: int(np.count_nonzero(s.mask))).normal
     return np.asarray(normal if normal @ hint >= 0 else -normal)
 
 
@@ -367,7 +392,7 @@ class DepthObjectDetector:
         """The detections with the supports and noise found on the way."""
         p = self.params
         ctx = timings or RunContext()
-        stride = p.stride_px
+        stride = _stride(frame, p)
         with ctx.stage("depth_supports"):
             depth, k = _working(frame, stride)
             valid = np.isfinite(depth) & (depth >= p.min_depth) & (depth <= p.max_depth)
