@@ -196,7 +196,12 @@ def _blocked(
     blocking = next(hits for _, hits in tried if hits)  # what blocks the natural grasp first
     first = blocking[0]
     room = (
-        f"{first.clearance_m * 1000:.0f} mm above it"
+        (
+            f"the fingers would reach {-first.clearance_m * 1000:.0f} mm below it"
+            if first.clearance_m < 0
+            else f"the fingers stay {first.clearance_m * 1000:.0f} mm above it, need "
+            f"{config.support_margin * 1000:.0f} mm"
+        )
         if first.what == SUPPORT
         else f"{first.clearance_m * 1000:.0f} mm beside the object, a finger needs "
         f"{(config.clearance / 2 + config.finger_thickness) * 1000:.0f} mm"
