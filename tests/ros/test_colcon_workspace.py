@@ -40,7 +40,7 @@ ROOT = Path(__file__).resolve().parents[2]
 VENV = Path(sys.prefix)
 COLCON = VENV / "bin" / "colcon"
 # what packaging/ros/vlaskills reads from the repository
-COPIED = ("vlaskills", "interfaces", "config", "packaging")
+COPIED = ("vlaskills", "interfaces", "config", "packaging", "examples/launch")
 BUILD_TIMEOUT = 1800  # s: a loaded 2-core machine took 4.6 min
 
 ROBOT_VISION_MSGS_XML = """<?xml version="1.0"?>
@@ -237,6 +237,10 @@ def test_config_is_installed_and_is_the_default(workspace: Workspace) -> None:
         installed = share / "config" / rel
         assert installed.read_bytes() == (ROOT / "config" / rel).read_bytes(), rel
     assert Path(workspace.probe["default_config"]) == share / "config" / "default.yaml"
+    # the launch example and its parameters, where `ros2 launch vlaskills ...` looks
+    for name in ("vlaskills.launch.py", "vlaskills_params.yaml"):
+        installed = share / "launch" / name
+        assert installed.read_bytes() == (ROOT / "examples" / "launch" / name).read_bytes()
 
 
 def test_the_workspace_vision_msgs_is_used_not_the_bundled(workspace: Workspace) -> None:

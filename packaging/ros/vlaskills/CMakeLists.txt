@@ -3,7 +3,7 @@
 # - vlaskills (the Python package) into lib/pythonX.Y/site-packages, lib/vlaskills/vlaskills_node
 #   (what `ros2 run vlaskills vlaskills_node` starts: `vlaskills ros`), bin/vlaskills (the CLI),
 #   config/ into share/vlaskills/config and the .msg text (rosbags reads it) into
-#   share/vlaskills/interfaces; launch/, where the repository has one, into share/vlaskills/launch.
+#   share/vlaskills/interfaces; the example launch file (examples/launch) into share/vlaskills/launch.
 # - vision_msgs and tf2_msgs: decided at every configure. Where one is found (a workspace copy,
 #   built before this package because package.xml depends on it, or an underlay such as
 #   /opt/ros/jazzy or a venv), that one is used and nothing of the bundled copy is built or
@@ -39,8 +39,9 @@ install(PROGRAMS "${CMAKE_CURRENT_BINARY_DIR}/launchers/vlaskills" DESTINATION b
 install(DIRECTORY "${VLASKILLS_ROOT}/config/" DESTINATION share/${PROJECT_NAME}/config)
 install(DIRECTORY "${VLASKILLS_ROOT}/interfaces/" DESTINATION share/${PROJECT_NAME}/interfaces
   FILES_MATCHING PATTERN "*.msg" PATTERN "*.action")
-if(IS_DIRECTORY "${VLASKILLS_ROOT}/launch")  # `ros2 launch vlaskills <file>` finds them here
-  install(DIRECTORY "${VLASKILLS_ROOT}/launch/" DESTINATION share/${PROJECT_NAME}/launch)
+if(IS_DIRECTORY "${VLASKILLS_ROOT}/examples/launch")  # `ros2 launch vlaskills vlaskills.launch.py`
+  install(DIRECTORY "${VLASKILLS_ROOT}/examples/launch/" DESTINATION share/${PROJECT_NAME}/launch
+    PATTERN "__pycache__" EXCLUDE)
 endif()
 
 ament_package()
