@@ -52,6 +52,7 @@ def tool_texts(labels: Sequence[str] | None = (), base_frame: str = "") -> dict[
     ``base_frame`` (empty: the camera frame only)."""
     vocabulary = vocabulary_phrase(labels) if labels != () else "Labels: see capabilities."
     in_base = f"; *_in_base: in {base_frame}" if base_frame else ""
+    tf = ", TF_UNAVAILABLE (image older than the transforms: call again)" if base_frame else ""
     return {
         "find_object": (
             "Find one object named by a noun ('mug', 'red cup'): box px [x1,y1,x2,y2], "
@@ -69,7 +70,7 @@ def tool_texts(labels: Sequence[str] | None = (), base_frame: str = "") -> dict[
         "localize_pose": (
             "6D pose of an object from depth: position, orientation (xyzw), extents m, in "
             f"the camera optical frame{in_base}. Fails: NO_DEPTH/NO_CAMERA_INFO (give depth "
-            "+ intrinsics), DEPTH_INVALID (move the camera), OUT_OF_RANGE, NOT_FOUND."
+            f"+ intrinsics), DEPTH_INVALID (move the camera), OUT_OF_RANGE, NOT_FOUND{tf}."
         ),
         "verify_object": (
             "Check an object against a description ('red cup', 'open box'): passed, "
@@ -79,8 +80,8 @@ def tool_texts(labels: Sequence[str] | None = (), base_frame: str = "") -> dict[
         ),
         "propose_grasp": (
             "Parallel-gripper grasp of an object: grasp, pre_grasp poses, approach, width "
-            f"m (camera optical frame{in_base}). Fails: GRASP_INFEASIBLE (too wide for the "
-            "gripper), OUT_OF_RANGE, NO_DEPTH, NOT_FOUND."
+            f"m (camera optical frame{in_base}). Fails: GRASP_INFEASIBLE (too wide, or "
+            f"blocked: evidence.obstacles), OUT_OF_RANGE, NO_DEPTH, NOT_FOUND{tf}."
         ),
         "run_tree": (
             "Run a behaviour tree of skills (find, verify, localize, grasp) on one frame; "
