@@ -35,6 +35,7 @@ from tests.ros.rosutil import start_node
 from tests.sources.rgbd_scene import COLOR_K, DEPTH_K, DEPTH_TO_COLOR, render_views
 from vlaskills.perception.geometry import rotation_to_quaternion
 from vlaskills.ros.params import NODE_PARAMS, NodeSettings, camera_param_specs
+from vlaskills.ros.sample_camera import intrinsics_info
 
 ROOT = Path(__file__).resolve().parents[2]
 PARAMS_FILE = ROOT / "config" / "ros_two_cameras.yaml"
@@ -199,17 +200,9 @@ def test_a_depth_camera_info_of_another_size_is_rejected(rclpy_ready):
 
 # --- the live node ---------------------------------------------------------------------
 def _camera_info(k: Any, frame_id: str) -> Any:
-    from sensor_msgs.msg import CameraInfo
+    from std_msgs.msg import Header
 
-    info = CameraInfo()
-    info.header.frame_id = frame_id
-    info.width, info.height = k.width, k.height
-    info.distortion_model = "plumb_bob"
-    info.d = [0.0] * 5
-    info.k = [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0]
-    info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
-    info.p = [k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
-    return info
+    return intrinsics_info(k, Header(frame_id=frame_id))
 
 
 class TwoCameraRig:

@@ -20,20 +20,24 @@ from typing import Any
 import numpy as np
 
 from ..sources.conversions import image_from_array
-from ..types import Frame
+from ..types import CameraIntrinsics, Frame
 
-__all__ = ["SampleCamera", "camera_info", "main"]
+__all__ = ["SampleCamera", "camera_info", "intrinsics_info", "main"]
 
 FRAME_ID = "camera_color_optical_frame"
 
 
 def camera_info(frame: Frame, head: Any) -> Any:
     """sensor_msgs/CameraInfo for ``frame``'s intrinsics (plumb bob, no distortion)."""
+    if frame.intrinsics is None:
+        raise ValueError("camera_info: expected a frame with intrinsics, got None")
+    return intrinsics_info(frame.intrinsics, head)
+
+
+def intrinsics_info(k: CameraIntrinsics, head: Any) -> Any:
+    """sensor_msgs/CameraInfo for pinhole intrinsics ``k`` (plumb bob, no distortion)."""
     from sensor_msgs.msg import CameraInfo
 
-    k = frame.intrinsics
-    if k is None:
-        raise ValueError("camera_info: expected a frame with intrinsics, got None")
     info = CameraInfo()
     info.header = head
     info.width, info.height = k.width, k.height

@@ -31,23 +31,21 @@ TF_TOPIC, TF_STATIC_TOPIC = "/tf", "/tf_static"
 
 def tf_qos() -> Any:
     """/tf as tf2_ros listens to it: reliable, volatile, keep last 100."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-        history=HistoryPolicy.KEEP_LAST,
-        depth=100,
-    )
+    return _reliable_qos(transient_local=False)
 
 
 def tf_static_qos() -> Any:
     """/tf_static as tf2 publishes it: reliable, transient local (late joiners get it)."""
+    return _reliable_qos(transient_local=True)
+
+
+def _reliable_qos(transient_local: bool) -> Any:
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+    durability = DurabilityPolicy.TRANSIENT_LOCAL if transient_local else DurabilityPolicy.VOLATILE
     return QoSProfile(
         reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        durability=durability,
         history=HistoryPolicy.KEEP_LAST,
         depth=100,
     )
