@@ -40,6 +40,7 @@ vlaskills_node:
       max_depth_gap: 0.15  # live; m: larger depth gaps never pair (with 3D boxes)
       min_hits: 2  # live; observations before a track is confirmed
       max_misses: 15  # live; frames a confirmed track survives unseen
+      label_change_cost: 0.5  # live; added to pairing a detection with a track of another label (label flicker)
     publish_debug_image: true  # live; draw and publish the debug image (when subscribed)
     action_namespace: vlaskills  # actions are <namespace>/<skill>
     max_active_goals: 4  # goals accepted at once (all skills); more are rejected

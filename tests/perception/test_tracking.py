@@ -9,6 +9,7 @@ Which cup a detection is comes from the renderer's owner image.
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict
 
 import numpy as np
@@ -47,8 +48,23 @@ def test_ids_follow_the_object_not_the_input_order():
     assert tracker.update([box(202, 50), box(52, 50)], ["a", "a"], S) == (2, 1)
 
 
-def test_a_label_never_joins_another_labels_track():
+def test_a_label_flicker_keeps_the_track_and_its_most_seen_label():
     tracker = Tracker()
+    for i in range(3):
+        assert tracker.update([box(50, 50)], ["cup"], i * S) == (1,)
+    assert tracker.update([box(50, 50)], ["bottle"], 3 * S) == (1,)  # one odd frame
+    assert tracker.tracks[0].label == "cup"
+
+
+def test_a_track_prefers_its_own_label_over_an_equally_near_other():
+    tracker = Tracker()
+    tracker.update([box(50, 50)], ["cup"], 0)
+    # two detections as near to the cup's track, one each side: the cup takes it
+    assert tracker.update([box(46, 50), box(54, 50)], ["bottle", "cup"], S) == (2, 1)
+
+
+def test_strictly_per_label_when_the_change_cost_is_infinite():
+    tracker = Tracker(TrackerParams(label_change_cost=math.inf))
     assert tracker.update([box(50, 50)], ["cup"], 0) == (1,)
     assert tracker.update([box(50, 50)], ["bottle"], S) == (2,)
 
@@ -211,3 +227,14 @@ def test_3d_boxes_and_instance_image_agree_with_the_2d_detections(crossing_run):
     )
     # 3-3.5 cm: 3 cm of it is depth (the front of a 4 cm radius), x and y within 6 mm
     assert len(errors) >= 150 and max(errors) < RADIUS
+
+
+def test_a_box_eaten_by_an_occluder_leaves_the_velocity_as_it_was():
+    tracker = Tracker()
+    for i in range(4):  # 20 px wide, moving right at 10 px a frame (100 px/s)
+        tracker.update([box(50 + 10 * i, 50)], ["cup"], i * S)
+    before = tracker.tracks[0].velocity.copy()
+    assert before[0] == pytest.approx(100.0)
+    # an occluder eats the box from the right: its centre stops although the cup moves
+    tracker.update([[72, 35, 85, 65]], ["cup"], 4 * S)
+    assert tracker.tracks[0].velocity == pytest.approx(before)

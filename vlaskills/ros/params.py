@@ -147,6 +147,12 @@ NODE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("tracking.min_hits", 2, "observations before a track is confirmed", True),
     ParamSpec("tracking.max_misses", 15, "frames a confirmed track survives unseen", True),
     ParamSpec(
+        "tracking.label_change_cost",
+        0.5,
+        "added to pairing a detection with a track of another label (label flicker)",
+        True,
+    ),
+    ParamSpec(
         "publish_debug_image", True, "draw and publish the debug image (when subscribed)", True
     ),
     ParamSpec("action_namespace", "vlaskills", "actions are <namespace>/<skill>"),
@@ -357,6 +363,7 @@ def _tracker_params(v: Mapping[str, Any]) -> TrackerParams:
         "max_depth_gap_m": "tracking.max_depth_gap",
         "min_hits": "tracking.min_hits",
         "max_misses": "tracking.max_misses",
+        "label_change_cost": "tracking.label_change_cost",
     }
     counts = ("min_hits", "max_misses")
     values: dict[str, Any] = {
