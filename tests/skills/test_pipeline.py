@@ -76,3 +76,22 @@ def test_a_given_object_is_localized_and_grasped_without_finding_it_again(
     assert located.pose.centre is not None and located.pose.centre.method == "surface_centroid"
     plan = run_skill("propose_grasp", strict, motorcycle, args, ObjectContext(found.target))
     assert isinstance(plan, GraspPlan) and plan.localization.target is found.target
+
+
+def test_many_other_objects_never_push_the_queried_label_out():
+    from vlaskills.config import DetectionConfig
+    from vlaskills.skills._pipeline import _select_wanted
+    from vlaskills.types import Detections
+
+    config = DetectionConfig(max_detections=5)
+    # 30 confident solids side by side, and one bottle scoring below all of them
+    boxes = [[40.0 * i, 0.0, 40.0 * i + 30, 30.0] for i in range(30)] + [[0.0, 100, 20, 160]]
+    scores = [0.9] * 30 + [0.4]
+    raw = Detections(
+        np.array(boxes, dtype=np.float32),
+        np.array(scores, dtype=np.float32),
+        tuple(["box"] * 30 + ["bottle"]),
+    )
+    seen, relevant, strong = _select_wanted(raw, {"bottle"}, config)
+    assert len(seen) == 5 and "bottle" not in seen.labels  # evidence: the best five
+    assert relevant.labels == ("bottle",) and strong.labels == ("bottle",)

@@ -232,10 +232,15 @@ def detect_noun(
 def _select_wanted(
     raw: Detections, wanted: set[str], config: DetectionConfig
 ) -> tuple[Detections, Detections, Detections]:
-    """(seen: any label above the evidence threshold; relevant: the wanted labels among
-    them; strong: the relevant ones above the score threshold, one box per object)."""
+    """(seen: any label above the evidence threshold; relevant: the wanted labels above
+    it; strong: the relevant ones above the score threshold, one box per object).
+
+    Each list keeps its own best ``max_detections``: a busy scene's other objects (the
+    depth detector's many solids) never push the queried label out of ``relevant``."""
     seen = select(raw, config.evidence_threshold, config.nms_iou, config.max_detections)
-    relevant = seen[np.array([label in wanted for label in seen.labels], dtype=bool)]
+    relevant = select(
+        raw.only(wanted), config.evidence_threshold, config.nms_iou, config.max_detections
+    )
     strong = relevant[relevant.scores >= config.score_threshold]
     # one object may score as several matching labels (Mug and Coffee cup): keep the best
     strong = strong[nms(strong.xyxy, strong.scores, config.nms_iou)]
