@@ -22,6 +22,7 @@ CHAIN = (
     ("localize_pose", {"query": "motorcycle"}),
     ("propose_grasp", {"query": "motorcycle"}),
 )
+CHAIN_SKILLS = ("find_object", "localize_pose", "propose_grasp")
 STAMPED = {"source": "camera:7 (test)", "stamp_ns": 1_700_000_000_123_456_789}
 
 
@@ -52,6 +53,23 @@ def test_find_verify_localize_grasp_on_one_frame_run_the_detector_once(
     assert runtime.frame_cache.hits["detections"] == 3
     # the target's mask is made once too (find, localize and grasp segment it)
     assert runtime.frame_cache.misses["masks"] >= 1 and runtime.frame_cache.hits["masks"] >= 2
+
+
+@pytest.mark.model
+def test_the_second_look_and_the_shape_fit_are_made_once_per_frame(
+    perception: Perception, middlebury: Frame
+):
+    # the small yellow bottle needs the tiled second look (zoom) and is posed at its
+    # cylinder's axis: localize and grasp after the find reuse both
+    frame = replace(middlebury, **STAMPED)
+    runtime = _fresh(perception)
+    server = SkillServer(runtime)
+    steps = [(s, {"query": "the yellow bottle"}) for s in CHAIN_SKILLS]
+    passes = [_detector_passes(server, frame, skill, args) for skill, args in steps]
+    assert runtime.frame_cache.misses["zoom"] == 1, passes
+    assert runtime.frame_cache.hits["zoom"] == 2
+    assert passes[1:] == [0, 0]  # no forward pass of the detector, tiles included
+    assert runtime.frame_cache.misses["centre"] == 1 and runtime.frame_cache.hits["centre"] == 1
 
 
 @pytest.mark.model

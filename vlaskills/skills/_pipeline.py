@@ -219,8 +219,15 @@ def detect_noun(
         tiles = candidate_crops(faint.xyxy, frame.width, frame.height) + plan_tiles(
             frame.width, frame.height, zoom.grid, zoom.overlap, position
         )
+        # once per frame too: a localize or grasp after the find reuses its second look
+        key = (repr(perception.config.detector), repr(zoom), tuple(tiles))
         with context.stage("zoom"):  # its forward passes are counted here, not in "model"
-            zoomed = detect_tiles(detector, frame.rgb, tiles, zoom.budget_ms, context.fork())
+            zoomed = perception.frame_cache.get_or_compute(
+                frame,
+                "zoom",
+                key,
+                lambda: detect_tiles(detector, frame.rgb, tiles, zoom.budget_ms, context.fork()),
+            )
         # a tile sees part of the scene: only its answer to the query joins the evidence
         zoomed = zoomed.only(wanted)
         raw = Detections.merge([raw.with_data(zoom=(None,) * len(raw)), zoomed])

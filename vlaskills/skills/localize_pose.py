@@ -126,7 +126,24 @@ def _centred(
     if transform is not None and pose.frame_id == transform.child:
         up = transform.inverse().vector((0.0, 0.0, 1.0))
     shape = solid_of(perception, target.label)
-    return shape_centre(frame, target.mask, pose, shape, perception.config.pose, up=up)
+    config = perception.config.pose
+    # once per frame and object: a grasp after the localize reuses the fit
+    key = (
+        target.bbox,
+        target.label,
+        target.mask_source,
+        pose.position,
+        pose.orientation,
+        shape,
+        repr(config),
+        None if up is None else tuple(float(v) for v in up),
+    )
+    return perception.frame_cache.get_or_compute(
+        frame,
+        "centre",
+        key,
+        lambda: shape_centre(frame, target.mask, pose, shape, config, up=up),
+    )
 
 
 def _with_target(failure: SkillFailure, target: FoundObject) -> SkillFailure:
