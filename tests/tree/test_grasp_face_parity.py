@@ -58,6 +58,9 @@ def middlebury_files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]
 def test_grasp_command_and_grasp_tree_give_the_same_grasp(middlebury_files):
     files = middlebury_files
     frame_args = ("--depth", files["depth"], "--intrinsics", files["intrinsics"])
+    # the tiled second look stops at a time budget: on a loaded machine the two runs could
+    # see different tiles; with room for every tile both see the same
+    frame_args += ("--set", "zoom.budget_ms=60000")
     query = "the yellow bottle"  # grounded (a colour), found at the default threshold
     skill = _vlaskills("grasp", files["image"], "--query", query, *frame_args)
     tree = _vlaskills(
