@@ -81,6 +81,10 @@ def test_every_entry_point_exits_with_the_same_status(case: str, samples: Path, 
         pytest.skip("rclpy is not installed: the ROS entry point was not run")
 
 
+def _sigint_default() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("module", [["vlaskills", "serve"], ["vlaskills.mcp"]], ids=" ".join)
 def test_ctrl_c_ends_a_serving_command_with_130(module: list[str]):
     """Ctrl-C reaching the command is CANCELLED: 130 (the ROS node handles SIGINT itself as
@@ -91,6 +95,9 @@ def test_ctrl_c_ends_a_serving_command_with_130(module: list[str]):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # a shell runs background jobs with SIGINT ignored, and a child inherits that: the
+        # command is started as a terminal starts it, with Ctrl-C's default action
+        preexec_fn=_sigint_default,
     )
     try:
         assert proc.stderr is not None
