@@ -38,7 +38,7 @@ import numpy as np
 from ..config import PoseConfig
 from ..types import Frame, Pose6D, PoseCentre
 from .geometry import MAD_TO_SIGMA, backproject, robust_depth_inliers, valid_depth_mask
-from .solids import MIN_FIT_POINTS, ShapeFit, fit_centre, fit_cylinder, fit_sphere
+from .solids import MIN_FIT_POINTS, ShapeFit, _basis, fit_centre, fit_cylinder, fit_sphere
 
 __all__ = [
     "CENTRE_OF_SHAPE",
@@ -161,13 +161,6 @@ def _judge(
     if share < MIN_SHARE:
         return share, f"the fit holds {share:.0%} of the points (need {MIN_SHARE:.0%})"
     return share, ""
-
-
-def _basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(axis, helper)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(axis, e1)
 
 
 def silhouette_cylinder(

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .support import check_ranges
+from .support import check_ranges, plane_through
 
 __all__ = ["PieceParams", "PieceTest", "surface_piece"]
 
@@ -62,15 +62,6 @@ class PieceTest:
     behind_share: float
     growth: float
     piece: bool
-
-
-def _plane(points: np.ndarray) -> tuple[np.ndarray, float]:
-    centre = points.mean(axis=0)
-    d = points - centre
-    normal = np.linalg.eigh(d.T @ d)[1][:, 0]
-    if normal @ centre > 0:  # facing the camera
-        normal = -normal
-    return normal, float(-normal @ centre)
 
 
 def _agree(points: np.ndarray, normal: np.ndarray, cos_max: float) -> np.ndarray:
@@ -110,7 +101,7 @@ def surface_piece(
     import cv2
 
     h, w = depth.shape
-    normal, offset = _plane(points)
+    normal, offset = plane_through(points)
     x1, y1, x2, y2 = (int(v) for v in xyxy)
     bw, bh = x2 - x1, y2 - y1
     z_mid = max(float(np.median(points[:, 2])), 1e-3)

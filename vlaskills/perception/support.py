@@ -143,7 +143,7 @@ def pixel_rays(intrinsics: CameraIntrinsics, height: int, width: int) -> np.ndar
     return rays
 
 
-def _plane_through(points: np.ndarray) -> tuple[np.ndarray, float]:
+def plane_through(points: np.ndarray) -> tuple[np.ndarray, float]:
     """Least-squares plane of (N, 3) points: unit normal facing the camera, offset."""
     centre = points.mean(axis=0)
     d = points - centre
@@ -346,7 +346,7 @@ def find_supports(
             break
         noise = prior
         for _refit in range(3):  # refit, measure the noise on the plane, never widen
-            normal, offset = _plane_through(pts[inl])
+            normal, offset = plane_through(pts[inl])
             residual = pts @ normal + offset
             z2 = pts[:, 2] ** 2
             # a depth error e moves a point off the plane by e * cos(incidence): undo it

@@ -53,6 +53,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .boxes import box_iou
+
 __all__ = ["MAX_TRACK_ID", "Track", "TrackState", "Tracker", "TrackerParams", "load_solver"]
 
 MAX_TRACK_ID = 65535  # ids fit a mono16 instance image; 0 is its background
@@ -139,16 +141,6 @@ def load_solver() -> Callable[..., tuple[np.ndarray, np.ndarray]]:
     return linear_sum_assignment
 
 
-def _iou(a: np.ndarray, b: np.ndarray) -> float:
-    iw = min(a[2], b[2]) - max(a[0], b[0])
-    ih = min(a[3], b[3]) - max(a[1], b[1])
-    if iw <= 0 or ih <= 0:
-        return 0.0
-    inter = iw * ih
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return float(inter / union) if union > 0 else 0.0
-
-
 class Tracker:
     """Track ids for one camera stream's detections (see the module docstring)."""
 
@@ -171,7 +163,13 @@ class Tracker:
         return new
 
     def _cost(
-        self, track: Track, box: np.ndarray, label: str, depth: float | None, stamp: int
+        self,
+        track: Track,
+        predicted: np.ndarray,
+        iou: float,
+        box: np.ndarray,
+        label: str,
+        depth: float | None,
     ) -> float:
         relabel = 0.0 if track.label == label else self.params.label_change_cost
         if not math.isfinite(relabel):
@@ -179,8 +177,6 @@ class Tracker:
         if track.depth is not None and depth is not None:
             if abs(track.depth - depth) > self.params.max_depth_gap_m:
                 return _NO_MATCH
-        predicted = track.predicted(stamp)
-        iou = _iou(predicted, box)
         scale = math.sqrt(max(float(track.size[0] * track.size[1]), 1.0))
         centre = (box[:2] + box[2:]) / 2
         distance = float(np.linalg.norm(centre - (predicted[:2] + predicted[2:]) / 2)) / scale
@@ -208,10 +204,15 @@ class Tracker:
         matched_tracks: set[int] = set()
         if n and self.tracks:
             linear_sum_assignment = load_solver()
+            predicted = np.array([t.predicted(stamp_ns) for t in self.tracks])
+            ious = box_iou(predicted, xyxy)
             cost = np.array(
                 [
-                    [self._cost(t, xyxy[j], labels[j], zs[j], stamp_ns) for j in range(n)]
-                    for t in self.tracks
+                    [
+                        self._cost(t, predicted[i], float(ious[i, j]), xyxy[j], labels[j], zs[j])
+                        for j in range(n)
+                    ]
+                    for i, t in enumerate(self.tracks)
                 ]
             )
             rows, cols = linear_sum_assignment(cost)
