@@ -42,7 +42,7 @@ from ..serving.server import SkillServer
 from ..skills.registry import SKILLS, Outcome
 from ..types import Frame
 from .inputs import CameraInputs
-from .instances import instances_of
+from .instances import instances_of, target_of
 from .messages import action_result, header, outcome_objects
 from .outputs import Outputs
 from .params import NodeSettings
@@ -242,7 +242,8 @@ class SkillActions:
             # a goal's objects are published without track ids (the tracker follows
             # continuous mode's stream)
             objects = instances_of(camera, outcome_objects(outcome), runner.config.pose)
-            outputs.publish_outcome(camera, outcome, objects)
+            target = target_of(runner.perception, camera, objects, self.node.get_logger())
+            outputs.publish_outcome(camera, outcome, objects, target)
         head = header(camera.stamp_ns, camera.frame_id) if camera is not None else header(0, "")
         result_json = json.dumps(envelope(skill, outcome, timings.rounded()), default=str)
         result = action_result(action_type.Result, outcome, head, result_json)

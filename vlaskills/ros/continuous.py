@@ -33,8 +33,7 @@ from ..failures import SkillFailure
 from ..perception.tracking import Tracker, TrackerParams, load_solver
 from ..perception.transforms import StaticTransform
 from ..serving.server import SkillServer
-from ..skills.localize_pose import base_transform
-from .instances import instances_of, tracked
+from .instances import Instance, instances_of, target_of, tracked
 from .messages import outcome_objects
 from .outputs import Outputs
 from .params import NodeSettings
@@ -129,7 +128,7 @@ class ContinuousDetector:
             instances = instances_of(camera, outcome_objects(outcome), pose)
             tracker = self.tracker(camera.frame_id, tracking)
             found = tracked(tracker, camera, instances)
-            self.outputs.publish_outcome(camera, outcome, found, self._target(camera))
+            self.outputs.publish_outcome(camera, outcome, found, self._target(camera, found))
             return
         detections = self.runner.detect(camera)
         if isinstance(detections, SkillFailure):
@@ -138,19 +137,10 @@ class ContinuousDetector:
         instances = instances_of(camera, detections, pose)
         tracker = self.tracker(camera.frame_id, tracking)
         found = tracked(tracker, camera, instances)
-        self.outputs.publish_detections(camera, detections, found, self._target(camera))
+        self.outputs.publish_detections(camera, detections, found, self._target(camera, found))
 
-    def _target(self, camera: Any) -> StaticTransform | None:
-        """The camera's pose in the base (target) frame at the frame's stamp, for the 3D
-        detections; None without one, or when TF cannot give it (logged: the 3D
-        detections then stay in the camera optical frame their header names)."""
-        found = base_transform(self.runner.perception, camera)
-        if isinstance(found, SkillFailure):
-            self.logger.warning(
-                f"3D detections in {camera.frame_id}: {found.message}", throttle_duration_sec=5.0
-            )
-            return None
-        return found
+    def _target(self, camera: Any, found: list[Instance]) -> StaticTransform | None:
+        return target_of(self.runner.perception, camera, found, self.logger)
 
     def status(self) -> dict[str, Any]:
         def median(values: deque[float]) -> float | None:

@@ -20,12 +20,17 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
 from ..config import PoseConfig
+from ..failures import SkillFailure
 from ..perception.box3d import Box3D, mask_box3d
 from ..perception.tracking import Tracker
+from ..perception.transforms import StaticTransform
+from ..runtime import Perception
+from ..skills.localize_pose import base_transform
 from ..skills.results import FoundObject
 from ..types import Detections, Frame, Pose6D
 
@@ -129,3 +134,21 @@ def instance_image(instances: Sequence[Instance], height: int, width: int) -> np
             continue
         image[inst.mask & (image == 0)] = inst.track_id
     return image
+
+
+def target_of(
+    perception: Perception, frame: Frame, instances: Sequence[Instance], logger: Any
+) -> StaticTransform | None:
+    """The camera's pose in the base (target) frame at the frame's stamp, for the 3D
+    detections; None when no instance has a 3D box (no TF wait then), without a base
+    frame, or when TF cannot give it (logged: the 3D detections then stay in the camera
+    optical frame their header names)."""
+    if not any(inst.box3d is not None for inst in instances):
+        return None
+    found = base_transform(perception, frame)
+    if isinstance(found, SkillFailure):
+        logger.warning(
+            f"3D detections in {frame.frame_id}: {found.message}", throttle_duration_sec=5.0
+        )
+        return None
+    return found

@@ -40,10 +40,7 @@ from rclpy.parameter import Parameter
 from ..config import Config, load_config, override_config
 from ..failures import BackendError, ConfigError, InputError, SkillFailure, VlaskillsError
 from ..perception.tf_buffer import TfBuffer
-from ..perception.transforms import StaticTransform
 from ..runtime import Perception
-from ..skills.localize_pose import base_transform
-from ..types import Frame
 from .actions import SkillActions
 from .bags import BagRecorder
 from .continuous import ContinuousDetector
@@ -386,15 +383,6 @@ class VlaskillsNode(LifecycleNode):
             return self.cameras[name]
         known = ", ".join(self.cameras)
         raise InputError(f"unknown camera {name!r}; known cameras: {known}")
-
-    def target_transform(self, frame: Frame) -> StaticTransform | SkillFailure | None:
-        """The pose of ``frame``'s camera in the target frame (target_frame, else
-        frames.base_frame) at the image's stamp; TF_UNAVAILABLE as a failure; None
-        without a target frame. ``.pose(p)`` / ``.point(p)`` of the result carry a
-        Pose6D or a point (camera optical frame) into it."""
-        if self.runner is None:
-            return None
-        return base_transform(self.runner.perception, frame)
 
     @staticmethod
     def _tf_for(settings: NodeSettings, config: Config) -> tuple[TfBuffer | None, Config]:
