@@ -38,7 +38,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from .failures import FailureCode, InputError, SkillFailure, UsageError
-from .hints import Hint, HintAction
+from .hints import Hint
 from .mcp.cli import TOKEN_ENV  # the same variable as `vlaskills serve --http`
 from .mcp.sources import Captured, FrameRequest
 from .types import Frame
@@ -74,15 +74,8 @@ def add_mcp_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _mcp_hints(failure: SkillFailure) -> tuple[Hint, ...]:
-    """The wait's hints as an MCP planner can act on them: a goal's ``timeout`` field is
-    no tool argument, so "raise the timeout" becomes "call again"."""
-    hints = []
-    for hint in failure.hints:
-        if hint.action is HintAction.FIX_INPUT and hint.args.get("argument") == "timeout":
-            hint = Hint.advice("call again: the camera may not have published yet")
-        hints.append(hint)
-    return tuple(hints)
+# a goal's timeout field is no tool argument: an MCP planner calls again instead
+_CALL_AGAIN = Hint.advice("call again: the camera may not have published yet")
 
 
 class NodeCamera:
@@ -110,11 +103,10 @@ class NodeCamera:
             fresh=request.fresh,
             needs_depth=request.needs_depth,
             cancel=request.cancel,
+            retry=_CALL_AGAIN,
         )
         if isinstance(got, SkillFailure):
-            return dataclasses.replace(
-                got, evidence={**got.evidence, "camera": self.name}, hints=_mcp_hints(got)
-            )
+            return dataclasses.replace(got, evidence={**got.evidence, "camera": self.name})
         frame = dataclasses.replace(got, source=f"{self.name}:{got.source}")
         return Captured(frame, None)  # the runtime's frames: TF at the image's stamp
 

@@ -66,6 +66,9 @@ def goal_arguments(skill: str, goal: Any) -> dict[str, Any]:
     return out
 
 
+_WAIT_LONGER = Hint.fix_input("wait longer: raise the goal's timeout", "timeout")
+
+
 @dataclass(frozen=True)
 class _FrameAsk:
     """The goal fields the frame wait reads, for :meth:`SkillActions.wait_for_frame`."""
@@ -266,12 +269,15 @@ class SkillActions:
         timeout: float = 0.0,
         needs_depth: bool = True,
         cancel: threading.Event | None = None,
+        retry: Hint = _WAIT_LONGER,
     ) -> Frame | SkillFailure:
         """A goal's frame wait for a caller without a goal (``vlaskills ros --mcp``):
         ``fresh`` as the goal's ``fresh_frame``, ``timeout`` as its ``timeout`` (0: the
-        ``frame_timeout`` parameter)."""
+        ``frame_timeout`` parameter); ``retry``: STALE_INPUT's hint to try again, in the
+        caller's terms."""
         ask = _FrameAsk(fresh, timeout)
-        return self._frame(ask, inputs, settings, cancel or threading.Event(), _quiet, needs_depth)
+        cancel = cancel or threading.Event()
+        return self._frame(ask, inputs, settings, cancel, _quiet, needs_depth, retry)
 
     def _frame(
         self,
@@ -281,6 +287,7 @@ class SkillActions:
         cancel: threading.Event,
         feedback: Callable[[str], None],
         needs_depth: bool = True,
+        retry: Hint = _WAIT_LONGER,
     ) -> Frame | SkillFailure:
         slot = inputs.slot
         # a skill without depth may fall back to the colour image alone
@@ -357,6 +364,6 @@ class SkillActions:
             (
                 Hint.advice(f"check that the camera publishes {needed}"),
                 Hint.advice(f"check {topics}"),
-                Hint.fix_input("wait longer: raise the goal's timeout", "timeout"),
+                retry,
             ),
         )
