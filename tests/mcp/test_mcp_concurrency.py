@@ -7,8 +7,8 @@ from pathlib import Path
 
 import anyio
 import pytest
-from conftest import COFFEE_CUP, TOKEN, HttpServer, iou
 
+from tests.mcp.conftest import COFFEE_CUP, TOKEN, HttpServer, iou
 from vlaskills.client import SkillClient, Source
 from vlaskills.failures import FailureCode
 from vlaskills.hints import HintAction

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import anyio
 import pytest
-from conftest import HttpServer, stdio_params
 from mcp import Client, MCPError
 
+from tests.mcp.conftest import HttpServer, stdio_params
 from vlaskills.client import SkillClient
 
 pytestmark = pytest.mark.model

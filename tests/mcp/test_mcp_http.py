@@ -9,9 +9,9 @@ from pathlib import Path
 import anyio
 import httpx2
 import pytest
-from conftest import COFFEE_CUP, TOKEN, HttpServer, iou, serve_command
 from mcp import MCPError
 
+from tests.mcp.conftest import COFFEE_CUP, TOKEN, HttpServer, iou, serve_command
 from vlaskills.client import SkillClient, Source
 from vlaskills.failures import FailureCode
 

@@ -24,10 +24,10 @@ from typing import Any
 
 import anyio
 import pytest
-from conftest import ASSETS
 from mcp import MCPError, StdioServerParameters
 from test_mcp_tool_listing import listing_tokens
 
+from tests.mcp.conftest import ASSETS
 from vlaskills.client import SkillClient, Source
 from vlaskills.mcp.tools import LISTING_TOKEN_BUDGET
 

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import anyio
 import pytest
-from conftest import COFFEE_CUP, iou, stdio_params
 from mcp import Client, MCPError
 
+from tests.mcp.conftest import COFFEE_CUP, iou, stdio_params
 from vlaskills.mcp.tools import build_tools
 from vlaskills.mcp.trees import TreeBook
 from vlaskills.serving import CONTRACT_VERSION

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import anyio
 import pytest
-from conftest import stdio_params
 from jsonschema import Draft202012Validator
 from mcp import Client
 
+from tests.mcp.conftest import stdio_params
 from vlaskills.failures import FailureCode
 from vlaskills.mcp.tools import LISTING_TOKEN_BUDGET
 from vlaskills.perception_plugins.mobilenet_ssd import OIDV4_LABELS
