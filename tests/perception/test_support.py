@@ -49,7 +49,9 @@ def test_the_table_is_found_with_its_true_normal(tabletop, noise):
     case = tabletop[noise]
     frame = case.frame
     surfaces = find_supports(frame.depth, frame.intrinsics)
-    table = max(surfaces, key=lambda s: s.area_m2)
+    # the largest horizontal one (under heavy noise the wall shows more area than the
+    # table between its objects)
+    table = max((s for s in surfaces if s.kind == "horizontal"), key=lambda s: s.area_m2)
     up = _true_up(case)
     angle = math.degrees(math.acos(min(1.0, abs(float(table.normal @ up)))))
     print(noise, "table normal off by", round(angle, 2), "deg; area", round(table.area_m2, 2))

@@ -2,7 +2,8 @@
 
 Middlebury: the four cardboard boxes on the right-hand shelf (annotations 1-4 of
 eval/real/middlebury, the smallest 42 x 26 px) must come back as "box"; no "box"
-answer may be a bin (annotations 8, 9, 12) or the bench (7). Generated scenes
+answer may be a bin (annotations 8, 9, 12) or the bench (7); the same holds for that
+depth stored in millimetres and with a little noise added. Generated scenes
 (vlaskills.eval.scenes: tables and shelves with boxes, cups, bottles, apples under
 exact and sensor-like depth): recall of the objects at most 30 % occluded and the
 shape label of each found one. The measured numbers are printed (-s shows them).
@@ -10,6 +11,7 @@ shape label of each found one. The measured numbers are printed (-s shows them).
 
 from __future__ import annotations
 
+import dataclasses
 from collections import defaultdict
 from pathlib import Path
 
@@ -40,9 +42,24 @@ def _iou(a, b) -> float:
     return inter / union if union > 0 else 0.0
 
 
-@pytest.fixture(scope="module")
-def middlebury_case():
+def _as_delivered(depth: np.ndarray, variant: str) -> np.ndarray:
+    """The same depth as a sensor or a file delivers it: "millimetre" as a 16-bit PNG
+    stores it (the demo's motorcycle_depth.png), "noise-<seed>" with 0.3 mm of white
+    noise added (a third of the depth's own sigma at 3.6 m): the answers must not hang
+    on sub-millimetre detail."""
+    if variant == "millimetre":
+        return np.round(depth * 1000.0) / 1000.0
+    if variant.startswith("noise-"):
+        rng = np.random.default_rng(int(variant.split("-")[1]))
+        return np.where(depth > 0, depth + rng.normal(0.0, 0.0003, depth.shape), 0.0)
+    return depth
+
+
+@pytest.fixture(scope="module", params=["float", "millimetre", "noise-0", "noise-1"])
+def middlebury_case(request):
     case = load_frame_dir(ROOT / "eval" / "real" / "middlebury")
+    depth = _as_delivered(case.frame.depth, request.param).astype(np.float32)
+    case = dataclasses.replace(case, frame=dataclasses.replace(case.frame, depth=depth))
     detections = DepthObjectDetector().detect(case.frame.rgb, frame=case.frame)
     return case, detections
 

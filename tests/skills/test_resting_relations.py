@@ -57,9 +57,17 @@ def test_middlebury_box_on_the_bottom_shelf():
     assert truth is not None and truth.id == 4, found.target.bbox
     (step,) = [s for s in found.grounding.steps if s.startswith("on the bottom shelf")]
     assert "m along up" in step  # the surface (or base level) and its height are reported
-    top = _find(perception, case.frame, "the box on the top shelf")
-    truth = truth_for_box(top.target.bbox, case.objects)
-    assert truth is not None and truth.id in (1, 2, 3)
+    # three cartons stand on the top board: one of them, or "say which" naming only them
+    out = run_skill(
+        "find_object", perception, case.frame, {"query": "the box on the top shelf"}, RunContext()
+    )
+    if isinstance(out, SkillFailure):
+        assert out.code == "AMBIGUOUS", out.message
+        boxes = [c["bbox"] for c in out.evidence["candidates"]]
+    else:
+        boxes = [out.target.bbox]
+    ids = {getattr(truth_for_box(b, case.objects), "id", None) for b in boxes}
+    assert ids and ids <= {1, 2, 3}, (ids, boxes)
 
 
 def test_generated_shelf_cylinder_on_the_top_and_bottom_shelf():

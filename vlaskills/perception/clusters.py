@@ -92,13 +92,29 @@ def _shifted(a: np.ndarray, dy: int, dx: int, fill: float | int) -> np.ndarray:
     return out
 
 
+def _across(zz: np.ndarray, thr: np.ndarray) -> np.ndarray:
+    """``zz`` averaged over each pixel and its two neighbours down the column (across
+    the rows a pass runs along), where all three are readings within ``thr`` of it;
+    elsewhere its own reading. A step between two surfaces runs along its edge, so the
+    average keeps it while the noise drops by sqrt(3)."""
+    up, down = zz[:-2], zz[2:]
+    mid = zz[1:-1]
+    t = thr[1:-1]
+    agree = (up > 0) & (down > 0) & (np.abs(up - mid) <= t) & (np.abs(down - mid) <= t)
+    out = np.array(zz, copy=True)
+    out[1:-1] = np.where(agree & (mid > 0), (up + mid + down) / 3, mid)
+    return out
+
+
 def _edges(z: np.ndarray, thr: np.ndarray, step: np.ndarray) -> np.ndarray:
     """(H, W) bool: pixels on either side of a depth discontinuity (0 depth: none).
 
     A jump: neighbours differ by more than ``thr``. A step: the depth changes by more
     than ``step`` against the slope on both sides while those slopes agree (two
-    parallel surfaces, one a little in front: a box set back behind a shelf's lip);
-    a crease, where the slope itself changes, is not a step.
+    parallel surfaces, one a little in front: a box set back behind a shelf's lip, or
+    a carton's front 15 mm behind the lip it stands on); a crease, where the slope
+    itself changes, is not a step. The step is measured on depth averaged along the
+    edge (:func:`_across`), so ``step`` is set for sqrt(5/3) sigma(z) of noise.
     """
     edge = np.zeros(z.shape, bool)
     for zz, tt, ss, ee in ((z, thr, step, edge), (z.T, thr.T, step.T, edge.T)):
@@ -108,6 +124,7 @@ def _edges(z: np.ndarray, thr: np.ndarray, step: np.ndarray) -> np.ndarray:
         cut = (a > 0) & (b > 0) & (np.abs(b - a) > tt[:, :-1])
         ee[:, :-1] |= cut
         ee[:, 1:] |= cut
+        zz = _across(zz, tt)
         # a step over one pixel pair, or spread over two (a mixed reading between)
         for span in (1, 2):
             m = n - span - 2
@@ -266,8 +283,9 @@ def find_clusters(
         )
     z = np.where(candidates, depth, 0).astype(np.float32)
     thr = params.jump_m + slope * z + 3 * math.sqrt(2) * noise_at_1m * z * z
-    # the step statistic mixes four readings: its noise sigma is sqrt(5) sigma(z)
-    step = params.jump_m + 4 * math.sqrt(5) * noise_at_1m * z * z
+    # the step statistic mixes four readings, each an average of three along the
+    # edge: its noise sigma is sqrt(5 / 3) sigma(z)
+    step = params.jump_m + 4 * math.sqrt(5 / 3) * noise_at_1m * z * z
     edge = _edges(z, thr, step)
     if params.min_edge_px > 1:  # an outline is a line; a few isolated pixels are noise
         _, edge_labels, stats, _ = cv2.connectedComponentsWithStats(

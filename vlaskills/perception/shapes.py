@@ -40,9 +40,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .solids import MIN_FIT_POINTS
-from .support import check_ranges
+from .support import check_ranges, plane_through
 
-__all__ = ["SHAPES", "ShapeEstimate", "ShapeParams", "classify_shape", "cuboid_residuals"]
+__all__ = [
+    "SHAPES",
+    "ShapeEstimate",
+    "ShapeParams",
+    "classify_shape",
+    "cuboid_residuals",
+    "rectangularity",
+]
 
 SHAPES = ("object", "box", "cylinder", "sphere")
 _MAX_POINTS = 300  # a deterministic subsample: enough for a share, fast to fit
@@ -135,6 +142,25 @@ _FINE = np.radians(np.arange(-6.0, 7.5, 1.5))  # then these around the best
 
 
 def _box(points: np.ndarray, axis: np.ndarray, tol: np.ndarray) -> tuple[np.ndarray, tuple]:
+    """The cuboid standing on ``axis`` whose faces hold the most points, refitted once
+    without the points far off it: a few mixed readings at a face's edge (5 % of a small
+    carton, up to 4 cm behind its front) stretch the trimmed extents, and the face they
+    stretch no longer holds the front's points."""
+    residual, geometry = _box_once(points, axis, tol)
+    gross = residual > 2 * tol
+    if not gross.any() or len(points) - int(gross.sum()) < MIN_FIT_POINTS:
+        return residual, geometry
+    _, refit = _box_once(points[~gross], axis, tol[~gross])
+    centre, size, axes = refit
+    again = cuboid_residuals(points, centre, axes, size)
+    if np.mean(again <= tol) > np.mean(residual <= tol):
+        return again, refit
+    return residual, geometry
+
+
+def _box_once(
+    points: np.ndarray, axis: np.ndarray, tol: np.ndarray
+) -> tuple[np.ndarray, tuple]:
     """The cuboid standing on ``axis`` whose faces hold the most points.
 
     The footprint's orientation is searched (7.5, then 1.5 degree steps) for the most points on
@@ -165,7 +191,7 @@ def _box(points: np.ndarray, axis: np.ndarray, tol: np.ndarray) -> tuple[np.ndar
         return shares, (hi_a - lo_a) * (hi_b - lo_b), lo_a, hi_a, lo_b, hi_b
 
     # coarse (7.5 degrees) then fine (1.5 degrees) around the best coarse angle
-    shares, area, *_ = search(_COARSE, robust=False)
+    shares, area, *_ = search(_COARSE, robust=True)
     start = _COARSE[int(np.lexsort((area, -shares))[0])]
     fine = start + _FINE
     shares, area, lo_a, hi_a, lo_b, hi_b = search(fine, robust=True)
@@ -180,6 +206,27 @@ def _box(points: np.ndarray, axis: np.ndarray, tol: np.ndarray) -> tuple[np.ndar
     centre = axes @ mid
     size = np.array([hi_a[best] - lo_a[best], hi_b[best] - lo_b[best], hi_z - lo_z])
     return cuboid_residuals(points, centre, axes, size), (centre, size, axes)
+
+
+def rectangularity(points: np.ndarray) -> float:
+    """How much of its minimum-area rectangle a planar patch's outline fills (0..1).
+
+    The points ((N, 3) metres) are projected onto their least-squares plane; the
+    ratio is the area of their convex hull over that of their minimum-area rectangle
+    (OpenCV). A box's face is a rectangle (measured on Middlebury's cartons:
+    0.91-0.96); an ellipse fills pi/4 = 0.79, and the flat spots of a motorcycle's
+    fairing or a bottle's label, 0.77-0.82.
+    """
+    import cv2
+
+    if len(points) < 3:
+        return 0.0
+    normal = plane_through(points)[0]
+    basis = _basis(normal)
+    xy = ((points - points.mean(axis=0)) @ basis[:, :2]).astype(np.float32)
+    hull = cv2.convexHull(xy)
+    (_, (width, height), _) = cv2.minAreaRect(xy)
+    return float(cv2.contourArea(hull)) / max(float(width * height), 1e-12)
 
 
 def _circle(xy: np.ndarray) -> tuple[np.ndarray, float]:

@@ -82,6 +82,10 @@ class SupportParams:
     # down by up to 45 degrees still sees its table as horizontal with the default up)
     max_behind_share: float = 0.1  # a wall has at most this share of its surround behind it
     min_piece_share: float = 0.25  # a surface's connected pieces cover this share of min area
+    # at least this share of a piece's readings have their local normal within
+    # facing_deg of the plane's (a slab the plane cuts through sloped surfaces: few)
+    min_facing_share: float = 0.5
+    facing_deg: float = 30.0
     # a narrow board: a horizontal plane spanning at least board_span_m (0: off) is a
     # surface from board_area_m2 on (a shelf board seen edge-on covers little area, but
     # spans wider than any object; a box's top face does not)
@@ -104,6 +108,8 @@ class SupportParams:
                 "horizontal_deg": (0.0, 90.0),
                 "max_behind_share": (0.0, 1.0),
                 "min_piece_share": (0.0, 1.0),
+                "min_facing_share": (0.0, 1.0),
+                "facing_deg": (0.0, 90.0),
                 "board_span_m": (0.0, 100.0),
                 "board_area_m2": (0.0001, 1000.0),
                 "seed": (0, 2**32 - 1),
@@ -256,6 +262,41 @@ def _behind_share(
     return float(np.count_nonzero(z > z_plane + margin)) / len(z)
 
 
+_NORMAL_WINDOW_PX = 5  # depth averaged over this window before differencing
+
+
+def _local_normals(
+    rays: np.ndarray, depth: np.ndarray, valid: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Surface normals from the depth on every other pixel: (nx, ny, nz, length), each
+    (ceil(H / 2), ceil(W / 2)) float32, the normal not normalised (``length`` 0: unknown).
+
+    The depth is averaged over a 5 x 5 window of readings (missing ones left out),
+    and the normal is the cross product of the point differences two pixels to either
+    side along a row and down a column: noise of 1 cm at 1.5 m still leaves it within
+    ~10 degrees. Across a depth edge it is meaningless; no surface is tested there.
+    """
+    import cv2
+
+    k = (_NORMAL_WINDOW_PX, _NORMAL_WINDOW_PX)
+    weight = cv2.boxFilter(valid.astype(np.float32), -1, k, normalize=False)
+    total = cv2.boxFilter(np.where(valid, depth, 0).astype(np.float32), -1, k, normalize=False)
+    z = np.where(weight > 0, total / np.maximum(weight, 1.0), 0).astype(np.float32)
+    # on every other pixel each way (a piece's share of facing readings needs no more)
+    sub = z[::2, ::2]
+    h, w = sub.shape
+    pu = [np.zeros((h, w), np.float32) for _ in range(3)]  # along the row
+    pv = [np.zeros((h, w), np.float32) for _ in range(3)]  # down the column
+    for c in range(3):
+        p = rays[::2, ::2, c] * sub
+        pu[c][:, 1:-1] = p[:, 2:] - p[:, :-2]  # two full pixels to either side
+        pv[c][1:-1] = p[2:] - p[:-2]
+    nx = pu[1] * pv[2] - pu[2] * pv[1]
+    ny = pu[2] * pv[0] - pu[0] * pv[2]
+    nz = pu[0] * pv[1] - pu[1] * pv[0]
+    return nx, ny, nz, np.sqrt(nx * nx + ny * ny + nz * nz)
+
+
 def _span(rays: np.ndarray, depth: np.ndarray, mask: np.ndarray) -> float:
     """The largest extent (metres, 2nd to 98th percentile along the points' main axis)
     of the masked readings."""
@@ -322,6 +363,8 @@ def find_supports(
         if params.board_span_m
         else (params.min_area_m2)
     )
+    local_normals: tuple[np.ndarray, ...] | None = None  # when the first plane is tested
+    cos_facing = math.cos(math.radians(params.facing_deg))
     for _ in range(params.max_surfaces * 2):  # a few misses allowed (a winner too small)
         if len(surfaces) >= params.max_surfaces:
             break
@@ -381,6 +424,20 @@ def find_supports(
         if kind == "horizontal" and params.board_span_m:
             need = min(need, params.board_area_m2)
         big = piece_area >= params.min_piece_share * need
+        # a surface lies along its plane; a slab that the plane cuts through sloped
+        # surfaces does not (a seat, a tank and a shelf lip at one height are no board,
+        # however long the slab runs): most of a piece's readings must face as it does
+        if local_normals is None:
+            local_normals = _local_normals(rays, z_img, valid)
+        nx, ny, nz, length = local_normals
+        along = np.abs(n32[0] * nx + n32[1] * ny + n32[2] * nz)
+        sampled = inside[::2, ::2]
+        facing = (along >= cos_facing * length)[sampled] & (length[sampled] > 0)
+        sampled_piece = labels[::2, ::2][sampled]
+        share = np.bincount(sampled_piece, weights=facing, minlength=len(big)) / np.maximum(
+            np.bincount(sampled_piece, minlength=len(big)), 1
+        )
+        big &= share >= params.min_facing_share
         big[0] = False
         area = float(piece_area[big].sum())
         if area < need:

@@ -38,7 +38,13 @@ from ..models import ModelStore
 from ..perception.clusters import Cluster, ClusterParams, find_clusters
 from ..perception.pieces import PieceParams, surface_piece
 from ..perception.rejoin import rejoin
-from ..perception.shapes import SHAPES, ShapeEstimate, ShapeParams, classify_shape
+from ..perception.shapes import (
+    SHAPES,
+    ShapeEstimate,
+    ShapeParams,
+    classify_shape,
+    rectangularity,
+)
 from ..perception.support import (
     SupportParams,
     Surface,
@@ -61,6 +67,8 @@ _FLAT_NAMES = {
     "piece_params": {},
 }
 
+
+_MIN_FACE_POINTS = 10  # fewer points on a box's main face: too few for its plane
 
 @dataclass(frozen=True)
 class DepthObjectsParams:
@@ -89,6 +97,9 @@ class DepthObjectsParams:
     object_score: float = 0.5  # score of a solid no primitive explains
     min_behind_share: float = 0.25  # a flat solid's surround lies this much behind it
     max_growth: float = 2.0  # a flat cluster whose plane grows this much is a surface piece
+    # a box's main face fills this much of its minimum-area rectangle (a rectangle: 1;
+    # an ellipse: 0.79); a less rectangular "box" is an object
+    min_rectangularity: float = 0.87
 
     def __post_init__(self) -> None:
         check_ranges(
@@ -98,6 +109,7 @@ class DepthObjectsParams:
                 "min_width_px": (0, 100),
                 "min_depth": (0.0, 1000.0),
                 "max_depth": (0.0, 1000.0),
+                "min_rectangularity": (0.0, 1.0),
             },
         )
         if len(self.up) != 3 or not all(math.isfinite(v) for v in self.up):
@@ -301,10 +313,13 @@ def _solid(
     estimate = fitted.get(key) if fitted is not None else None
     if estimate is None:
         estimate = classify_shape(cluster.points, shape_params, up=up, noise_at_1m=noise)
-    if not flat and estimate.shape == "box":
-        face = _dominant_face(cluster, estimate)
-        if len(face) >= shape_params.min_points and piece(face):
+    if estimate.shape == "box":
+        face = _dominant_face(cluster, estimate) if not flat else slice(None)
+        points = cluster.points[face]
+        if not flat and len(points) >= _MIN_FACE_POINTS and piece(face):
             return None
+        if rectangularity(points) < p.min_rectangularity:
+            return _unnamed(cluster, shape_params)  # flat or boxy, but not a box's face
     return estimate
 
 
