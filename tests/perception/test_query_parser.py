@@ -53,6 +53,12 @@ CASES = [
     ),
     ("the first bottle", {"noun": "bottle", "ordinal": 1, "quantifier": "the"}),
     ("2nd box from left", {"noun": "box", "ordinal": 2, "ordinal_from": "left"}),
+    # an ordinal is never read as part of the noun ("eighth box" is no object)
+    (
+        "the eighth box from the left",
+        {"noun": "box", "ordinal": 8, "ordinal_from": "left", "quantifier": "the"},
+    ),
+    ("the 21st cup", {"noun": "cup", "ordinal": 21, "quantifier": "the"}),
     (
         "the last box on the right",
         {"noun": "box", "ordinal": -1, "ordinal_from": "right", "quantifier": "the"},

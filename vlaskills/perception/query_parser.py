@@ -43,21 +43,11 @@ _VERBS = {
 }
 _VERB_FILLERS = {"up", "me", "for", "at", "to", "please"}
 _DETERMINERS = {"the": "the", "a": "a", "an": "a", "any": "any", "some": "any", "one": "a"}
-_ORDINALS = {
-    "first": 1,
-    "1st": 1,
-    "second": 2,
-    "2nd": 2,
-    "third": 3,
-    "3rd": 3,
-    "fourth": 4,
-    "4th": 4,
-    "fifth": 5,
-    "5th": 5,
-    "sixth": 6,
-    "6th": 6,
-    "last": -1,
-}
+_ORDINAL_WORDS = (
+    "first second third fourth fifth sixth seventh eighth ninth tenth eleventh twelfth"
+).split()
+# and "last"; numerals ("1st", "8th", "21st") are read by _ordinal
+_ORDINALS = {**{word: n for n, word in enumerate(_ORDINAL_WORDS, start=1)}, "last": -1}
 _SUPERLATIVES = {
     "largest": "largest",
     "biggest": "largest",
@@ -216,6 +206,14 @@ class ParsedQuery:
         )
 
 
+def _ordinal(word: str) -> int | None:
+    """1-based position a word names ("eighth", "21st"; "last" is -1), else None."""
+    if word in _ORDINALS:
+        return _ORDINALS[word]
+    match = re.fullmatch(r"([1-9][0-9]{0,2})(?:st|nd|rd|th)", word)
+    return int(match.group(1)) if match else None
+
+
 def _words(text: str) -> list[str]:
     return re.findall(r"[a-z0-9]+(?:'[a-z]+)?", text.lower())
 
@@ -225,7 +223,10 @@ _MODIFIERS = set(_DETERMINERS) | set(_ORDINALS) | set(_SUPERLATIVES) | set(_SIZE
 
 def _find_relation(words: list[str]) -> tuple[int, int, str] | None:
     """(start, end, kind) of the first relation phrase after the noun, not a position."""
-    noun_at = next((i for i, w in enumerate(words) if w not in _MODIFIERS), len(words))
+    noun_at = next(
+        (i for i, w in enumerate(words) if w not in _MODIFIERS and _ordinal(w) is None),
+        len(words),
+    )
     for i in range(noun_at + 1, len(words)):
         for phrase, kind in _RELATIONS:
             parts = phrase.split()
@@ -309,8 +310,8 @@ def parse_query(text: str) -> ParsedQuery:
             continue  # "red and white mug": two colours
         if word in _DETERMINERS and not noun_words and quantifier is None:
             quantifier = _DETERMINERS[word]
-        elif word in _ORDINALS and not noun_words:
-            ordinal = _ORDINALS[word]
+        elif _ordinal(word) is not None and not noun_words:
+            ordinal = _ordinal(word)
         elif word in _SUPERLATIVES and not noun_words:
             superlative = _SUPERLATIVES[word]
         elif word in _SIZES and not noun_words:

@@ -22,6 +22,7 @@ from ..runtime import Perception
 from ..timing import RunContext
 from ..types import Frame
 from ._contrast import score_description
+from ._depth_hint import with_depth_hint
 from ._misses import ambiguous_failure, is_tie, miss_failure
 from ._pipeline import Query, detect_noun, locate
 from ._resting import on_support
@@ -37,11 +38,12 @@ def ground(
     parsed = query.parsed
     detected = detect_noun(perception, frame, parsed.noun, context, position=parsed.position)
     if isinstance(detected, SkillFailure):
-        return detected
+        return with_depth_hint(detected, perception, frame, parsed, context)
     if len(detected.strong) == 0:
-        return miss_failure(
+        miss = miss_failure(
             parsed.noun, detected, perception.config, " ".join([*parsed.colours, parsed.noun])
         )
+        return with_depth_hint(miss, perception, frame, parsed, context)
     candidates = locate(perception, frame, detected.strong, query.text, context, with_pose)
     steps: list[str] = []
     unevaluated = [f"'{' '.join(parsed.unparsed)}': not understood"] if parsed.unparsed else []

@@ -16,6 +16,7 @@ from ..failures import SkillFailure
 from ..runtime import Perception
 from ..timing import RunContext
 from ..types import Frame
+from ._depth_hint import with_depth_hint
 from ._grounding import ground
 from ._misses import ambiguous_failure, is_tie, miss_failure, seen_evidence, sense_ambiguity
 from ._pipeline import (
@@ -66,9 +67,10 @@ def _find(
     parsed = query.parsed
     detected = detect_noun(perception, frame, parsed.noun, context, position=parsed.position)
     if isinstance(detected, SkillFailure):
-        return detected
+        return with_depth_hint(detected, perception, frame, parsed, context)
     if len(detected.strong) == 0:
-        return miss_failure(query.text, detected, perception.config)
+        miss = miss_failure(query.text, detected, perception.config)
+        return with_depth_hint(miss, perception, frame, parsed, context)
     strong = detected.strong
     if failure := sense_ambiguity(query.text, detected):
         return failure

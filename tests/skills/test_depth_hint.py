@@ -1,0 +1,87 @@
+"""A miss the depth detector can answer says so: "the box on the bottom shelf" on the real
+Middlebury frame, where the default colour detectors see no box (skills/_depth_hint.py).
+
+Real models (the default config), real depth; the hint is followed as a planner would
+(its ``retry_with`` settings as overrides) and must end on the bottom-shelf carton.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from vlaskills.config import load_config
+from vlaskills.eval.dataset import load_frame_dir
+from vlaskills.eval.metrics import truth_for_box
+from vlaskills.failures import FailureCode, SkillFailure
+from vlaskills.hints import HintAction, HintKind, overrides
+from vlaskills.runtime import Perception
+from vlaskills.skills.registry import run_skill
+from vlaskills.skills.results import FindResult
+from vlaskills.timing import RunContext
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def case():
+    return load_frame_dir(ROOT / "eval" / "real" / "middlebury")
+
+
+@pytest.fixture(scope="module")
+def perception():
+    return Perception(load_config(None))
+
+
+def _find(perception, frame, query):
+    return run_skill("find_object", perception, frame, {"query": query}, RunContext())
+
+
+def _depth_hints(out):
+    return [
+        h
+        for h in out.hints
+        if h.action is HintAction.RETRY_WITH and "detector.backend" in h.args["set"]
+    ]
+
+
+def test_a_box_miss_offers_the_depth_detector_and_following_it_finds_the_box(case, perception):
+    out = _find(perception, case.frame, "the box on the bottom shelf")
+    assert isinstance(out, SkillFailure) and out.code is FailureCode.NOT_FOUND, out
+    (hint,) = _depth_hints(out)
+    assert out.hints[0] is hint  # first: it pursues the object asked for
+    assert hint.kind is HintKind.RECOVERY
+    assert hint.args["set"] == {"detector.backend": "depth_objects"}
+    assert "box" in hint.text
+    boxes = out.evidence["depth_candidates"]
+    assert boxes and all(c["label"] == "box" for c in boxes)
+    retry = perception.derive(load_config(None, overrides(hint)))
+    found = _find(retry, case.frame, "the box on the bottom shelf")
+    assert isinstance(found, FindResult), found
+    truth = truth_for_box(found.target.bbox, case.objects)
+    assert truth is not None and truth.id == 4, found.target.bbox
+
+
+@pytest.mark.parametrize(
+    "query",
+    [
+        "the box on the left",  # ranks: the depth detector misses the two small boxes there
+        "the farthest box",
+        "toaster",  # nothing in the depth image is shaped as a toaster is named
+    ],
+)
+def test_no_depth_hint_where_following_it_could_end_elsewhere(case, perception, query):
+    out = _find(perception, case.frame, query)
+    assert isinstance(out, SkillFailure)
+    assert _depth_hints(out) == [], [h.text for h in out.hints]
+
+
+def test_no_depth_hint_without_depth_or_when_depth_is_already_used(case, perception):
+    colour_only = dataclasses.replace(case.frame, depth=None)
+    out = _find(perception, colour_only, "the box on the bottom shelf")
+    assert isinstance(out, SkillFailure) and _depth_hints(out) == []
+    depth = perception.derive(load_config(None, ["detector.backend=depth_objects"]))
+    out = _find(depth, case.frame, "toaster")
+    assert isinstance(out, SkillFailure) and _depth_hints(out) == []
