@@ -15,6 +15,7 @@ import pytest
 from vlaskills.config import load_config
 from vlaskills.eval.dataset import load_frame_dir
 from vlaskills.eval.metrics import truth_for_box
+from vlaskills.eval.scenes import SceneSpec, generate_scene
 from vlaskills.failures import FailureCode, SkillFailure
 from vlaskills.hints import HintAction, HintKind, overrides
 from vlaskills.runtime import Perception
@@ -85,3 +86,15 @@ def test_no_depth_hint_without_depth_or_when_depth_is_already_used(case, percept
     depth = perception.derive(load_config(None, ["detector.backend=depth_objects"]))
     out = _find(depth, case.frame, "toaster")
     assert isinstance(out, SkillFailure) and _depth_hints(out) == []
+
+
+def test_a_box_absent_from_a_depth_scene_is_not_found_with_either_detector(perception):
+    # generated tabletop, seed 2: cups, bottles and apples, no box; the depth detector
+    # reads no RGB tiles, so its miss is NOT_FOUND (zooming on tiles once raised NO_DEPTH)
+    (scene,) = generate_scene(SceneSpec("tabletop", seed=2, clutter="low", noise=("none",)))
+    assert "box" not in {t.label for t in scene.objects}
+    depth = perception.derive(load_config(None, ["detector.backend=depth_objects"]))
+    for runtime in (perception, depth):
+        out = _find(runtime, scene.frame, "the box")
+        assert isinstance(out, SkillFailure) and out.code is FailureCode.NOT_FOUND, out
+        assert _depth_hints(out) == []

@@ -143,7 +143,7 @@ def test_fingers_that_would_go_below_the_table_are_lifted(runtime):
     fingertips 1 cm further: 2.5 mm above the table, under the 5 mm margin."""
     flat = ("box", "box", (0.0, 0.0, 0.0125), (0.12, 0.07, 0.025), BLUE)
     frame, found = _scene([flat])
-    located, scene, grasp = _plan(runtime, frame, found)
+    located, _, grasp = _plan(runtime, frame, found)
     assert isinstance(grasp, Grasp), grasp.message
     assert grasp.strategy == "top_down"
     config = runtime.config.grasp

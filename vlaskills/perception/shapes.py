@@ -48,6 +48,8 @@ __all__ = [
     "ShapeParams",
     "classify_shape",
     "cuboid_residuals",
+    "face_in_plane",
+    "in_plane",
     "rectangularity",
 ]
 
@@ -158,9 +160,7 @@ def _box(points: np.ndarray, axis: np.ndarray, tol: np.ndarray) -> tuple[np.ndar
     return residual, geometry
 
 
-def _box_once(
-    points: np.ndarray, axis: np.ndarray, tol: np.ndarray
-) -> tuple[np.ndarray, tuple]:
+def _box_once(points: np.ndarray, axis: np.ndarray, tol: np.ndarray) -> tuple[np.ndarray, tuple]:
     """The cuboid standing on ``axis`` whose faces hold the most points.
 
     The footprint's orientation is searched (7.5, then 1.5 degree steps) for the most points on
@@ -208,25 +208,53 @@ def _box_once(
     return cuboid_residuals(points, centre, axes, size), (centre, size, axes)
 
 
-def rectangularity(points: np.ndarray) -> float:
+def rectangularity(xy: np.ndarray) -> float:
     """How much of its minimum-area rectangle a planar patch's outline fills (0..1).
 
-    The points ((N, 3) metres) are projected onto their least-squares plane; the
-    ratio is the area of their convex hull over that of their minimum-area rectangle
-    (OpenCV). A box's face is a rectangle (measured on Middlebury's cartons:
-    0.91-0.96); an ellipse fills pi/4 = 0.79, and the flat spots of a motorcycle's
-    fairing or a bottle's label, 0.77-0.82.
+    ``xy``: (N, 2) metres, the patch's points in its own plane. The ratio is the area of
+    their convex hull over that of their minimum-area rectangle (OpenCV). A box's face
+    is a rectangle (Middlebury's cartons 0.90-0.97; occluders and holes cut corners of
+    generated boxes' faces under realistic depth); an ellipse fills pi/4 = 0.79, and
+    the flat spots of a motorcycle's fairing and a bottle's label, 0.76-0.83.
     """
     import cv2
 
-    if len(points) < 3:
+    if len(xy) < 3:
         return 0.0
-    normal = plane_through(points)[0]
-    basis = _basis(normal)
-    xy = ((points - points.mean(axis=0)) @ basis[:, :2]).astype(np.float32)
+    xy = np.ascontiguousarray(xy, dtype=np.float32)
     hull = cv2.convexHull(xy)
     (_, (width, height), _) = cv2.minAreaRect(xy)
     return float(cv2.contourArea(hull)) / max(float(width * height), 1e-12)
+
+
+def in_plane(points: np.ndarray, tol: np.ndarray | float) -> np.ndarray:
+    """(M, 2) coordinates in their least-squares plane of the (N, 3) points within
+    ``tol`` (metres, per point or one) of it: a few mixed readings off a face would
+    stretch its outline."""
+    normal, offset = plane_through(points)
+    near = np.abs(points @ normal + offset) <= tol
+    if np.count_nonzero(near) >= 10:
+        points = points[near]
+        normal = plane_through(points)[0]
+    basis = _basis(normal)
+    return np.asarray((points - points.mean(axis=0)) @ basis[:, :2])
+
+
+def face_in_plane(estimate: ShapeEstimate, points: np.ndarray, tol: np.ndarray) -> np.ndarray:
+    """(M, 2) coordinates, along the box's other two edges, of the points within ``tol``
+    of the fitted box's face that holds the most of them (and inside its edges): one
+    face, without the neighbouring faces' points that lie near its rim."""
+    q = (points - estimate.centre) @ estimate.axes
+    half = estimate.size / 2
+    best = np.zeros(0, dtype=np.intp)
+    best_axis = 0
+    for axis in range(3):
+        for side in (-1.0, 1.0):
+            on = np.abs(q[:, axis] - side * half[axis]) <= tol
+            if np.count_nonzero(on) > len(best):
+                best, best_axis = np.flatnonzero(on), axis
+    others = np.array([a for a in range(3) if a != best_axis])
+    return np.asarray(q[best][:, others])
 
 
 def _circle(xy: np.ndarray) -> tuple[np.ndarray, float]:

@@ -84,7 +84,7 @@ class SupportParams:
     min_piece_share: float = 0.25  # a surface's connected pieces cover this share of min area
     # at least this share of a piece's readings have their local normal within
     # facing_deg of the plane's (a slab the plane cuts through sloped surfaces: few)
-    min_facing_share: float = 0.5
+    min_facing_share: float = 0.4
     facing_deg: float = 30.0
     # a narrow board: a horizontal plane spanning at least board_span_m (0: off) is a
     # surface from board_area_m2 on (a shelf board seen edge-on covers little area, but

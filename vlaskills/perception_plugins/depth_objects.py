@@ -43,6 +43,8 @@ from ..perception.shapes import (
     ShapeEstimate,
     ShapeParams,
     classify_shape,
+    face_in_plane,
+    in_plane,
     rectangularity,
 )
 from ..perception.support import (
@@ -69,6 +71,7 @@ _FLAT_NAMES = {
 
 
 _MIN_FACE_POINTS = 10  # fewer points on a box's main face: too few for its plane
+
 
 @dataclass(frozen=True)
 class DepthObjectsParams:
@@ -314,11 +317,14 @@ def _solid(
     if estimate is None:
         estimate = classify_shape(cluster.points, shape_params, up=up, noise_at_1m=noise)
     if estimate.shape == "box":
-        face = _dominant_face(cluster, estimate) if not flat else slice(None)
-        points = cluster.points[face]
-        if not flat and len(points) >= _MIN_FACE_POINTS and piece(face):
-            return None
-        if rectangularity(points) < p.min_rectangularity:
+        if not flat:
+            face = _dominant_face(cluster, estimate)
+            if len(face) >= _MIN_FACE_POINTS and piece(face):
+                return None
+        points = cluster.points
+        tol = shape_params.band_m + 3 * noise * points[:, 2] ** 2
+        outline = in_plane(points, tol) if flat else face_in_plane(estimate, points, tol)
+        if rectangularity(outline) < p.min_rectangularity:
             return _unnamed(cluster, shape_params)  # flat or boxy, but not a box's face
     return estimate
 
@@ -371,6 +377,7 @@ class DepthObjectDetector:
     """Boxes, cylinders, spheres and other solids standing off the scene's surfaces."""
 
     vocabulary: tuple[str, ...] | None = SHAPES
+    requires_depth = True  # every call needs the frame's depth (no zoom tiles: RGB crops)
 
     def __init__(self, params: DepthObjectsParams | None = None, models: ModelStore | None = None):
         self.params = params or DepthObjectsParams()

@@ -212,7 +212,9 @@ def detect_noun(
             # only more general labels (or none): the detector has no label for the noun
             return no_label_failure(noun, vocabulary, seen, lookup, matches)
     zoom = perception.config.zoom
-    if zoomable and zoom.enabled and len(strong) == 0 and wanted:
+    # a detector that reads depth has nothing to read in an RGB tile (and needs none)
+    tiles_help = not getattr(detector, "requires_depth", False)
+    if zoomable and zoom.enabled and tiles_help and len(strong) == 0 and wanted:
         # small objects: a tiled second look, merged with the full-frame pass
         faint = raw[np.array([label in wanted for label in raw.labels], dtype=bool)]
         faint = faint[nms(faint.xyxy, faint.scores, config.nms_iou)]
