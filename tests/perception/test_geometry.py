@@ -110,6 +110,14 @@ def test_valid_depth_mask_rejects_zero_nan_inf_and_out_of_range() -> None:
     assert got.tolist() == [[False] * 6 + [True, True, True, False]]
 
 
+def test_valid_depth_mask_unbounded_keeps_finite_readings_and_open_excludes_the_ends() -> None:
+    depth = np.array([[0.0, np.nan, np.inf, -np.inf, -1.0, 0.05, 0.1, 0.5, 10.0, 10.5]], np.float32)
+    assert valid_depth_mask(depth).tolist() == [[False] * 5 + [True] * 5]
+    assert valid_depth_mask(depth, 0.5).tolist() == [[False] * 7 + [True] * 3]
+    open_range = valid_depth_mask(depth, 0.1, 10.0, inclusive=False)
+    assert open_range.tolist() == [[False] * 7 + [True, False, False]]
+
+
 def test_backproject_pixel_centres_are_integer_coordinates() -> None:
     k = CameraIntrinsics(fx=2.0, fy=4.0, cx=1.0, cy=1.0, width=4, height=3)
     depth = np.full((3, 4), 2.0, np.float32)

@@ -29,6 +29,7 @@ __all__ = [
     "backproject",
     "estimate_pose",
     "pca_frame",
+    "pixel_points",
     "quaternion_to_rotation",
     "robust_depth_inliers",
     "rotation_to_quaternion",
@@ -48,18 +49,35 @@ _EXTENT_SCALE = 1.0 / 0.96
 _RELIEF_PER_WIDTH = 0.5
 
 
-def valid_depth_mask(depth: np.ndarray, min_depth: float, max_depth: float) -> np.ndarray:
+def valid_depth_mask(
+    depth: np.ndarray,
+    min_depth: float = 0.0,
+    max_depth: float | None = None,
+    *,
+    inclusive: bool = True,
+) -> np.ndarray:
     """Bool, depth's shape: True where ``depth`` (metres) is a reading in [min_depth, max_depth].
 
     0, negative, NaN and +-inf are rejected (NaN compares false, so no isfinite pass).
+    max_depth None: no upper bound, any finite reading (with the defaults, the same as
+    ``np.isfinite(depth) & (depth > 0)``). inclusive=False: the open range
+    (min_depth, max_depth) instead.
     """
-    return (depth > 0) & (depth >= min_depth) & (depth <= max_depth)
+    top = math.inf if max_depth is None else max_depth
+    if not inclusive:
+        return (depth > max(min_depth, 0.0)) & (depth < top)
+    above = depth > 0 if min_depth <= 0 else (depth > 0) & (depth >= min_depth)
+    return above & (depth < top if max_depth is None else depth <= top)
 
 
-def _points(
+def pixel_points(
     u: np.ndarray, v: np.ndarray, z: np.ndarray, intrinsics: CameraIntrinsics
 ) -> np.ndarray:
-    """(N, 3) float64 points for pixel columns u, rows v (N,) and depths z (N,) in metres."""
+    """(N, 3) float64 points for pixel columns u, rows v (N,) and depths z (N,) in metres.
+
+    X = (u - cx) Z / fx, Y = (v - cy) Z / fy: the back-projection :func:`backproject`
+    does, for pixels the caller has already picked.
+    """
     points = np.empty((z.size, 3), dtype=np.float64)
     points[:, 2] = z
     points[:, 0] = (u - intrinsics.cx) * points[:, 2] / intrinsics.fx
@@ -70,7 +88,7 @@ def _points(
 def _centroid(
     u: np.ndarray, v: np.ndarray, z: np.ndarray, intrinsics: CameraIntrinsics
 ) -> np.ndarray:
-    """(3,) float64 mean of :func:`_points`, as mean(X) = (mean(u Z) - cx mean(Z)) / fx.
+    """(3,) float64 mean of :func:`pixel_points`, as mean(X) = (mean(u Z) - cx mean(Z)) / fx.
 
     No (N, 3) array is built: three dot products over the N pixels.
     """
@@ -93,7 +111,7 @@ def backproject(depth: np.ndarray, intrinsics: CameraIntrinsics, mask: np.ndarra
         raise ValueError(f"mask: expected shape {depth.shape}, got {mask.shape}")
     flat_index = np.flatnonzero(mask)
     v, u = np.divmod(flat_index, depth.shape[1])
-    return _points(u, v, depth.reshape(-1)[flat_index], intrinsics)
+    return pixel_points(u, v, depth.reshape(-1)[flat_index], intrinsics)
 
 
 def robust_depth_inliers(
@@ -285,7 +303,7 @@ def estimate_pose(frame: Frame, mask: np.ndarray, config: PoseConfig) -> Pose6D 
         "depth_range_m": [config.min_depth, config.max_depth],
     }
     if fraction < config.min_valid_fraction or valid_points < config.min_points:
-        readings = z[np.isfinite(z) & (z > 0)]
+        readings = z[valid_depth_mask(z)]
         beyond = readings[readings > config.max_depth]
         if beyond.size >= max(config.min_points, readings.size // 2):
             # the sensor sees the object fine; it is just farther than we work
@@ -324,7 +342,7 @@ def estimate_pose(frame: Frame, mask: np.ndarray, config: PoseConfig) -> Pose6D 
         u, v, z = u[keep], v[keep], z[keep]
     centroid = _centroid(u, v, z, intrinsics)
     stride = -(-kept // max(config.max_points, 3))
-    sample = _points(u[::stride], v[::stride], z[::stride], intrinsics)
+    sample = pixel_points(u[::stride], v[::stride], z[::stride], intrinsics)
     rotation, extents, residual = _principal_frame(sample, centroid)
     return Pose6D(
         position=(float(centroid[0]), float(centroid[1]), float(centroid[2])),

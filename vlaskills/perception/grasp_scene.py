@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from ..types import Frame
+from .geometry import pixel_points, valid_depth_mask
 from .support import Surface, find_supports
 
 __all__ = [
@@ -159,13 +160,12 @@ def scene_around(
     assert frame.depth is not None and frame.intrinsics is not None
     k = frame.intrinsics
     depth = np.asarray(frame.depth, np.float32)
-    valid = np.isfinite(depth) & (depth > 0)
+    valid = valid_depth_mask(depth)
     mask = np.asarray(mask, bool)
     v, u = np.nonzero(mask & valid)
     if len(v) == 0:
         return GraspScene(None, 0.0, 0.0)
-    z_obj = depth[v, u].astype(np.float64)
-    obj = np.column_stack([(u - k.cx) * z_obj / k.fx, (v - k.cy) * z_obj / k.fy, z_obj])
+    obj = pixel_points(u, v, depth[v, u], k)
     if supports is None:
         supports = find_supports(depth, k, valid=valid)
     under = _support_under(supports, obj, up)
@@ -183,9 +183,9 @@ def scene_around(
     keep[1::_STRIDE] = False
     keep[:, 1::_STRIDE] = False
     vv, uu = np.nonzero(keep)
-    z = depth[y1:y2, x1:x2][vv, uu].astype(np.float64)
+    z = depth[y1:y2, x1:x2][vv, uu]
     uu, vv = uu + x1, vv + y1
-    points = np.column_stack([(uu - k.cx) * z / k.fx, (vv - k.cy) * z / k.fy, z])
+    points = pixel_points(uu, vv, z, k)
     near = np.linalg.norm(points - middle, axis=1) <= reach_m
     if normal is not None:  # the support itself, and what lies beyond it, is no obstacle
         near &= points @ normal + offset > _SUPPORT_BAND_M

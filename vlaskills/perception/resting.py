@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..types import Frame
+from .geometry import backproject, pixel_points, valid_depth_mask
 from .support import SupportParams, Surface, find_supports, pixel_rays
 
 __all__ = ["Resting", "RestingParams", "pick_level", "resting_on", "scene_supports"]
@@ -60,7 +61,7 @@ def scene_supports(
     small = CameraIntrinsics(
         k.fx / STRIDE, k.fy / STRIDE, k.cx / STRIDE, k.cy / STRIDE, depth.shape[1], depth.shape[0]
     )
-    valid = np.isfinite(depth) & (depth > 0.1) & (depth < 10.0)
+    valid = valid_depth_mask(depth, 0.1, 10.0, inclusive=False)
     depth = np.where(valid, depth, 0).astype(np.float32)
     hint = np.asarray(up_hint, np.float64) / np.linalg.norm(up_hint)
     rays = pixel_rays(small, *depth.shape)
@@ -76,10 +77,7 @@ def scene_supports(
 
 def _points(frame: Frame, mask: np.ndarray) -> np.ndarray:
     assert frame.depth is not None and frame.intrinsics is not None
-    k = frame.intrinsics
-    v, u = np.nonzero(mask & (frame.depth > 0) & np.isfinite(frame.depth))
-    z = frame.depth[v, u].astype(np.float64)
-    return np.column_stack([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z])
+    return backproject(frame.depth, frame.intrinsics, mask & valid_depth_mask(frame.depth))
 
 
 def resting_on(
@@ -98,10 +96,8 @@ def resting_on(
     for _, s in flat:
         v, u = np.nonzero(s.mask)
         assert frame.depth is not None
-        z = frame.depth[v * STRIDE, u * STRIDE].astype(np.float64)
-        support_points.append(
-            np.column_stack([(u * STRIDE - k.cx) / k.fx * z, (v * STRIDE - k.cy) / k.fy * z, z])
-        )
+        u, v = u * STRIDE, v * STRIDE
+        support_points.append(pixel_points(u, v, frame.depth[v, u], k))
     out = []
     for mask in masks:
         points = _points(frame, mask)

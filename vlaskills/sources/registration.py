@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..perception.geometry import pixel_points, valid_depth_mask
 from ..types import CameraIntrinsics
 
 __all__ = ["GAP_TOLERANCE", "MAX_FOOTPRINT_PX", "register_depth"]
@@ -89,14 +90,11 @@ def register_depth(
     _check(depth, depth_intrinsics, extrinsic)
     kd, kc = depth_intrinsics, color_intrinsics
     out = np.zeros((kc.height, kc.width), np.float32)
-    valid = np.isfinite(depth) & (depth > 0)
-    v, u = np.nonzero(valid)
+    v, u = np.nonzero(valid_depth_mask(depth))
     if u.size == 0:
         return out
-    z = depth[v, u].astype(np.float64)
+    x, y, z = pixel_points(u, v, depth[v, u], kd).T
     rotation, translation = extrinsic[:3, :3], extrinsic[:3, 3]
-    x = (u - kd.cx) * (z / kd.fx)
-    y = (v - kd.cy) * (z / kd.fy)
     # (3, N) in the colour frame; written out, not a matmul: a (3,3)@(3,N) product goes
     # through multi-threaded BLAS, whose threads only cost time on a busy robot computer
     centre = rotation[:, :1] * x + rotation[:, 1:2] * y + rotation[:, 2:] * z + translation[:, None]
