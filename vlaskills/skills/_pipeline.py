@@ -13,7 +13,7 @@ call the skill table, never this module.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -43,12 +43,14 @@ __all__ = [
     "Detected",
     "ObjectContext",
     "Query",
+    "TextProblem",
     "detect_noun",
     "given_object",
     "locate",
     "object_in_box",
     "place",
     "read_query",
+    "text_problem",
     "validate_query",
 ]
 
@@ -73,6 +75,61 @@ class Query:
         return self.parsed.is_plain and not self.parsed.unparsed
 
 
+@dataclass(frozen=True)
+class TextProblem:
+    """Why a text can be no query, found before it is parsed: ``kind`` "empty" (not a
+    string, or blank), "too_long" (``length`` > MAX_QUERY_CHARS characters) or
+    "control" (``control``, the first control character, at index ``position``)."""
+
+    kind: Literal["empty", "too_long", "control"]
+    length: int = 0
+    control: str = ""
+    position: int = -1
+
+
+def text_problem(text: object) -> TextProblem | None:
+    """Why ``text`` can be no query (see :class:`TextProblem`), else None: the text
+    checks of :func:`read_query`, for a face that words its refusals itself."""
+    if not isinstance(text, str) or not text.strip():
+        return TextProblem("empty")
+    if len(text) > MAX_QUERY_CHARS:
+        return TextProblem("too_long", len(text))
+    # C0/C1 control characters and DEL; tab, newline and carriage return read as spaces
+    control = next(
+        (c for c in text if (c < " " and c not in "\t\n\r") or "\x7f" <= c < "\xa0"), None
+    )
+    if control is not None:
+        return TextProblem("control", len(text), control, text.index(control))
+    return None
+
+
+def _refused_query(problem: TextProblem) -> SkillFailure:
+    if problem.kind == "empty":
+        return SkillFailure(
+            FailureCode.INVALID_INPUT,
+            "the query is empty; say what to look for",
+            hints=(Hint.fix_input("pass a query such as 'coffee cup'", "query"),),
+        )
+    if problem.kind == "too_long":
+        return SkillFailure(
+            FailureCode.INVALID_INPUT,
+            f"the query has {problem.length} characters; at most {MAX_QUERY_CHARS} are accepted",
+            hints=(Hint.fix_input("describe the object in a few words", "query"),),
+        )
+    control = problem.control
+    name = "a NUL" if control == "\0" else f"the control character U+{ord(control):04X}"
+    return SkillFailure(
+        FailureCode.INVALID_INPUT,
+        f"the query contains {name} at position {problem.position}; a query is plain words",
+        hints=(
+            Hint.fix_input(
+                "pass the object's name without control characters, e.g. 'coffee cup'",
+                "query",
+            ),
+        ),
+    )
+
+
 def read_query(query: object) -> Query | SkillFailure:
     """The validated, parsed query, or INVALID_INPUT for a query no skill can act on.
 
@@ -81,34 +138,10 @@ def read_query(query: object) -> Query | SkillFailure:
     a query that names no object ("the", "the red one", punctuation): it must
     not be read as "any object". "any object" / "the largest object" name one.
     """
-    if not isinstance(query, str) or not query.strip():
-        return SkillFailure(
-            FailureCode.INVALID_INPUT,
-            "the query is empty; say what to look for",
-            hints=(Hint.fix_input("pass a query such as 'coffee cup'", "query"),),
-        )
-    if len(query) > MAX_QUERY_CHARS:
-        return SkillFailure(
-            FailureCode.INVALID_INPUT,
-            f"the query has {len(query)} characters; at most {MAX_QUERY_CHARS} are accepted",
-            hints=(Hint.fix_input("describe the object in a few words", "query"),),
-        )
-    # C0/C1 control characters and DEL; tab, newline and carriage return read as spaces
-    control = next(
-        (c for c in query if (c < " " and c not in "\t\n\r") or "\x7f" <= c < "\xa0"), None
-    )
-    if control is not None:
-        name = "a NUL" if control == "\0" else f"the control character U+{ord(control):04X}"
-        return SkillFailure(
-            FailureCode.INVALID_INPUT,
-            f"the query contains {name} at position {query.index(control)}; a query is plain words",
-            hints=(
-                Hint.fix_input(
-                    "pass the object's name without control characters, e.g. 'coffee cup'",
-                    "query",
-                ),
-            ),
-        )
+    problem = text_problem(query)
+    if problem is not None:
+        return _refused_query(problem)
+    assert isinstance(query, str)  # text_problem refuses anything else
     text = query.strip()
     parsed = parse_query(text)
     if parsed.implicit_noun:

@@ -42,7 +42,7 @@ from ..perception.zoom import candidate_crops
 from ..runtime import Perception
 from ..types import Frame, TextMatch
 from ._contrast import GRAMMAR_WORDS, Check, Verification, contrast_prompts, score_description
-from ._pipeline import MAX_QUERY_CHARS, Query
+from ._pipeline import MAX_QUERY_CHARS, Query, read_query, text_problem
 from .results import FoundObject
 
 __all__ = [
@@ -305,26 +305,31 @@ def validate_description(description: object) -> str:
 
 
 def read_description(description: object) -> Query:
-    """The description, stripped and parsed once, or InputError (INVALID_INPUT)."""
-    if not isinstance(description, str) or not description.strip():
-        raise _invalid("the description to verify is empty", hint="pass one, e.g. 'red cup'")
-    text = description.strip()
-    if len(text) > MAX_QUERY_CHARS:
-        raise _invalid(
-            f"the description has {len(text)} characters; at most {MAX_QUERY_CHARS} pass",
-            hint="describe the object in a few words",
-        )
-    if any((c < " " and c not in "\t\n\r") or "\x7f" <= c < "\xa0" for c in text):
-        raise _invalid(
-            "the description contains a control character", hint="pass plain words, e.g. 'mug'"
-        )
-    parsed = parse_query(text)
-    if parsed.implicit_noun:
+    """The description, stripped and parsed once, or InputError (INVALID_INPUT).
+
+    The pipeline's query checks (:func:`read_query`) on the stripped text, worded
+    for a description.
+    """
+    text = description.strip() if isinstance(description, str) else description
+    read = read_query(text)
+    if isinstance(read, Query):
+        return read
+    problem = text_problem(text)
+    if problem is None:  # the text passed: it is the parse that names no object
         raise _invalid(
             "the description names no object",
             hint="name what the object should be, e.g. 'red cup' or 'mug'",
         )
-    return Query(text, parsed)
+    if problem.kind == "empty":
+        raise _invalid("the description to verify is empty", hint="pass one, e.g. 'red cup'")
+    if problem.kind == "too_long":
+        raise _invalid(
+            f"the description has {problem.length} characters; at most {MAX_QUERY_CHARS} pass",
+            hint="describe the object in a few words",
+        )
+    raise _invalid(
+        "the description contains a control character", hint="pass plain words, e.g. 'mug'"
+    )
 
 
 def _box_in_frame(bbox: Sequence[float], frame: Frame) -> tuple[float, float, float, float]:
