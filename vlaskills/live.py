@@ -37,7 +37,7 @@ import threading
 from collections.abc import Sequence
 from typing import Any
 
-from .failures import FailureCode, InputError, SkillFailure, UsageError
+from .failures import InputError, SkillFailure, UsageError
 from .hints import Hint
 from .mcp.cli import TOKEN_ENV  # the same variable as `vlaskills serve --http`
 from .mcp.sources import Captured, FrameRequest
@@ -146,13 +146,9 @@ def node_cameras(node: Any) -> dict[str, NodeCamera]:
 
 
 def _inactive(node: Any, evidence: dict[str, Any] | None = None) -> SkillFailure:
-    name = node.get_fully_qualified_name()
-    return SkillFailure(
-        FailureCode.BACKEND_UNAVAILABLE,
-        f"the ROS node {name} is not active",
-        {"state": "inactive", **(evidence or {})},
-        (Hint.fix_setup(f"ros2 lifecycle set {name} activate", f"activate the node {name}"),),
-    )
+    from .ros.runner import node_inactive  # the node's own answer to a goal meanwhile
+
+    return node_inactive(node.get_fully_qualified_name(), evidence)
 
 
 def _runner_of(node: Any) -> Any:

@@ -46,6 +46,7 @@ from .instances import instances_of, target_of
 from .messages import action_result, header, outcome_objects
 from .outputs import Outputs
 from .params import NodeSettings
+from .runner import node_inactive
 
 __all__ = ["SkillActions", "SkillHost", "action_type_name", "goal_arguments", "pick_camera"]
 
@@ -204,18 +205,7 @@ class SkillActions:
         timings = SkillServer.context(cancel, feedback)
         picked = pick_camera(host, str(goal.camera)) if inputs is not None else None
         if not host.active or runner is None or inputs is None or settings is None:
-            outcome: Outcome = SkillFailure(
-                FailureCode.BACKEND_UNAVAILABLE,
-                "the skill server is not active",
-                {"state": "inactive"},
-                (
-                    Hint.fix_setup(
-                        f"ros2 lifecycle set {self.node.get_fully_qualified_name()} activate",
-                        f"activate it: ros2 lifecycle set {self.node.get_fully_qualified_name()} "
-                        "activate",
-                    ),
-                ),
-            )
+            outcome: Outcome = node_inactive(self.node.get_fully_qualified_name())
         elif isinstance(picked, SkillFailure):
             outcome = picked
         else:

@@ -8,13 +8,31 @@ from the node's TF buffer at each image's stamp. Pure Python: tests drive it wit
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 from ..config import Config
+from ..failures import FailureCode, SkillFailure
+from ..hints import Hint
 from ..runtime import Perception
 from ..serving.server import SkillServer
 
-__all__ = ["SkillRunner"]
+__all__ = ["SkillRunner", "node_inactive"]
 
 _DERIVED_CACHE = 8  # goals' distinct override sets kept
+
+
+def node_inactive(node_name: str, evidence: Mapping[str, Any] | None = None) -> SkillFailure:
+    """BACKEND_UNAVAILABLE: the answer to a goal or call while the lifecycle node
+    ``node_name`` (its fully qualified name) is not active, with the command that
+    activates it (in the hint's text too: a ROS result carries only the text)."""
+    command = f"ros2 lifecycle set {node_name} activate"
+    return SkillFailure(
+        FailureCode.BACKEND_UNAVAILABLE,
+        f"the ROS node {node_name} is not active",
+        {"state": "inactive", **(evidence or {})},
+        (Hint.fix_setup(command, f"activate it: {command}"),),
+    )
 
 
 class SkillRunner(SkillServer):
