@@ -61,7 +61,7 @@ def with_depth_hint(
     count = f"{len(strong)} solid{'s' if len(strong) > 1 else ''}"
     hint = Hint.retry_with(
         {"detector.backend": DEPTH_DETECTOR},
-        f"the depth image shows {count} shaped as '{noun}' means ({', '.join(shapes)}, best "
+        f"the depth image shows {count} that '{noun}' names ({', '.join(shapes)}, best fit "
         f"{float(strong.scores[0]):.2f}): retry with the depth detector",
     )
     evidence = {**failure.evidence, "depth_candidates": seen_evidence(strong)}
