@@ -21,15 +21,18 @@ being refused with STALE_INPUT for an input they do not use.
 
 Depth that is not on the colour pixels (another resolution, its own sensor):
 with ``depth_camera_info_topic`` set, depth keeps its own CameraInfo (size and
-frame: the CameraInfo's frame_id, else the depth image's) and every paired frame's
+frame: the CameraInfo's frame_id, else the depth image's) and a paired frame's
 depth is registered into the colour image by
 :func:`vlaskills.sources.registration.register_depth`, with the depth → colour
 transform looked up in the node's TF buffer (/tf_static, or /tf at the image's
-stamp) — before any skill sees it. That costs ~30-50 ms per paired frame (320x240
-depth onto 640x480 here), paid in the camera callbacks, once per frame that pairs.
-A depth frame that cannot be registered (no depth CameraInfo of its size, no
-colour CameraInfo, no transform) is rejected like any unusable message; the colour
-image alone still serves the skills that need no depth.
+stamp) — before any skill sees it. That costs ~30-50 ms per frame (320x240 depth
+onto 640x480 here), paid by the reader (a goal's frame wait, continuous mode) when
+it first takes the frame, once per frame (:mod:`vlaskills.ros.frame_slot`): the
+callbacks keep the raw depth and the depth CameraInfo it paired with, so frames
+nobody reads cost nothing and the callbacks are not held up. A depth frame that
+cannot be registered (no depth CameraInfo of its size, no colour CameraInfo: when it
+pairs; no transform: when it is read) is rejected like any unusable message; the
+colour image alone still serves the skills that need no depth.
 
 Only ``subscribe`` needs rclpy (tests feed the callbacks directly).
 """
@@ -53,6 +56,7 @@ from ..sources.conversions import (
 from ..sources.registration import register_depth
 from ..sources.sync import ApproximateSync, Stamped
 from ..types import CameraIntrinsics, Frame
+from .frame_slot import FrameSlot, PendingFrame, RawDepth
 from .params import InputSettings
 from .sync import LatestSlot
 
@@ -121,7 +125,7 @@ class CameraInputs:
         self.transforms = transforms  # for depth registration (the node's TF buffer)
         streams = ["color", "depth"] if settings.depth_topic else ["color"]
         self.sync = ApproximateSync(streams, settings.slop, settings.queue_size)
-        self.slot: LatestSlot[Frame] = LatestSlot()
+        self.slot = FrameSlot(self._register)  # unregistered depth: registered when read
         # the latest colour image alone (depth None), for skills that need no depth
         self.color_slot: LatestSlot[Frame] | None = LatestSlot() if settings.depth_topic else None
         self.stats = {
@@ -138,6 +142,7 @@ class CameraInputs:
         self._thread: Any = None  # the GroupThread serving them, if their own
         self._lock = threading.Lock()
         self._last_log = 0.0
+        self._reject_lock = threading.Lock()  # readers reject too (a depth not registered)
 
     # --- subscriptions -----------------------------------------------------------------
     def subscribe(self, node: Any, callback_group: Any = None) -> None:
@@ -200,6 +205,10 @@ class CameraInputs:
 
     # --- callbacks (convert and validate only) -----------------------------------------
     def _reject(self, stream: str, problem: str) -> None:
+        with self._reject_lock:
+            self._count_rejection(stream, problem)
+
+    def _count_rejection(self, stream: str, problem: str) -> None:
         stats = self.stats[stream]
         stats.rejected += 1
         stats.last_problem = problem
@@ -296,8 +305,9 @@ class CameraInputs:
         report: bool = True,
     ) -> Frame | None:
         """The frame of a colour image ``(rgb, header frame_id, n)`` (with its depth
-        ``(array, header frame_id)``, if any, registered when it has its own CameraInfo)
-        and the latest CameraInfo of its size; None when the depth does not fit.
+        ``(array, header frame_id)``, if any: a :class:`PendingFrame`, registered when
+        read, when it has its own CameraInfo) and the latest CameraInfo of its size;
+        None when the depth does not fit.
         ``report``: count and log what does not fit (once per set: the colour-only frames
         pass False). Its source: ``"ros:<n> (<colour topic>)"``."""
         rgb, image_frame, n = image
@@ -315,12 +325,21 @@ class CameraInputs:
                     f"{width}x{height}",
                 )
         frame_id = self.settings.optical_frame or frame_id or "camera_color_optical_frame"
-        depth_array = None
+        source = f"ros:{n} ({self.settings.color_topic})"
         if depth is not None and self.settings.depth_camera_info_topic:
-            depth_array = self._registered(depth, intrinsics, frame_id, stamp_ns)
-            if depth_array is None:
+            raw = self._unregistered(depth, intrinsics, frame_id)
+            if raw is None:
                 return None
-        elif depth is not None:
+            return PendingFrame(
+                rgb=rgb,
+                intrinsics=intrinsics,
+                frame_id=frame_id,
+                stamp_ns=stamp_ns,
+                source=source,
+                raw=raw,
+            )
+        depth_array = None
+        if depth is not None:
             depth_array = depth[0]
             if depth_array.shape != (height, width):
                 self._reject(
@@ -335,18 +354,15 @@ class CameraInputs:
             intrinsics=intrinsics,
             frame_id=frame_id,
             stamp_ns=stamp_ns,
-            source=f"ros:{n} ({self.settings.color_topic})",
+            source=source,
         )
 
-    def _registered(
-        self,
-        depth: tuple[Any, str],
-        colour: CameraIntrinsics | None,
-        colour_frame: str,
-        stamp_ns: int,
-    ) -> Any:
-        """Unregistered depth on the colour pixels (HxW float32 metres), or None (rejected:
-        no colour or depth CameraInfo that fits, or no depth → colour transform)."""
+    def _unregistered(
+        self, depth: tuple[Any, str], colour: CameraIntrinsics | None, colour_frame: str
+    ) -> RawDepth | None:
+        """Unregistered depth with what registering it needs, or None (rejected: no colour
+        or depth CameraInfo that fits, or depth in another frame and no TF buffer).
+        Cheap: the callbacks check this much; the reader registers."""
         array, image_frame = depth
         with self._lock:
             info = self._depth_info
@@ -364,30 +380,47 @@ class CameraInputs:
                 f"is {array.shape[1]}x{array.shape[0]}",
             )
             return None
+        if _other_frame(depth_frame, colour_frame) and self.transforms is None:
+            self._reject("depth", "depth registration needs TF, and the node has no buffer")
+            return None
+        return RawDepth(array, depth_k, depth_frame)
+
+    def _register(self, pending: PendingFrame) -> Frame | None:
+        """``pending`` with its depth on the colour pixels (HxW float32 metres), or None
+        (rejected: no depth → colour transform at the frame's stamp). Run by the frame's
+        first reader (:class:`~vlaskills.ros.frame_slot.FrameSlot`), once."""
+        raw, colour_frame, transforms = pending.raw, pending.frame_id, self.transforms
+        assert raw is not None and pending.intrinsics is not None  # checked when it paired
         extrinsic = None  # the same frame: no transform to look up
-        if depth_frame and depth_frame.lstrip("/") != colour_frame.lstrip("/"):
-            if self.transforms is None:
-                self._reject("depth", "depth registration needs TF, and the node has no buffer")
-                return None
+        if _other_frame(raw.frame_id, colour_frame) and transforms is not None:
             try:
-                extrinsic = self.transforms.lookup(colour_frame, depth_frame, stamp_ns).matrix
+                lookup = transforms.lookup(colour_frame, raw.frame_id, pending.stamp_ns)
             except VlaskillsError as exc:
-                self._reject("depth", f"no transform {depth_frame} -> {colour_frame}: {exc}")
+                self._reject("depth", f"no transform {raw.frame_id} -> {colour_frame}: {exc}")
                 return None
-        return register_depth(array, depth_k, colour, extrinsic)
+            extrinsic = lookup.matrix
+        depth = register_depth(raw.array, raw.intrinsics, pending.intrinsics, extrinsic)
+        return Frame(
+            rgb=pending.rgb,
+            depth=depth,
+            intrinsics=pending.intrinsics,
+            frame_id=colour_frame,
+            stamp_ns=pending.stamp_ns,
+            source=pending.source,
+        )
 
     # --- reporting -----------------------------------------------------------------------
     def status(self) -> dict[str, Any]:
         """JSON-ready input status: per-stream counters, the latest frame's age, problems."""
         now = time.monotonic()
-        latest = self.slot.latest()
+        latest = self.slot.newest_received()  # registers nothing
         streams = {name: stats.as_dict(now) for name, stats in self.stats.items() if stats.topic}
         return {
             "streams": streams,
             "frames_synchronised": self.sync.emitted,
             "frames_overwritten": self.slot.overwritten,
             "buffered_messages": self.sync.buffered(),
-            "seconds_since_last_frame": None if latest is None else round(now - latest.received, 3),
+            "seconds_since_last_frame": None if latest is None else round(now - latest, 3),
             "problems": list(self.problems),
         }
 
@@ -425,3 +458,8 @@ class CameraInputs:
         if stats.received == 0:
             return f"no CameraInfo received on {stats.topic}"
         return stats.last_problem or f"CameraInfo on {stats.topic} does not fit the image"
+
+
+def _other_frame(depth_frame: str, colour_frame: str) -> bool:
+    """Depth in a frame of its own: registering it needs the depth → colour transform."""
+    return bool(depth_frame) and depth_frame.lstrip("/") != colour_frame.lstrip("/")
