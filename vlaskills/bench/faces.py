@@ -20,12 +20,8 @@ in the same answer (its ``timing_ms``): what the face adds, free of cross-proces
 
 from __future__ import annotations
 
-import json
 import os
-import subprocess
-import sys
 import tempfile
-import threading
 import time
 from collections.abc import Sequence
 from functools import partial
@@ -123,30 +119,6 @@ def mcp_face(
 
 
 # --- ROS --------------------------------------------------------------------------------------
-def _start_node(prefix: str, config_file: str | None, overrides: Sequence[str], env: Any) -> Any:
-    params = {
-        "color_topic": f"{prefix}/color/image_raw",
-        "depth_topic": f"{prefix}/aligned_depth_to_color/image_raw",
-        "camera_info_topic": f"{prefix}/color/camera_info",
-        "detections_topic": f"{prefix}/detections",
-        "object_pose_topic": f"{prefix}/object_pose",
-        "markers_topic": f"{prefix}/markers",
-        "debug_image_topic": f"{prefix}/debug_image",
-        "action_namespace": prefix.strip("/"),
-        "continuous.enabled": "false",
-        "publish_debug_image": "false",
-    }
-    command = [sys.executable, "-m", "vlaskills.ros", "--node-name", "vlaskills_faces_node"]
-    for name, value in params.items():
-        command += ["-p", f"{name}:={value}"]
-    if config_file:
-        command += ["--config", str(config_file)]
-    for item in overrides:
-        command += ["--set", item]
-    log = tempfile.TemporaryFile()
-    return subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=log), log
-
-
 def ros_face(
     repeat: int,
     config_file: str | None = None,
@@ -155,96 +127,38 @@ def ros_face(
     startup_timeout_s: float = 90.0,
 ) -> dict[str, Any]:
     """Paired direct / FindObject-goal finds; the node's camera fed the native frame."""
-    from ..ros.env import localhost_env
-
-    env = dict(localhost_env(dict(os.environ)))
-    os.environ.update(env)  # this process's rclpy must use the same domain and profile
-    import rclpy
-    import vlaskills_interfaces.action as interfaces
-    from rclpy.action import ActionClient
-    from rclpy.executors import SingleThreadedExecutor
-
-    from ..ros.sample_camera import SampleCamera
     from ..samples import middlebury_frame
-    from .ros import _stop
+    from .ros_node import GOAL_NODE, BenchClient, NodeProcess, goal_node_params, loopback_env
 
+    env = loopback_env(find_object=True)
     native = middlebury_frame()
     server = _server(config_file, overrides)
     prefix = f"/vlaskills_faces_{os.getpid()}"
-    proc, log = _start_node(prefix, config_file, overrides, env)
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("vlaskills_faces_client", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    camera = SampleCamera(node, native, prefix)
-    action = ActionClient(node, interfaces.FindObject, f"{prefix}/find_object")
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
-    stop = threading.Event()
-
-    def feed() -> None:  # a camera at rate_hz: every goal finds a fresh frame
-        while not stop.wait(1.0 / rate_hz):
-            camera.publish()
-
-    feeder = threading.Thread(target=feed, daemon=True)
-    feeder.start()
-
-    def on_executor(fn: Any) -> Any:
-        done = threading.Event()
-        task = executor.create_task(fn)
-        task.add_done_callback(lambda _: done.set())
-        if not done.wait(60):
-            raise RuntimeError("the ROS executor did not answer within 60 s")
-        return task.result()
-
-    def wait(future: Any, timeout: float) -> Any:
-        done = threading.Event()
-        future.add_done_callback(lambda _: done.set())
-        if not done.wait(timeout):
-            raise RuntimeError(f"no action answer within {timeout:.0f} s")
-        return future.result()
-
-    def goal_ms() -> tuple[float, float, str]:
-        goal = interfaces.FindObject.Goal()
-        goal.query = FACE_QUERY
-        start = time.perf_counter()
-        handle = wait(on_executor(lambda: action.send_goal_async(goal)), 60)
-        if not handle.accepted:
-            raise RuntimeError("the node rejected the goal")
-        response = wait(on_executor(handle.get_result_async), 120)
-        ms = (time.perf_counter() - start) * 1000
-        answer = json.loads(response.result.result_json)
-        outcome = "ok" if answer.get("ok") else answer.get("failure", {}).get("code", "?")
-        return ms, ms - skill_ms(answer.get("timing_ms") or {}), outcome
-
+    node = NodeProcess(GOAL_NODE, goal_node_params(prefix), config_file, overrides, env)
     direct, face, own = [], [], []
     outcome = ""
     try:
-        deadline = time.monotonic() + startup_timeout_s
-        while not action.wait_for_server(timeout_sec=1.0):
-            if proc.poll() is not None or time.monotonic() > deadline:
-                log.seek(0)
-                raise RuntimeError(f"the node did not serve: {log.read().decode()[-2000:]}")
-        frames = camera_frames(native, start=4000)
-        for i in range(repeat + 2):
-            start = time.perf_counter()
-            server.run("find_object", next(frames), {"query": FACE_QUERY})
-            d = (time.perf_counter() - start) * 1000
-            ms, own_ms, outcome = goal_ms()
-            if i >= 2:  # two warm-up rounds: the node activates and loads its models
-                direct.append(d)
-                face.append(ms)
-                own.append(own_ms)
+        client = BenchClient("vlaskills_faces_client", native, prefix, find_object=True)
+        try:
+            client.feed(rate_hz)
+            client.wait_for_server(node, startup_timeout_s)
+            frames = camera_frames(native, start=4000)
+            for i in range(repeat + 2):
+                start = time.perf_counter()
+                server.run("find_object", next(frames), {"query": FACE_QUERY})
+                d = (time.perf_counter() - start) * 1000
+                answer = client.find(FACE_QUERY)
+                if answer.outcome == "rejected":
+                    raise RuntimeError("the node rejected the goal")
+                outcome = answer.outcome
+                if i >= 2:  # two warm-up rounds: the node activates and loads its models
+                    direct.append(d)
+                    face.append(answer.ms)
+                    own.append(answer.ms - skill_ms(answer.timing_ms))
+        finally:
+            client.close()
     finally:
-        stop.set()
-        feeder.join(5)
-        executor.shutdown()
-        action.destroy()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        _stop(proc)
-        log.close()
+        node.stop()
     return {
         "transport": "Fast DDS loopback (config/fastdds_localhost.xml)",
         "camera_rate_hz": rate_hz,

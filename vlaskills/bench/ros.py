@@ -18,10 +18,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
-import subprocess
-import sys
-import tempfile
 import threading
 import time
 from collections.abc import Sequence
@@ -29,9 +25,12 @@ from typing import Any
 
 import numpy as np
 
+from .ros_node import BenchClient, NodeProcess, camera_params, loopback_env
+
 __all__ = ["format_ros_report", "ros_latency_bench"]
 
 TARGET_OVERHEAD_MS = 10.0
+BENCH_NODE = "vlaskills_bench_node"
 
 
 def _percentiles(values: Sequence[float]) -> dict[str, float | None]:
@@ -64,40 +63,6 @@ def _detector_ms(
     return round(float(np.median(samples)), 2)
 
 
-def _start_node(
-    prefix: str, config_file: str | None, overrides: Sequence[str], env: dict[str, str], log: Any
-) -> subprocess.Popen:
-    params = {
-        "color_topic": f"{prefix}/color/image_raw",
-        "depth_topic": f"{prefix}/aligned_depth_to_color/image_raw",
-        "camera_info_topic": f"{prefix}/color/camera_info",
-        "detections_topic": f"{prefix}/detections",
-        "object_pose_topic": f"{prefix}/object_pose",
-        "markers_topic": f"{prefix}/markers",
-        "debug_image_topic": f"{prefix}/debug_image",
-        "continuous.max_rate": "1000.0",
-        "target_query": "''",
-    }
-    command = [sys.executable, "-m", "vlaskills.ros", "--node-name", "vlaskills_bench_node"]
-    for name, value in params.items():
-        command += ["-p", f"{name}:={value}"]
-    if config_file:
-        command += ["--config", str(config_file)]
-    for item in overrides:
-        command += ["--set", item]
-    return subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=log)
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
-
-
 def ros_latency_bench(
     duration_s: float = 10.0,
     rate_hz: float = 30.0,
@@ -111,29 +76,18 @@ def ros_latency_bench(
     ``config_file`` and ``overrides`` are the vlaskills config (as ``--config`` and
     ``--set``) of both the node and the detector timed alone. About
     ``warmup_s + duration_s + 10`` seconds (start-up included)."""
-    from ..ros.env import localhost_env
-
-    env = dict(localhost_env(dict(os.environ)))
-    os.environ.update(env)  # this process's rclpy must use the same domain and profile
-    import rclpy
+    env = loopback_env()
     from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.executors import SingleThreadedExecutor
     from vision_msgs.msg import Detection2DArray
 
-    from ..ros.sample_camera import SampleCamera
     from ..samples import sample_frame
     from ..sources.conversions import stamp_to_nanoseconds
 
     frame = sample_frame()[0]
     detector_ms = _detector_ms(config_file, overrides, frame)
     prefix = f"/vlaskills_bench_{os.getpid()}"
-    log = tempfile.TemporaryFile()
-    proc = _start_node(prefix, config_file, overrides, env, log)
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("vlaskills_bench_client", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
+    params = {**camera_params(prefix), "continuous.max_rate": "1000.0", "target_query": "''"}
+    proc = NodeProcess(BENCH_NODE, params, config_file, overrides, env)
     latencies: list[tuple[float, float]] = []  # (receipt monotonic, latency ms)
     recording = threading.Event()
     answered: set[int] = set()
@@ -145,57 +99,55 @@ def ros_latency_bench(
             answered.add(stamp)
             latencies.append((time.monotonic(), (now_ns - stamp) / 1e6))
 
-    node.create_subscription(Detection2DArray, f"{prefix}/detections", on_detections, 50)
     node_side: dict[str, Any] = {}
 
     def on_diagnostics(msg: Any) -> None:
         for status in msg.status:
-            if status.name.startswith("vlaskills_bench_node"):
+            if status.name.startswith(BENCH_NODE):
                 values = {kv.key: kv.value for kv in status.values}
                 if "continuous" in values:
                     node_side.update(json.loads(values["continuous"]))
 
-    node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
-    camera = SampleCamera(node, frame, prefix)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
     published: list[int] = []
     try:
-        start = time.monotonic()
-        while not latencies and time.monotonic() - start < startup_timeout_s:
-            if proc.poll() is not None:
-                log.seek(0)
-                raise RuntimeError(f"the node exited: {log.read().decode()[-2000:]}")
-            recording.set()
-            camera.publish()
-            time.sleep(0.1)
-        if not latencies:
-            raise RuntimeError(f"no detections from the node within {startup_timeout_s:.0f} s")
-        latencies.clear()
-        answered.clear()
-        period = 1.0 / rate_hz
-        begin = time.monotonic()
-        next_time = begin
-        measuring = False
-        while (now := time.monotonic()) - begin < warmup_s + duration_s:
-            if not measuring and now - begin >= warmup_s:
-                latencies.clear()
-                published.clear()
-                measuring = True
-                measure_start = now
-            stamp = camera.publish()
-            published.append(stamp_to_nanoseconds(stamp))
-            next_time += period
-            time.sleep(max(0.0, next_time - time.monotonic()))
-        measured_s = time.monotonic() - measure_start
-        time.sleep(0.5)  # the last answers
+        client = BenchClient("vlaskills_bench_client", frame, prefix)
+        try:
+            node = client.node
+            node.create_subscription(Detection2DArray, f"{prefix}/detections", on_detections, 50)
+            node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
+            camera = client.camera
+            start = time.monotonic()
+            while not latencies and time.monotonic() - start < startup_timeout_s:
+                if proc.exited():
+                    raise RuntimeError(f"the node exited: {proc.log_text()[-2000:]}")
+                recording.set()
+                camera.publish()
+                time.sleep(0.1)
+            if not latencies:
+                raise RuntimeError(f"no detections from the node within {startup_timeout_s:.0f} s")
+            latencies.clear()
+            answered.clear()
+            period = 1.0 / rate_hz
+            begin = time.monotonic()
+            next_time = begin
+            measuring = False
+            while (now := time.monotonic()) - begin < warmup_s + duration_s:
+                if not measuring and now - begin >= warmup_s:
+                    latencies.clear()
+                    published.clear()
+                    measuring = True
+                    measure_start = now
+                stamp = camera.publish()
+                published.append(stamp_to_nanoseconds(stamp))
+                next_time += period
+                time.sleep(max(0.0, next_time - time.monotonic()))
+            measured_s = time.monotonic() - measure_start
+            time.sleep(0.5)  # the last answers
+        finally:
+            recording.clear()
+            client.close()
     finally:
-        recording.clear()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        _stop(proc)
-        log.close()
+        proc.stop()
     values = [ms for _, ms in latencies]
     third = max(len(values) // 3, 1)
     trend = float(np.median(values[-third:]) - np.median(values[:third])) if values else 0.0

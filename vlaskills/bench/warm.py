@@ -25,13 +25,14 @@ import os
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .ros_node import GoalAnswer, NodeProcess
 
 __all__ = ["format_warm", "warm_bench", "warm_section"]
 
@@ -162,100 +163,54 @@ def mcp_bench(repeat: int, config_file: str | None, overrides: Sequence[str]) ->
 
 def ros_bench(repeat: int, config_file: str | None, overrides: Sequence[str]) -> dict[str, Any]:
     """First FindObject goal vs later ones on a node that warmed on activate; its RSS."""
-    from ..ros.env import localhost_env
-
-    env = dict(localhost_env(dict(os.environ)))
-    os.environ.update(env)
-    import rclpy
-    import vlaskills_interfaces.action as interfaces
-    from rclpy.action import ActionClient
-    from rclpy.executors import SingleThreadedExecutor
-
-    from ..ros.sample_camera import SampleCamera
     from ..samples import middlebury_frame
-    from .faces import _start_node
-    from .ros import _stop
+    from .ros_node import GOAL_NODE, BenchClient, goal_node_params, loopback_env
 
+    env = loopback_env(find_object=True)
     native = middlebury_frame()
     prefix = f"/vlaskills_warm_{os.getpid()}"
-    proc, log = _start_node(prefix, config_file, overrides, env)
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("vlaskills_warm_client", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    camera = SampleCamera(node, native, prefix)
-    action = ActionClient(node, interfaces.FindObject, f"{prefix}/find_object")
-    threading.Thread(target=executor.spin, daemon=True).start()
-    stop = threading.Event()
-
-    def feed() -> None:  # a 15 Hz camera: every goal finds a fresh frame
-        while not stop.wait(1 / 15):
-            camera.publish()
-
-    feeder = threading.Thread(target=feed, daemon=True)
-    feeder.start()
-
-    def wait(future: Any, timeout: float) -> Any:
-        done = threading.Event()
-        future.add_done_callback(lambda _: done.set())
-        if not done.wait(timeout):
-            raise RuntimeError(f"no action answer within {timeout:.0f} s")
-        return future.result()
-
-    def goal_ms() -> tuple[float, str, dict[str, float]]:
-        goal = interfaces.FindObject.Goal()
-        goal.query = "the motorcycle"
-        start = time.perf_counter()
-        handle = wait(action.send_goal_async(goal), 60)
-        if not handle.accepted:
-            return (time.perf_counter() - start) * 1000, "rejected", {}
-        response = wait(handle.get_result_async(), 120)
-        answer = json.loads(response.result.result_json)
-        outcome = "ok" if answer.get("ok") else answer.get("failure", {}).get("code", "?")
-        return (time.perf_counter() - start) * 1000, outcome, answer.get("timing_ms") or {}
-
+    node = NodeProcess(GOAL_NODE, goal_node_params(prefix), config_file, overrides, env)
     try:
-        started = time.perf_counter()
-        while not action.wait_for_server(timeout_sec=1.0):
-            if proc.poll() is not None or time.perf_counter() - started > 120:
-                log.seek(0)
-                raise RuntimeError(f"the node did not serve: {log.read().decode()[-2000:]}")
-        while True:  # active: models loaded (and warmed); a goal before that waits for it
-            log.seek(0)
-            if b"active: models loaded" in log.read():
-                break
-            if proc.poll() is not None or time.perf_counter() - started > 120:
-                raise RuntimeError("the node did not activate")
-            time.sleep(0.2)
-        active_ms = (time.perf_counter() - started) * 1000
-        goals: list[tuple[float, str, dict[str, float]]] = []
-        while len(goals) < repeat + 1 and time.perf_counter() - started < 300:
-            ms, outcome, stages = goal_ms()
-            if outcome == "rejected" or (not goals and outcome == "NO_CAMERA_INFO"):
-                time.sleep(0.2)  # not active yet, or no frame yet: not a goal that ran
-                continue
-            goals.append((ms, outcome, stages))
-        memory = _memory_mb(proc.pid)
+        client = BenchClient("vlaskills_warm_client", native, prefix, find_object=True)
+        try:
+            client.feed(15.0)  # a 15 Hz camera: every goal finds a fresh frame
+            started = time.perf_counter()
+            client.wait_for_server(node, 120)
+            _wait_until_active(node, started)
+            active_ms = (time.perf_counter() - started) * 1000
+            goals: list[GoalAnswer] = []
+            while len(goals) < repeat + 1 and time.perf_counter() - started < 300:
+                answer = client.find("the motorcycle")
+                if answer.outcome == "rejected" or (
+                    not goals and answer.outcome == "NO_CAMERA_INFO"
+                ):
+                    time.sleep(0.2)  # not active yet, or no frame yet: not a goal that ran
+                    continue
+                goals.append(answer)
+            memory = _memory_mb(node.pid)
+        finally:
+            client.close()
     finally:
-        stop.set()
-        feeder.join(5)
-        executor.shutdown()
-        action.destroy()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        _stop(proc)
-        log.close()
+        node.stop()
     return {
         "active_ms": round(active_ms, 1),  # started, configured, models loaded and warmed
-        "first_goal_ms": round(goals[0][0], 1) if goals else None,
-        "later_goal_ms": _median([ms for ms, _, _ in goals[1:]]),
-        "first_goal_stages": {k: round(v, 1) for k, v in goals[0][2].items() if "." not in k}
+        "first_goal_ms": round(goals[0].ms, 1) if goals else None,
+        "later_goal_ms": _median([g.ms for g in goals[1:]]),
+        "first_goal_stages": {k: round(v, 1) for k, v in goals[0].timing_ms.items() if "." not in k}
         if goals
         else {},
-        "outcomes": sorted({o for _, o, _ in goals}),
+        "outcomes": sorted({g.outcome for g in goals}),
         "node_memory": memory,
     }
+
+
+def _wait_until_active(node: NodeProcess, started: float) -> None:
+    """Until the node logs that it is active (models loaded and warmed): a goal sent
+    before then would wait for it."""
+    while "active: models loaded" not in node.log_text():
+        if node.exited() or time.perf_counter() - started > 120:
+            raise RuntimeError("the node did not activate")
+        time.sleep(0.2)
 
 
 def warm_bench(
