@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .support import check_ranges
+from .support import check_ranges, where32
 
 __all__ = ["Cluster", "ClusterParams", "find_clusters"]
 
@@ -102,7 +102,7 @@ def _across(zz: np.ndarray, thr: np.ndarray) -> np.ndarray:
     t = thr[1:-1]
     agree = (up > 0) & (down > 0) & (np.abs(up - mid) <= t) & (np.abs(down - mid) <= t)
     out = np.array(zz, copy=True)
-    out[1:-1] = np.where(agree & (mid > 0), (up + mid + down) / 3, mid)
+    out[1:-1] = where32(agree & (mid > 0), (up + mid + down) / 3, mid)
     return out
 
 
@@ -160,11 +160,11 @@ def _fill_dropouts(
     import cv2
 
     kernel = np.ones((5, 5), np.uint8)
-    z = np.where(candidates, depth, 0).astype(np.float32)
+    z = where32(candidates, depth)
     count = cv2.boxFilter(candidates.astype(np.float32), -1, (5, 5), normalize=False)
     total = cv2.boxFilter(z, -1, (5, 5), normalize=False)
     high = cv2.dilate(z, kernel)
-    low = cv2.erode(np.where(candidates, z, np.float32(1e6)), kernel)
+    low = cv2.erode(where32(candidates, z, 1e6), kernel)
     agree = high - low <= jump_m + slope * high + 3 * math.sqrt(2) * noise_at_1m * high * high
     fill = ~(depth > 0) & (count >= min_neighbours) & agree
     if not fill.any():
@@ -185,7 +185,7 @@ def _small_holes(valid: np.ndarray, max_px: int) -> np.ndarray:
     )
     small = stats[:, cv2.CC_STAT_AREA] <= max_px
     small[0] = False
-    return np.asarray(small[np.asarray(labels, np.intp)])
+    return np.asarray(np.take(small, np.asarray(labels, np.int32)))
 
 
 def _open_components(
@@ -221,9 +221,10 @@ def _open_components(
     )
     # nearest: 1-based index of the closest seed pixel, in scan order of the seed pixels
     seed_flat = np.flatnonzero(seeds)
-    source = seed_flat[np.maximum(nearest.reshape(-1), 1) - 1]
-    label_of = seed_labels.reshape(-1)[source].reshape(core.shape)
-    labels = np.where(core & (dist <= radius_px + 1.0), label_of, 0).astype(np.int32)
+    source = np.take(seed_flat, np.maximum(nearest.reshape(-1), 1) - 1)
+    label_of = np.take(seed_labels.reshape(-1), source).reshape(core.shape)
+    # np.where(reached, label_of, 0), as a product: an image-sized np.where costs more
+    labels = (label_of * (core & (dist <= radius_px + 1.0))).astype(np.int32)
     return _merge_touching(labels, count, merge_ratio), count
 
 
@@ -253,7 +254,7 @@ def _merge_touching(labels: np.ndarray, count: int, ratio: float) -> np.ndarray:
             if ra != rb:
                 parent[max(ra, rb)] = min(ra, rb)
     roots = np.array([root(i) for i in range(count)])
-    return roots[labels].astype(np.int32)
+    return np.take(roots, labels).astype(np.int32)
 
 
 def find_clusters(
@@ -281,7 +282,7 @@ def find_clusters(
         depth, candidates = _fill_dropouts(
             depth, candidates, params.fill_neighbours, params.jump_m, slope, noise_at_1m
         )
-    z = np.where(candidates, depth, 0).astype(np.float32)
+    z = where32(candidates, depth)
     thr = params.jump_m + slope * z + 3 * math.sqrt(2) * noise_at_1m * z * z
     # the step statistic mixes four readings, each an average of three along the
     # edge: its noise sigma is sqrt(5 / 3) sigma(z)
@@ -293,7 +294,7 @@ def find_clusters(
         )
         long_enough = stats[:, cv2.CC_STAT_AREA] >= params.min_edge_px
         long_enough[0] = False
-        edge = long_enough[np.asarray(edge_labels, np.intp)]
+        edge = np.take(long_enough, np.asarray(edge_labels, np.int32))
     core = candidates & ~edge
     if params.min_width_m > 0:
         holes = _small_holes(depth > 0, params.max_hole_px)
@@ -302,19 +303,28 @@ def find_clusters(
         )
     else:
         count, labels = cv2.connectedComponents(core.astype(np.uint8), connectivity=4)
+    # the depth gap to each neighbour (and whether the jump rule allows it) does not
+    # change between the two passes: measured once
+    gaps: list[tuple[np.ndarray, np.ndarray]] | None = None
     for _ in range(2):  # give the edge pixels back, to the closest neighbour in depth
         todo = candidates & (labels == 0)
         if not todo.any():
             break
+        if gaps is None:
+            gaps = []
+            for dy, dx in _SHIFTS:
+                gap = np.abs(_shifted(z, dy, dx, 0.0) - z)
+                gaps.append((gap, gap <= thr))
         best = np.full((h, w), np.inf, np.float32)
         chosen = np.zeros((h, w), labels.dtype)
-        for dy, dx in _SHIFTS:
+        for (dy, dx), (gap, allowed) in zip(_SHIFTS, gaps, strict=True):
             ln = _shifted(labels, dy, dx, 0)
-            gap = np.abs(_shifted(z, dy, dx, 0.0) - z)
-            better = todo & (ln > 0) & (gap <= thr) & (gap < best)
+            better = todo & (ln > 0) & allowed & (gap < best)
             best[better] = gap[better]
             chosen[better] = ln[better]
-        labels = np.where(todo & (chosen > 0), chosen, labels)
+        # np.where(todo & (chosen > 0), chosen, labels): chosen is 0 but where it was set,
+        # on todo pixels, whose label is 0
+        labels = labels + chosen
     flat = labels.reshape(-1)
     sizes = np.bincount(flat, minlength=count)
     keep = np.flatnonzero(sizes >= params.min_pixels)

@@ -123,7 +123,8 @@ def surface_piece(
     toward = r[ring] @ normal.astype(np.float32)
     with np.errstate(divide="ignore", invalid="ignore"):
         z_plane = np.where(toward < 0, -offset / toward, np.inf)
-    share = float(np.mean(z[ring] > z_plane + 2 * tol[ring])) if ring.any() else 0.0
+    behind_count = np.count_nonzero(z[ring] > z_plane + 2 * tol[ring])
+    share = behind_count / len(toward) if len(toward) else 0.0
     # 2. the coplanar, connected region the piece belongs to
     p = r * z[..., None]
     n32 = normal.astype(np.float32)
@@ -131,10 +132,12 @@ def surface_piece(
     on &= _agree(p, n32, math.cos(math.radians(params.normal_deg)))
     seed = own & on
     growth = 1.0
-    if seed.any():
-        _, labels = cv2.connectedComponents((on | own).astype(np.uint8), connectivity=4)
-        ids = np.unique(labels[own])
-        grown = np.isin(labels, ids[ids > 0]) & on
-        growth = float(grown.sum()) / float(seed.sum())
+    seeds = np.count_nonzero(seed)
+    if seeds:
+        count, labels = cv2.connectedComponents((on | own).astype(np.uint8), connectivity=4)
+        touched = np.zeros(count, bool)  # the components the piece's own pixels lie in
+        touched[labels[own]] = True
+        touched[0] = False
+        growth = np.count_nonzero(touched[labels] & on) / seeds
     piece = (behind and share < params.min_behind_share) or growth >= params.max_growth
     return PieceTest(round(share, 3), round(growth, 3), piece)

@@ -35,6 +35,7 @@ A cluster no primitive explains is an "object": present, shape unknown, scored
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -106,27 +107,63 @@ class ShapeEstimate:
 
 
 def _trimmed(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The ~1st and ~99th percentiles along the last axis (np.partition: a tenth of the
+    """The ~1st and ~99th percentiles along the last axis (a partition: a tenth of the
     cost of np.quantile on a few hundred points)."""
     n = x.shape[-1]
     k = n // 100
-    part = np.partition(x, (k, n - 1 - k), axis=-1)
+    part = np.array(x, copy=True)  # what np.partition does, without its wrapper
+    part.partition((k, n - 1 - k))
     return part[..., k], part[..., n - 1 - k]
 
 
+Vec3 = tuple[float, float, float]
+
+
+def _cross3(a: Vec3 | list[float], b: Vec3 | list[float]) -> Vec3:
+    """a x b for two 3-vectors as Python floats (the same IEEE operations as on numpy
+    scalars, at a fraction of their overhead; np.cross costs ~20 times more)."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b for two 3-vectors (np.cross costs ~20 times more for one pair)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
+    """a x b for two 3-vectors."""
+    return np.array(_cross3(a.tolist(), b.tolist()))
+
+
+def _norm3(v: Vec3) -> float:
+    """|v|, summed in np.linalg.norm's order (so the same float)."""
+    return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+
+
+def _frame_vectors(axis: np.ndarray) -> tuple[Vec3, Vec3, Vec3]:
+    """(e1, e2, axis) of :func:`_basis`, as Python floats."""
+    a = axis.tolist()
+    e1 = _cross3(a, (1.0, 0.0, 0.0) if abs(a[0]) < 0.9 else (0.0, 1.0, 0.0))
+    norm = _norm3(e1)
+    e1 = (e1[0] / norm, e1[1] / norm, e1[2] / norm)
+    return e1, _cross3(a, e1), (a[0], a[1], a[2])
+
+
+def _columns(e1: Vec3, e2: Vec3, e3: Vec3) -> np.ndarray:
+    """(3, 3) array with these columns."""
+    return np.array([[e1[0], e2[0], e3[0]], [e1[1], e2[1], e3[1]], [e1[2], e2[2], e3[2]]])
 
 
 def _basis(axis: np.ndarray) -> np.ndarray:
     """(3, 3) columns (e1, e2, axis), right-handed, for a unit ``axis``."""
-    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = _cross(axis, helper)
-    e1 /= np.linalg.norm(e1)
-    return np.column_stack([e1, _cross(axis, e1), axis])
+    return _columns(*_frame_vectors(axis))
+
+
+def _mean_rows(v: np.ndarray) -> np.ndarray:
+    """v.mean(axis=0) (the same sum and division), without its Python wrapper."""
+    return np.asarray(v.sum(axis=0) / len(v))
+
+
+def _row_norms(v: np.ndarray) -> np.ndarray:
+    """(N,) |row| of (N, K) ``v``: np.linalg.norm(v, axis=1) (the same sums), without
+    its wrapper."""
+    squared = v * v
+    return np.sqrt(squared.sum(axis=1))
 
 
 def cuboid_residuals(
@@ -135,12 +172,13 @@ def cuboid_residuals(
     """(N,) distance (metres) of each point to the surface of a cuboid."""
     q = np.abs((points - centre) @ axes) - size / 2
     worst = q.max(axis=1)  # > 0 outside; inside, minus the distance to the nearest face
-    outside = np.linalg.norm(np.maximum(q, 0), axis=1)
+    outside = _row_norms(np.maximum(q, 0))
     return np.asarray(np.where(worst > 0, outside, -worst))
 
 
 _COARSE = np.radians(np.arange(0.0, 90.0, 7.5))  # footprint orientations tried first
 _FINE = np.radians(np.arange(-6.0, 7.5, 1.5))  # then these around the best
+_COARSE_COS, _COARSE_SIN = np.cos(_COARSE)[:, None], np.sin(_COARSE)[:, None]
 
 
 def _box(points: np.ndarray, axis: np.ndarray, tol: np.ndarray) -> tuple[np.ndarray, tuple]:
@@ -155,7 +193,7 @@ def _box(points: np.ndarray, axis: np.ndarray, tol: np.ndarray) -> tuple[np.ndar
     _, refit = _box_once(points[~gross], axis, tol[~gross])
     centre, size, axes = refit
     again = cuboid_residuals(points, centre, axes, size)
-    if np.mean(again <= tol) > np.mean(residual <= tol):
+    if np.count_nonzero(again <= tol) > np.count_nonzero(residual <= tol):
         return again, refit
     return residual, geometry
 
@@ -173,28 +211,41 @@ def _box_once(points: np.ndarray, axis: np.ndarray, tol: np.ndarray) -> tuple[np
     local = points @ frame
     lo_z, hi_z = _trimmed(local[:, 2])
     height = np.minimum(np.abs(local[:, 2] - lo_z), np.abs(hi_z - local[:, 2]))
+    x, y = local[:, 0], local[:, 1]
+    n = len(points)
+    k = n // 100  # the trimmed extents of _trimmed
 
-    def search(angles: np.ndarray, robust: bool) -> tuple[np.ndarray, ...]:
-        c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
-        xa = c * local[:, 0] + s * local[:, 1]  # (A, N)
-        xb = -s * local[:, 0] + c * local[:, 1]
-        if robust:
-            lo_a, hi_a = _trimmed(xa)
-            lo_b, hi_b = _trimmed(xb)
-        else:
-            lo_a, hi_a, lo_b, hi_b = xa.min(1), xa.max(1), xb.min(1), xb.max(1)
-        near = np.minimum(
-            np.minimum(np.abs(xa - lo_a[:, None]), np.abs(hi_a[:, None] - xa)),
-            np.minimum(np.abs(xb - lo_b[:, None]), np.abs(hi_b[:, None] - xb)),
+    def search(c: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, ...]:
+        # both footprint coordinates of every angle in one (2A, N) array: one partition
+        # and one pass of each elementwise step serve both edges
+        count = len(c)
+        rotated = np.empty((2 * count, n))
+        np.multiply(c, x, out=rotated[:count])
+        rotated[:count] += s * y  # along the first edge: c x + s y
+        np.multiply(-s, x, out=rotated[count:])
+        rotated[count:] += c * y  # along the second: -s x + c y
+        part = np.partition(rotated, (k, n - 1 - k), axis=1)
+        lo, hi = part[:, k], part[:, n - 1 - k]
+        near = np.abs(rotated - lo[:, None])
+        np.minimum(near, np.abs(np.subtract(hi[:, None], rotated, out=rotated)), out=near)
+        near = np.minimum(near[:count], near[count:], out=near[:count])  # the nearest edge
+        np.minimum(near, height, out=near)  # ... or cap
+        shares = np.count_nonzero(near <= tol, axis=1) / n
+        extent = hi - lo
+        return (
+            shares,
+            extent[:count] * extent[count:],
+            lo[:count],
+            hi[:count],
+            lo[count:],
+            hi[count:],
         )
-        shares = np.mean(np.minimum(near, height) <= tol, axis=1)
-        return shares, (hi_a - lo_a) * (hi_b - lo_b), lo_a, hi_a, lo_b, hi_b
 
     # coarse (7.5 degrees) then fine (1.5 degrees) around the best coarse angle
-    shares, area, *_ = search(_COARSE, robust=True)
+    shares, area, *_ = search(_COARSE_COS, _COARSE_SIN)
     start = _COARSE[int(np.lexsort((area, -shares))[0])]
     fine = start + _FINE
-    shares, area, lo_a, hi_a, lo_b, hi_b = search(fine, robust=True)
+    shares, area, lo_a, hi_a, lo_b, hi_b = search(np.cos(fine)[:, None], np.sin(fine)[:, None])
     best = int(np.lexsort((area, -shares))[0])  # most points on faces, then the smallest
     t = fine[best]
     ua = np.cos(t) * frame[:, 0] + np.sin(t) * frame[:, 1]
@@ -264,7 +315,7 @@ def _circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
     system in the centre's offset (the sums of x and y vanish), solved in closed form:
     a handful of dot products instead of a general solver.
     """
-    mean = xy.mean(axis=0)
+    mean = _mean_rows(xy)
     x = xy[:, 0] - mean[0]
     y = xy[:, 1] - mean[1]
     rr = x * x + y * y
@@ -275,24 +326,24 @@ def _circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
         return mean, 0.0
     ox = (bx * syy - by * sxy) / (2 * det)
     oy = (by * sxx - bx * sxy) / (2 * det)
-    radius = float(np.sqrt(max(float(rr.mean()) + ox * ox + oy * oy, 1e-12)))
+    radius = math.sqrt(max(float(rr.sum()) / len(rr) + ox * ox + oy * oy, 1e-12))
     return mean + np.array([ox, oy]), radius
 
 
-def _closed_cylinder(
-    local: np.ndarray, centre2: np.ndarray, radius: float
-) -> tuple[np.ndarray, float, float]:
-    """Residuals of local points (axis along z) to a closed cylinder; its axial extent."""
-    radial = np.linalg.norm(local[:, :2] - centre2, axis=1)
-    low, high = _trimmed(local[:, 2])
-    side = radial - radius
-    caps = np.maximum(low - local[:, 2], local[:, 2] - high)
+def _side_residuals(
+    xy: np.ndarray, caps: np.ndarray, caps_out: np.ndarray, centre2: np.ndarray, radius: float
+) -> np.ndarray:
+    """Residuals of local points (axis along z; ``xy`` across it) to a closed cylinder,
+    given their signed distances past its caps (``caps``; ``caps_out``: those > 0, else 0)."""
+    side = _row_norms(xy - centre2) - radius
     worst = np.maximum(side, caps)
-    outside = np.hypot(np.maximum(side, 0), np.maximum(caps, 0))
-    return np.where(worst > 0, outside, -worst), float(low), float(high)
+    outside = np.hypot(np.maximum(side, 0), caps_out)
+    return np.asarray(np.where(worst > 0, outside, -worst))
 
 
-def _cylinders(points: np.ndarray, axis: np.ndarray, size_tol: float) -> list[tuple]:
+def _cylinders(
+    points: np.ndarray, axis: np.ndarray, size_tol: float, view: Vec3 | None = None
+) -> list[tuple]:
     """Closed cylinders along ``axis`` through the points: (residuals, geometry) each.
 
     Two fits: a free circle (Kasa), refitted once on the outer ring (radius >= 0.8 r) so
@@ -302,56 +353,77 @@ def _cylinders(points: np.ndarray, axis: np.ndarray, size_tol: float) -> list[tu
     from the silhouette's middle says the axis is sqrt(r^2 - u^2) behind it (the
     median of those). The second holds where a glossy or dark face leaves only two
     strips at the edges, which no free circle fits.
+
+    ``view``: the unit direction to the points' mean, when the caller has it.
     """
-    frame = _basis(axis)
+    e1, e2, a = _frame_vectors(axis)
+    frame = _columns(e1, e2, a)
     local = points @ frame
     xy = local[:, :2]
     # the silhouette across the axis, seen from the camera, is the diameter
-    view = points.mean(axis=0)
-    across = _cross(axis, view / np.linalg.norm(view))
-    norm = float(np.linalg.norm(across))
+    if view is None:
+        mean = points.mean(axis=0)
+        view = tuple((mean / np.linalg.norm(mean)).tolist())
+    across3 = _cross3(a, view)
+    norm = _norm3(across3)
     side_on = norm >= 0.3  # else looking along the axis: every width is a diameter
-    across = across / norm if side_on else frame[:, 0]
+    if side_on:
+        across3 = (across3[0] / norm, across3[1] / norm, across3[2] / norm)
+    across = np.array(across3) if side_on else frame[:, 0]
     lo_w, hi_w = _trimmed(points @ across)
     width = float(hi_w - lo_w)
     circles = []
     centre2, radius = _circle(xy)
-    ring = np.linalg.norm(xy - centre2, axis=1) >= 0.8 * radius
-    if ring.sum() >= 10:
+    ring = _row_norms(xy - centre2) >= 0.8 * radius
+    if np.count_nonzero(ring) >= 10:
         centre2, radius = _circle(xy[ring])
     if abs(2 * radius - width) <= size_tol * max(width, 1e-6):
         circles.append((centre2, radius))
     if side_on and width > 0:
-        a2 = np.array([across @ frame[:, 0], across @ frame[:, 1]])
-        a2 /= np.linalg.norm(a2)
-        b2 = np.array([-a2[1], a2[0]])
-        if b2 @ xy.mean(axis=0) < 0:  # b2 points away from the camera (local origin)
-            b2 = -b2
+        a2x = across3[0] * e1[0] + across3[1] * e1[1] + across3[2] * e1[2]
+        a2y = across3[0] * e2[0] + across3[1] * e2[1] + across3[2] * e2[2]
+        norm2 = math.sqrt(a2x * a2x + a2y * a2y)
+        a2x, a2y = a2x / norm2, a2y / norm2
+        b2x, b2y = -a2y, a2x
+        mx, my = _mean_rows(xy).tolist()
+        if b2x * mx + b2y * my < 0:  # b2 points away from the camera (local origin)
+            b2x, b2y = -b2x, -b2y
         r, middle = width / 2, float(lo_w + hi_w) / 2
-        u = xy @ a2 - middle  # across the axis, from the silhouette's middle
+        u = xy @ np.array([a2x, a2y]) - middle  # across the axis, from the silhouette's middle
         keep = np.abs(u) < 0.9 * r
-        if keep.sum() >= 10:
-            behind = xy[keep] @ b2 + np.sqrt(r * r - u[keep] ** 2)
-            depth = float(np.partition(behind, len(behind) // 2)[len(behind) // 2])  # median
-            circles.append((a2 * middle + b2 * depth, r))
+        if np.count_nonzero(keep) >= 10:
+            behind = xy[keep] @ np.array([b2x, b2y]) + np.sqrt(r * r - u[keep] ** 2)
+            half = len(behind) // 2
+            behind.partition(half)
+            depth = float(behind[half])  # the median
+            circles.append((np.array([a2x * middle + b2x * depth, a2y * middle + b2y * depth]), r))
     out = []
-    for centre2, radius in circles:
-        residual, low, high = _closed_cylinder(local, centre2, radius)
-        centre = frame[:, 0] * centre2[0] + frame[:, 1] * centre2[1] + axis * (low + high) / 2
-        out.append((residual, (centre, np.array([2 * radius, 2 * radius, high - low]), frame)))
+    if circles:
+        z = local[:, 2]
+        lo_z, hi_z = _trimmed(z)
+        low, high = float(lo_z), float(hi_z)
+        caps = np.maximum(lo_z - z, z - hi_z)  # past the caps: > 0
+        caps_out = np.maximum(caps, 0)
+        for centre2, radius in circles:
+            residual = _side_residuals(xy, caps, caps_out, centre2, radius)
+            centre = frame[:, 0] * centre2[0] + frame[:, 1] * centre2[1] + axis * (low + high) / 2
+            geometry = (centre, np.array([2 * radius, 2 * radius, high - low]), frame)
+            out.append((residual, geometry))
     return out
 
 
-def _algebraic_sphere(points: np.ndarray) -> tuple[np.ndarray, float] | None:
+def _algebraic_sphere(points: np.ndarray) -> tuple[np.ndarray, float, np.ndarray] | None:
     """The algebraic sphere fit of :func:`vlaskills.perception.solids.fit_sphere` (two
     passes, the second on the points within 3 robust sigmas of the first), by its
     normal equations: on centred points they reduce to a 3x3 system (a general
-    least-squares solver costs several times more on a few hundred points)."""
-    keep = np.ones(len(points), dtype=bool)
+    least-squares solver costs several times more on a few hundred points). With the
+    centre and radius: every point's distance to the sphere."""
+    keep = None  # the first pass takes every point
     centre, radius = np.zeros(3), 0.0
+    absolute = _NONE
     for _ in range(2):
-        p = points[keep]
-        mean = p.mean(axis=0)
+        p = points if keep is None else points[keep]
+        mean = _mean_rows(p)
         d = p - mean
         rr = np.einsum("ij,ij->i", d, d)
         try:
@@ -359,14 +431,14 @@ def _algebraic_sphere(points: np.ndarray) -> tuple[np.ndarray, float] | None:
         except np.linalg.LinAlgError:
             return None
         centre = mean + offset
-        radius = float(np.sqrt(max(float(rr.mean()) + float(offset @ offset), 0.0)))
-        residual = np.linalg.norm(points - centre, axis=1) - radius
-        absolute = np.abs(residual)
-        median = float(np.partition(absolute, len(absolute) // 2)[len(absolute) // 2])
+        radius = math.sqrt(max(float(rr.sum()) / len(rr) + float(offset @ offset), 0.0))
+        absolute = np.abs(_row_norms(points - centre) - radius)
+        half = len(absolute) // 2
+        median = float(np.partition(absolute, half)[half])
         keep = absolute <= 3 * (1.4826 * median + 1e-6)
-        if keep.sum() < MIN_FIT_POINTS:
+        if np.count_nonzero(keep) < MIN_FIT_POINTS:
             return None
-    return centre, radius
+    return centre, radius, absolute
 
 
 def _sphere(points: np.ndarray, size_tol: float) -> tuple[np.ndarray, tuple]:
@@ -377,11 +449,10 @@ def _sphere(points: np.ndarray, size_tol: float) -> tuple[np.ndarray, tuple]:
     fit = _algebraic_sphere(points)
     if fit is None:
         return _NONE, ()
-    centre, radius = fit
+    centre, radius, residual = fit
     width = float(extent.max())
     if not abs(2 * radius - width) <= size_tol * max(width, 1e-6):
         return _NONE, ()
-    residual = np.abs(np.linalg.norm(points - centre, axis=1) - radius)
     return residual, (centre, np.full(3, 2 * radius), np.eye(3))
 
 
@@ -399,15 +470,17 @@ def classify_shape(
     1 m (metres), e.g. measured on the supports.
     """
     points = np.asarray(points, dtype=np.float64)
-    centre0 = points.mean(axis=0) if len(points) else np.zeros(3)
+    centre0 = _mean_rows(points) if len(points) else np.zeros(3)
     spread = np.ptp(points, axis=0) if len(points) else np.zeros(3)
-    unknown = ShapeEstimate("object", params.object_score, centre0, spread, np.eye(3))
     if len(points) < params.min_points:
-        return unknown
+        return ShapeEstimate("object", params.object_score, centre0, spread, np.eye(3))
     stride = -(-len(points) // _MAX_POINTS)
     pts = points[::stride]
+    n = len(pts)
     tol = params.band_m + 3 * noise_at_1m * pts[:, 2] ** 2
-    centred = pts - pts.mean(axis=0)
+    mean = _mean_rows(pts)
+    view = tuple((mean / np.linalg.norm(mean)).tolist())  # towards the points, for cylinders
+    centred = pts - mean
     _, vectors = np.linalg.eigh(centred.T @ centred)
     principal = [vectors[:, i] for i in (2, 1, 0)]  # largest spread first
     # with a known up, a box rests on a face: its axis is up (a box leaning at an angle
@@ -419,9 +492,11 @@ def classify_shape(
         if not geometry:
             return
         ratio = residual / tol
-        cost = float(np.mean(np.minimum(ratio * ratio, 1.0)))  # truncated quadratic (MSAC)
+        squared = ratio * ratio
+        np.minimum(squared, 1.0, out=squared)
+        cost = float(squared.sum()) / n  # truncated quadratic (MSAC), its mean
         if name not in fits or cost < fits[name][0]:
-            fits[name] = (cost, float(np.mean(ratio <= 1.0)), geometry)
+            fits[name] = (cost, np.count_nonzero(ratio <= 1.0) / n, geometry)
 
     for axis in axes:
         consider("box", *_box(pts, axis, tol))
@@ -434,7 +509,7 @@ def classify_shape(
         if any(abs(float(axis @ t)) > _SAME_AXIS for t in tried):
             continue  # the same axis again (a principal axis along up): the same fits
         tried.append(axis)
-        for residual, geometry in _cylinders(pts, axis, params.size_tolerance):
+        for residual, geometry in _cylinders(pts, axis, params.size_tolerance, view):
             consider("cylinder", residual, geometry)
     consider("sphere", *_sphere(pts, params.size_tolerance))
     shares = {name: round(fit[1], 4) for name, fit in fits.items()}

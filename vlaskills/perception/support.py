@@ -47,6 +47,7 @@ __all__ = [
     "depth_noise_at_1m",
     "find_supports",
     "pixel_rays",
+    "where32",
 ]
 
 MAD_TO_SIGMA = 1.4826  # MAD of a Gaussian times this is its standard deviation
@@ -136,6 +137,20 @@ class Surface:
     def distance(self, points: np.ndarray) -> np.ndarray:
         """(N,) signed distances (metres) of (N, 3) points; positive on the camera's side."""
         return np.asarray(points @ self.normal + self.offset)
+
+
+def where32(keep: np.ndarray, values: np.ndarray, other: np.ndarray | float = 0.0) -> np.ndarray:
+    """``np.where(keep, values, other)`` as float32, bit for bit (NaN, inf and -0 kept),
+    by selecting the values' bits with a mask: on an image np.where branches per pixel
+    and costs about ten times more."""
+    ones = keep.astype(np.uint32)
+    np.negative(ones, out=ones)  # True: all 32 bits set; False: none
+    out = np.asarray(values, np.float32).view(np.uint32) & ones
+    if isinstance(other, np.ndarray):
+        out |= np.asarray(other, np.float32).view(np.uint32) & ~ones
+    elif other != 0.0 or math.copysign(1.0, other) < 0:
+        out |= np.invert(ones, out=ones) & np.float32(other).view(np.uint32)
+    return out.view(np.float32)
 
 
 def pixel_rays(intrinsics: CameraIntrinsics, height: int, width: int) -> np.ndarray:
@@ -280,8 +295,8 @@ def _local_normals(
 
     k = (_NORMAL_WINDOW_PX, _NORMAL_WINDOW_PX)
     weight = cv2.boxFilter(valid.astype(np.float32), -1, k, normalize=False)
-    total = cv2.boxFilter(np.where(valid, depth, 0).astype(np.float32), -1, k, normalize=False)
-    z = np.where(weight > 0, total / np.maximum(weight, 1.0), 0).astype(np.float32)
+    total = cv2.boxFilter(where32(valid, depth), -1, k, normalize=False)
+    z = where32(weight > 0, total / np.maximum(weight, 1.0))
     # on every other pixel each way (a piece's share of facing readings needs no more)
     sub = z[::2, ::2]
     h, w = sub.shape
@@ -347,7 +362,7 @@ def find_supports(
     reach = max(2, int(round(params.sample_reach_px / s)))
     # per-plane work is dense over the image: a ray's dot with a normal is separable,
     # n . (x/z, y/z, 1) = n0 x/z (per column) + n1 y/z (per row) + n2, so no gathers
-    z_img = np.where(valid, depth, 0).astype(np.float32)
+    z_img = where32(valid, depth)
     ray_u, ray_v = rays[0, :, 0], rays[:, 0, 1]
     ray_norm = np.sqrt(ray_u[None, :] ** 2 + ray_v[:, None] ** 2 + 1.0)
     pixel_area = (z_img / intrinsics.fx) * (z_img / intrinsics.fy)
@@ -451,7 +466,7 @@ def find_supports(
             area = float(piece_area[big].sum())
             if area < need:
                 continue
-        mask = inside & big[labels]
+        mask = inside & np.take(big, labels)
         inside = mask
         if kind != "horizontal" and _behind_share(
             depth, valid, rays, mask, normal, offset, intrinsics.fx

@@ -54,6 +54,7 @@ from ..perception.support import (
     depth_noise_at_1m,
     find_supports,
     pixel_rays,
+    where32,
 )
 from ..timing import RunContext
 from ..types import CameraIntrinsics, Detections, Frame
@@ -211,29 +212,48 @@ def _scene_up(surfaces: Sequence[Surface], hint: np.ndarray) -> np.ndarray | Non
 
 
 def _full_mask(
-    cluster: Cluster, frame: Frame, small: np.ndarray, stride: int, jump: float
-) -> np.ndarray:
+    cluster: Cluster,
+    frame: Frame,
+    small: np.ndarray,
+    stride: int,
+    jump: float,
+    out: np.ndarray | None = None,
+) -> tuple[np.ndarray, tuple[int, int, int, int] | None]:
     """The cluster's (H, W) mask at full resolution: each full pixel takes the working
-    pixel it falls in, kept where its own depth agrees with that pixel's within ``jump``."""
+    pixel it falls in, kept where its own depth agrees with that pixel's within ``jump``.
+    Written into ``out`` (all False) when given. With it: the mask's pixel box (x1, y1,
+    x2 + 1, y2 + 1), None when no pixel is kept."""
     assert frame.depth is not None
     h, w = frame.depth.shape
-    sh, sw = small.shape
-    mask_small = np.zeros(sh * sw, bool)
-    mask_small[cluster.pixels] = True
-    mask_small = mask_small.reshape(sh, sw)
+    sw = small.shape[1]
     x1, y1, x2, y2 = (int(v) for v in cluster.xyxy)
+    # the cluster's working pixels, within its own box only
+    rows, cols = np.divmod(cluster.pixels, sw)
+    crop = np.zeros((y2 - y1, x2 - x1), bool)
+    crop[rows - y1, cols - x1] = True
     ys = slice(y1 * stride, min(y2 * stride, h))
     xs = slice(x1 * stride, min(x2 * stride, w))
-    crop = mask_small[y1:y2, x1:x2]
     zc = small[y1:y2, x1:x2]
     up_mask = np.repeat(np.repeat(crop, stride, 0), stride, 1)
     up_z = np.repeat(np.repeat(zc, stride, 0), stride, 1)
     sub = frame.depth[ys, xs]
     hh, ww = sub.shape
     keep = up_mask[:hh, :ww] & (sub > 0) & (np.abs(sub - up_z[:hh, :ww]) <= jump + 0.02 * sub)
-    out = np.zeros((h, w), bool)
+    if out is None:
+        out = np.zeros((h, w), bool)
     out[ys, xs] = keep
-    return out
+    rows_kept = np.flatnonzero(keep.any(axis=1))
+    if len(rows_kept) == 0:
+        return out, None
+    cols_kept = np.flatnonzero(keep.any(axis=0))
+    x0, y0 = xs.start, ys.start
+    box = (
+        x0 + int(cols_kept[0]),
+        y0 + int(rows_kept[0]),
+        x0 + int(cols_kept[-1]) + 1,
+        y0 + int(rows_kept[-1]) + 1,
+    )
+    return out, box
 
 
 def _unnamed(cluster: Cluster, params: ShapeParams) -> ShapeEstimate:
@@ -418,7 +438,7 @@ class DepthObjectDetector:
         with ctx.stage("depth_supports"):
             depth, k = _working(frame, stride)
             valid = np.isfinite(depth) & (depth >= p.min_depth) & (depth <= p.max_depth)
-            depth = np.where(valid, depth, 0).astype(np.float32)
+            depth = where32(valid, depth)
             rays = pixel_rays(k, *depth.shape)
             hint = np.asarray(p.up, np.float64) / np.linalg.norm(p.up)
             surfaces = find_supports(depth, k, p.support_params(), valid=valid, up=hint, rays=rays)
@@ -447,21 +467,21 @@ class DepthObjectDetector:
                 if estimate is not None:
                     solids.append(c)
                     estimates.append(estimate)
-            clusters = solids
-            masks = [_full_mask(c, frame, depth, stride, p.jump_m) for c in clusters]
-        keep = [i for i, m in enumerate(masks) if m.any()]
-        boxes = []
-        for i in keep:
-            v, u = np.nonzero(np.any(masks[i], axis=1))[0], np.nonzero(np.any(masks[i], axis=0))[0]
-            boxes.append((u[0], v[0], u[-1] + 1, v[-1] + 1))
+            # every mask written straight into the detections' (N, H, W) stack
+            assert frame.depth is not None
+            stack = np.zeros((len(solids), *frame.depth.shape), bool)
+            found = [
+                _full_mask(c, frame, depth, stride, p.jump_m, out=stack[i])[1]
+                for i, c in enumerate(solids)
+            ]
+        keep = [i for i, box in enumerate(found) if box is not None]
+        boxes = [found[i] for i in keep]
         chosen = [estimates[i] for i in keep]
         detections = Detections(
             xyxy=np.array(boxes, np.float32).reshape(-1, 4),
             scores=np.array([e.score for e in chosen], np.float32),
             labels=tuple(e.shape for e in chosen),
-            masks=np.array([masks[i] for i in keep], bool).reshape(len(keep), *frame.depth.shape)
-            if frame.depth is not None
-            else None,
+            masks=stack if len(keep) == len(stack) else stack[keep],
             data={
                 "source": ("depth_objects",) * len(keep),
                 "shape": tuple(e.shape for e in chosen),
