@@ -125,6 +125,7 @@ def _edges(z: np.ndarray, thr: np.ndarray, step: np.ndarray) -> np.ndarray:
         ee[:, :-1] |= cut
         ee[:, 1:] |= cut
         zz = _across(zz, tt)
+        seen = zz > 0  # once for both spans' four readings
         # a step over one pixel pair, or spread over two (a mixed reading between)
         for span in (1, 2):
             m = n - span - 2
@@ -134,7 +135,9 @@ def _edges(z: np.ndarray, thr: np.ndarray, step: np.ndarray) -> np.ndarray:
             zs, zf = zz[:, 1 + span : m + 1 + span], zz[:, 2 + span : m + 2 + span]
             before, after = zp - zb, zf - zs
             off = np.abs(zs - zp - span * (before + after) / 2)
-            ok = (zb > 0) & (zp > 0) & (zs > 0) & (zf > 0)
+            ok = seen[:, 0:m] & seen[:, 1 : m + 1]
+            ok &= seen[:, 1 + span : m + 1 + span]
+            ok &= seen[:, 2 + span : m + 2 + span]
             step_cut = ok & (off > ss[:, 1 : m + 1]) & (np.abs(before - after) < off / 2)
             for k in range(span + 1):
                 ee[:, 1 + k : m + 1 + k] |= step_cut

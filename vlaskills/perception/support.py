@@ -202,7 +202,11 @@ def _hypotheses(
     idx = np.stack(picks, axis=1)
     idx = idx[(idx >= 0).all(axis=1)]
     a, b, c3 = points[idx[:, 0]], points[idx[:, 1]], points[idx[:, 2]]
-    normals = np.cross(b - a, c3 - a)
+    u, v = b - a, c3 - a
+    normals = np.empty_like(u)  # u x v by components: np.cross's own steps, without its wrapper
+    normals[:, 0] = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1]
+    normals[:, 1] = u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2]
+    normals[:, 2] = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
     norm = np.linalg.norm(normals, axis=1)
     good = norm > 1e-12
     normals = normals[good] / norm[good, None]
@@ -403,12 +407,13 @@ def find_supports(
         if inl.sum() < 3:
             break
         noise = prior
+        ranges = np.linalg.norm(pts, axis=1)  # per point: the same for every refit
+        z2 = pts[:, 2] ** 2
         for _refit in range(3):  # refit, measure the noise on the plane, never widen
             normal, offset = plane_through(pts[inl])
             residual = pts @ normal + offset
-            z2 = pts[:, 2] ** 2
             # a depth error e moves a point off the plane by e * cos(incidence): undo it
-            cos_inc = np.abs(pts @ normal) / np.linalg.norm(pts, axis=1)
+            cos_inc = np.abs(pts @ normal) / ranges
             axial = np.abs(residual[inl]) / np.maximum(cos_inc[inl], 0.2)
             scaled = axial / z2[inl]
             sigma = MAD_TO_SIGMA * float(np.partition(scaled, len(scaled) // 2)[len(scaled) // 2])
@@ -419,7 +424,7 @@ def find_supports(
         taken = np.flatnonzero(remaining)[inl]
         remaining[taken] = False
         # the metric area its grid samples stand for (each covers (z s / f)^2 / cos)
-        cos_inc = np.abs(pts[inl] @ normal) / np.linalg.norm(pts[inl], axis=1)
+        cos_inc = np.abs(pts[inl] @ normal) / ranges[inl]
         grid_area = float(np.sum(pts[inl, 2] ** 2 / np.maximum(cos_inc, 0.05))) * cell
         if grid_area < 0.5 * smallest:
             break  # RANSAC takes the largest plane first: none left is a surface
