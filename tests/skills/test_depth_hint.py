@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from vlaskills.config import load_config
@@ -98,3 +99,11 @@ def test_a_box_absent_from_a_depth_scene_is_not_found_with_either_detector(perce
         out = _find(runtime, scene.frame, "the box")
         assert isinstance(out, SkillFailure) and out.code is FailureCode.NOT_FOUND, out
         assert _depth_hints(out) == []
+
+
+@pytest.mark.parametrize("fill", [0.0, float("nan"), float("inf")])
+def test_depth_without_readings_leaves_the_miss_as_it_was(case, perception, fill):
+    blank = dataclasses.replace(case.frame, depth=np.full(case.frame.depth.shape, fill, np.float32))
+    out = _find(perception, blank, "the box on the bottom shelf")
+    assert isinstance(out, SkillFailure) and out.code is FailureCode.NOT_FOUND, out
+    assert _depth_hints(out) == []

@@ -18,11 +18,12 @@ The depth pass is kept per frame (:attr:`Perception.frame_cache`), so the retry 
 
 from __future__ import annotations
 
+import logging
 from dataclasses import replace
 
 from ..backends import Role
 from ..config import override_config
-from ..failures import FailureCode, SkillFailure
+from ..failures import BackendError, FailureCode, InputError, SkillFailure
 from ..hints import Hint
 from ..perception.query_parser import ParsedQuery
 from ..runtime import Perception
@@ -31,6 +32,8 @@ from ..types import Frame
 from ._misses import seen_evidence
 
 __all__ = ["DEPTH_DETECTOR", "with_depth_hint"]
+
+log = logging.getLogger(__name__)
 
 DEPTH_DETECTOR = "depth_objects"
 
@@ -53,7 +56,11 @@ def with_depth_hint(
 
     setting = f"detector.backend={DEPTH_DETECTOR}"
     depth = perception.derive(override_config(perception.config, [setting]))
-    detected = detect_noun(depth, frame, noun, context.fork(), position=None)
+    try:
+        detected = detect_noun(depth, frame, noun, context.fork(), position=None)
+    except (InputError, BackendError) as exc:  # the depth it cannot use: the miss stands
+        log.debug("no depth hint for %r: %s", noun, exc)
+        return failure
     if isinstance(detected, SkillFailure) or len(detected.strong) == 0:
         return failure
     strong = detected.strong
