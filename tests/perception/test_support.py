@@ -19,7 +19,12 @@ from vlaskills.eval.scenes import SceneSpec, generate_scene
 from vlaskills.perception import solids
 from vlaskills.perception.clusters import ClusterParams, find_clusters
 from vlaskills.perception.geometry import quaternion_to_rotation
-from vlaskills.perception.shapes import ShapeParams, classify_shape, cuboid_residuals
+from vlaskills.perception.shapes import (
+    ShapeParams,
+    classify_shape,
+    classify_shapes,
+    cuboid_residuals,
+)
 from vlaskills.perception.support import (
     SupportParams,
     depth_noise_at_1m,
@@ -127,6 +132,42 @@ def test_shapes_of_the_true_visible_surfaces(tabletop):
         right += estimate.shape == SHAPE_OF[truth.label]
         print(noise, truth.label, estimate.shape, estimate.shares)
     assert len(visible) >= 4 and right == len(visible)
+
+
+def _same_estimate(a, b) -> bool:
+    return (
+        a.shape == b.shape
+        and a.score == b.score
+        and a.shares == b.shares
+        and all(
+            np.array_equal(x, y)
+            for x, y in ((a.centre, b.centre), (a.size, b.size), (a.axes, b.axes))
+        )
+    )
+
+
+@pytest.mark.parametrize("with_up", [True, False])
+def test_a_batch_of_clouds_gets_the_answers_each_gets_alone(tabletop, with_up):
+    """Clouds of different sizes (padding), too few points, and realistic noise in one
+    batch: every fit stays within its own cloud."""
+    case = tabletop["realistic"]
+    frame, k = case.frame, case.frame.intrinsics
+    up = _true_up(case) if with_up else None
+    clouds = []
+    for truth in case.objects:
+        v, u = np.nonzero(truth.mask & (frame.depth > 0))
+        z = frame.depth[v, u].astype(np.float64)
+        clouds.append(np.column_stack([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z]))
+    clouds += [clouds[0][:40], clouds[1][:12], clouds[-1][::7]]  # few points; too few; sparse
+    sizes = sorted({len(c[:: -(-len(c) // 300)]) for c in clouds})  # as subsampled
+    assert len(sizes) >= 4 and sizes[0] < ShapeParams().min_points
+    alone = [classify_shape(c, up=up, noise_at_1m=0.0025) for c in clouds]
+    together = classify_shapes(clouds, up=up, noise_at_1m=0.0025)
+    assert [e.shape for e in together] == [e.shape for e in alone]
+    assert all(_same_estimate(a, b) for a, b in zip(alone, together, strict=True))
+    assert together[len(case.objects) + 1].shape == "object"  # 12 points: not fitted
+    assert {e.shape for e in together} >= {"box", "cylinder", "object"}
+    assert classify_shapes([], up=up) == []
 
 
 def test_a_cuboid_surface_has_zero_residual():

@@ -73,7 +73,7 @@ def rejoin(
     depth: np.ndarray,
     *,
     jump: Callable[[float], float],
-    fits: Callable[[Cluster, Cluster, np.ndarray], bool],
+    fits: Callable[[list[tuple[Cluster, Cluster, np.ndarray]]], list[bool]],
     reach_px: int = 2,
     min_dropout: float = 0.25,
 ) -> list[Cluster]:
@@ -81,8 +81,8 @@ def rejoin(
 
     depth: (H, W) metres at the clusters' resolution. jump(z): the depth step
     (metres) two neighbouring readings at depth z may differ by on one surface.
-    fits(a, b, points): whether one primitive explains both pieces and their union's
-    (N, 3) points.
+    fits(pairs): for each (a, b, points), whether one primitive explains both pieces
+    and their union's (N, 3) points.
     """
 
     def lossy(c: Cluster) -> bool:
@@ -90,26 +90,28 @@ def rejoin(
 
     out = list(clusters)
     while True:
-        best: tuple[float, int, int] | None = None
+        # every touching pair of lossy pieces whose seam agrees in depth, closest first
+        seams: list[tuple[float, int, int]] = []
         for i in range(len(out)):
             if not lossy(out[i]):
                 continue
             for j in range(i + 1, len(out)):
                 a, b = out[i], out[j]
-                if not lossy(b):
-                    continue
-                if _box_gap(a, b) > reach_px:
+                if not lossy(b) or _box_gap(a, b) > reach_px:
                     continue
                 seam = _seam(a, b, depth, reach_px)
                 if seam is None:
                     continue
                 z = float(np.median(np.concatenate([a.points[:, 2], b.points[:, 2]])))
-                if seam > jump(z):
-                    continue
-                if best is None or seam < best[0]:
-                    points = np.concatenate([a.points, b.points])
-                    if fits(a, b, points):
-                        best = (seam, i, j)
+                if seam <= jump(z):
+                    seams.append((seam, i, j))
+        seams.sort()
+        pairs = [
+            (out[i], out[j], np.concatenate([out[i].points, out[j].points])) for _, i, j in seams
+        ]
+        # the closest seam whose union one primitive explains (all judged at once: the
+        # fits run as one batch)
+        best = next((s for s, ok in zip(seams, fits(pairs), strict=True) if ok), None)
         if best is None:
             return out
         _, i, j = best

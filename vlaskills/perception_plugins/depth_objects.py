@@ -42,7 +42,7 @@ from ..perception.shapes import (
     SHAPES,
     ShapeEstimate,
     ShapeParams,
-    classify_shape,
+    classify_shapes,
     face_in_plane,
     in_plane,
     rectangularity,
@@ -289,64 +289,101 @@ def _dominant_face(cluster: Cluster, estimate: ShapeEstimate) -> np.ndarray:
     return np.flatnonzero(face == np.argmax(np.bincount(face, minlength=6)))
 
 
-def _solid(
-    cluster: Cluster,
-    depth: np.ndarray,
-    rays: np.ndarray,
-    focal: float,
-    p: DepthObjectsParams,
-    shape_params: ShapeParams,
-    up: np.ndarray | None,
-    noise: float,
-    fitted: dict[tuple[int, int], ShapeEstimate] | None = None,
-) -> ShapeEstimate | None:
-    """The cluster's shape, or None when it is a piece of a surface, not a solid.
+@dataclass(frozen=True, eq=False)
+class _Pass:
+    """What one detection pass knows while it names its clusters: the working depth
+    (H, W) and its rays, the focal length (working pixels), the parameters, the
+    scene's up (None: unknown) and the measured depth noise at 1 m."""
+
+    depth: np.ndarray
+    rays: np.ndarray
+    focal: float
+    params: DepthObjectsParams
+    shape_params: ShapeParams
+    up: np.ndarray | None
+    noise: float
+
+
+@dataclass(frozen=True, eq=False)
+class _Solid:
+    """A cluster that is no piece of a surface: whether it is flat, and whether the
+    image border leaves it whole (then its shape is fitted and named)."""
+
+    cluster: Cluster
+    flat: bool
+    whole: bool
+
+
+def _piece(cluster: Cluster, index: np.ndarray | slice, flat: bool, scene: _Pass) -> bool:
+    """Whether the cluster's points at ``index`` are a piece of a larger surface
+    (:mod:`.pieces`); a flat cluster's surround is tested too."""
+    measured = cluster.pixels[scene.depth.reshape(-1)[cluster.pixels] > 0]  # the points' pixels
+    return surface_piece(
+        measured[index],
+        cluster.points[index],
+        cluster.xyxy,
+        scene.depth,
+        scene.rays,
+        scene.focal,
+        band_m=scene.shape_params.band_m,
+        noise_at_1m=scene.noise,
+        params=scene.params.piece_params(),
+        behind=flat,
+    ).piece
+
+
+def _screen(cluster: Cluster, scene: _Pass) -> _Solid | None:
+    """The cluster as a solid, or None when it is a piece of a surface.
 
     A flat cluster the image border cuts is a piece of a wall or panel. Inside, a flat
     one must stand off its surround and end at its own edges (:mod:`.pieces`: shelf
-    lips and patches of a back panel between objects do not); a two-faced "box" whose
-    main face is flush with a larger surface is a board's edge (its top and its lip).
+    lips and patches of a back panel between objects do not).
     """
-    h, w = depth.shape
-    inside = _inside(cluster.xyxy, w, h)
-    flat = _flat(cluster.points, shape_params, noise)
-    if flat and not inside:
+    h, w = scene.depth.shape
+    whole = _inside(cluster.xyxy, w, h)
+    flat = _flat(cluster.points, scene.shape_params, scene.noise)
+    if flat and (not whole or _piece(cluster, slice(None), True, scene)):
         return None
-    measured = cluster.pixels[depth.reshape(-1)[cluster.pixels] > 0]  # the points' pixels
+    return _Solid(cluster, flat, whole)
 
-    def piece(index: np.ndarray | slice) -> bool:
-        return surface_piece(
-            measured[index],
-            cluster.points[index],
-            cluster.xyxy,
-            depth,
-            rays,
-            focal,
-            band_m=shape_params.band_m,
-            noise_at_1m=noise,
-            params=p.piece_params(),
-            behind=flat,
-        ).piece
 
-    if flat and piece(slice(None)):
-        return None
-    if not inside:
-        return _unnamed(cluster, shape_params)
-    key = _key(cluster.pixels)
-    estimate = fitted.get(key) if fitted is not None else None
-    if estimate is None:
-        estimate = classify_shape(cluster.points, shape_params, up=up, noise_at_1m=noise)
-    if estimate.shape == "box":
-        if not flat:
-            face = _dominant_face(cluster, estimate)
-            if len(face) >= _MIN_FACE_POINTS and piece(face):
-                return None
-        points = cluster.points
-        tol = shape_params.band_m + 3 * noise * points[:, 2] ** 2
-        outline = in_plane(points, tol) if flat else face_in_plane(estimate, points, tol)
-        if rectangularity(outline) < p.min_rectangularity:
-            return _unnamed(cluster, shape_params)  # flat or boxy, but not a box's face
+def _named(solid: _Solid, estimate: ShapeEstimate, scene: _Pass) -> ShapeEstimate | None:
+    """The fitted shape, checked where it says box: a two-faced "box" whose main face
+    is flush with a larger surface is a board's edge (its top and its lip: None), and a
+    box's main face must be a rectangle (else an object)."""
+    if estimate.shape != "box":
+        return estimate
+    cluster, points = solid.cluster, solid.cluster.points
+    if not solid.flat:
+        face = _dominant_face(cluster, estimate)
+        if len(face) >= _MIN_FACE_POINTS and _piece(cluster, face, False, scene):
+            return None
+    tol = scene.shape_params.band_m + 3 * scene.noise * points[:, 2] ** 2
+    outline = in_plane(points, tol) if solid.flat else face_in_plane(estimate, points, tol)
+    if rectangularity(outline) < scene.params.min_rectangularity:
+        return _unnamed(cluster, scene.shape_params)  # flat or boxy, but not a box's face
     return estimate
+
+
+def _solids(
+    clusters: Sequence[Cluster], scene: _Pass, fitted: dict[tuple[int, int], ShapeEstimate]
+) -> list[tuple[Cluster, ShapeEstimate]]:
+    """Each cluster that is a solid, with its shape: the surface pieces dropped, the
+    whole ones fitted in one batch (the rejoin step's fits, in ``fitted``, reused) and
+    named, the ones the border cuts "object"."""
+    solids = [s for s in (_screen(c, scene) for c in clusters) if s is not None]
+    todo = [s.cluster for s in solids if s.whole and _key(s.cluster.pixels) not in fitted]
+    estimates = classify_shapes(
+        [c.points for c in todo], scene.shape_params, up=scene.up, noise_at_1m=scene.noise
+    )
+    fitted.update((_key(c.pixels), e) for c, e in zip(todo, estimates, strict=True))
+    out = []
+    for s in solids:
+        if not s.whole:
+            out.append((s.cluster, _unnamed(s.cluster, scene.shape_params)))
+        elif (named := _named(s, fitted[_key(s.cluster.pixels)], scene)) is not None:
+            out.append((s.cluster, named))
+    return out
 
 
 def _key(pixels: np.ndarray) -> tuple[int, int]:
@@ -372,23 +409,37 @@ def _rejoined(
     def jump(z: float) -> float:
         return p.jump_m + slope * z + 3 * math.sqrt(2) * noise * z * z
 
-    def fit(pixels: np.ndarray, points: np.ndarray) -> ShapeEstimate:
-        key = _key(pixels)  # kept in ``fitted``: the shapes stage reuses every fit
-        if key not in fitted:
-            fitted[key] = classify_shape(points, shape_params, up=up, noise_at_1m=noise)
-        return fitted[key]
+    def fit_all(clouds: list[tuple[np.ndarray, np.ndarray]]) -> list[ShapeEstimate]:
+        # (pixels, points) each; kept in ``fitted``: the shapes stage reuses every fit
+        todo = {_key(pixels): points for pixels, points in clouds if _key(pixels) not in fitted}
+        estimates = classify_shapes(list(todo.values()), shape_params, up=up, noise_at_1m=noise)
+        fitted.update(zip(todo, estimates, strict=True))
+        return [fitted[_key(pixels)] for pixels, _ in clouds]
 
-    def fits(a: Cluster, b: Cluster, points: np.ndarray) -> bool:
-        k = len(points) // 50
-        part = np.partition(points, (k, len(points) - 1 - k), axis=0)
-        if float((part[len(points) - 1 - k] - part[k]).max()) > p.max_size_m:
-            return False
-        union = fit(np.concatenate([a.pixels, b.pixels]), points)
-        if union.shape == "object":
-            return False
-        own = [max(fit(c.pixels, c.points).shares.values(), default=0.0) for c in (a, b)]
-        # the union explained as well as its pieces: two objects side by side are not
-        return union.score >= min(own) - shape_params.share_margin
+    def fits(pairs: list[tuple[Cluster, Cluster, np.ndarray]]) -> list[bool]:
+        small = []  # the union no larger than an object
+        for _, _, points in pairs:
+            k = len(points) // 50
+            part = np.partition(points, (k, len(points) - 1 - k), axis=0)
+            small.append(float((part[len(points) - 1 - k] - part[k]).max()) <= p.max_size_m)
+        clouds = []
+        for (a, b, points), ok in zip(pairs, small, strict=True):
+            if ok:
+                clouds += [(np.concatenate([a.pixels, b.pixels]), points)]
+                clouds += [(c.pixels, c.points) for c in (a, b)]
+        estimates = iter(fit_all(clouds))
+        out = []
+        for ok in small:
+            if not ok:
+                out.append(False)
+                continue
+            union, *own = next(estimates), next(estimates), next(estimates)
+            best_own = [max(e.shares.values(), default=0.0) for e in own]
+            # the union explained as well as its pieces: two objects side by side are not
+            out.append(
+                union.shape != "object" and union.score >= min(best_own) - shape_params.share_margin
+            )
+        return out
 
     return rejoin(clusters, depth, jump=jump, fits=fits)
 
@@ -460,13 +511,11 @@ class DepthObjectDetector:
             fitted: dict[tuple[int, int], ShapeEstimate] = {}
             clusters = _rejoined(clusters, depth, k.fx, p, shape_params, up, noise, fitted)
         with ctx.stage("depth_shapes"):
-            estimates = []
-            solids = []
-            for c in clusters:
-                estimate = _solid(c, depth, rays, k.fx, p, shape_params, up, noise, fitted)
-                if estimate is not None:
-                    solids.append(c)
-                    estimates.append(estimate)
+            scene = _Pass(depth, rays, k.fx, p, shape_params, up, noise)
+            solids, estimates = [], []
+            for cluster, estimate in _solids(clusters, scene, fitted):
+                solids.append(cluster)
+                estimates.append(estimate)
             # every mask written straight into the detections' (N, H, W) stack
             assert frame.depth is not None
             stack = np.zeros((len(solids), *frame.depth.shape), bool)
