@@ -107,3 +107,24 @@ def test_depth_without_readings_leaves_the_miss_as_it_was(case, perception, fill
     out = _find(perception, blank, "the box on the bottom shelf")
     assert isinstance(out, SkillFailure) and out.code is FailureCode.NOT_FOUND, out
     assert _depth_hints(out) == []
+
+
+def test_a_can_miss_offers_the_cylinders_to_confirm_never_as_an_answer(perception):
+    # generated tabletop, seed 2: cups and bottles (cylinders) and apples; "can" has no
+    # colour-detector label, and the depth detector's cylinders are only more general
+    (scene,) = generate_scene(SceneSpec("tabletop", seed=2, clutter="low", noise=("none",)))
+    out = _find(perception, scene.frame, "the can")
+    assert isinstance(out, SkillFailure) and out.code is FailureCode.NOT_FOUND, out
+    (hint,) = _depth_hints(out)
+    assert out.hints[0] is hint and hint.kind is HintKind.RECOVERY
+    assert "cylinder" in hint.text and "confirm" in hint.text
+    candidates = out.evidence["depth_candidates"]
+    assert candidates and all(c["needs_confirmation"] for c in candidates)
+    for c in candidates:  # each a real cup or bottle of the scene
+        truth = truth_for_box(c["bbox"], scene.objects)
+        assert truth is not None and truth.label in ("cup", "bottle"), c
+    retry = perception.derive(load_config(None, overrides(hint)))
+    again = _find(retry, scene.frame, "the can")
+    assert isinstance(again, SkillFailure) and again.code is FailureCode.NOT_FOUND, again
+    assert again.hints[0].action is HintAction.VERIFY_CANDIDATE
+    assert _depth_hints(again) == []  # the depth detector in use: no second retry

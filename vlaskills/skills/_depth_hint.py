@@ -4,9 +4,13 @@ Private to the skills. When a noun finds nothing (NOT_FOUND) on a frame with dep
 intrinsics, and the configured detector does not already use depth, the ``depth_objects``
 detector (:mod:`vlaskills.perception_plugins.depth_objects`) is run on the same frame
 with the same text matcher: if it has strong candidates the noun means ("box" → box,
-"can" → cylinder, "thing" → object), the miss gets a recovery hint to retry with it and
-the candidates as evidence (``depth_candidates``). Without depth shaped like the noun
-nothing changes: a planner is never sent to the depth detector to see what is not there.
+"thing" → object), the miss gets a recovery hint to retry with it and the candidates as
+evidence (``depth_candidates``). Solids of a shape more general than the noun ("can",
+"bottle" → cylinder; "ball" → sphere) get the same retry, worded as candidates to
+confirm: the depth detector never answers such a noun itself (it answers NOT_FOUND with
+them as ``weak_candidates`` and a ``verify_candidate`` hint). Without depth shaped like
+the noun nothing changes: a planner is never sent to the depth detector to see what is
+not there.
 
 Not for a query that ranks ("the box on the left", "the farthest box", "the second
 box", "the large box"): the depth detector does not see every box (Middlebury: not the
@@ -61,7 +65,9 @@ def with_depth_hint(
     except (InputError, BackendError) as exc:  # the depth it cannot use: the miss stands
         log.debug("no depth hint for %r: %s", noun, exc)
         return failure
-    if isinstance(detected, SkillFailure) or len(detected.strong) == 0:
+    if isinstance(detected, SkillFailure):
+        return _with_general_hint(failure, detected, noun)
+    if len(detected.strong) == 0:
         return failure
     strong = detected.strong
     shapes = sorted(set(strong.labels))
@@ -72,6 +78,24 @@ def with_depth_hint(
         f"{float(strong.scores[0]):.2f}): retry with the depth detector",
     )
     evidence = {**failure.evidence, "depth_candidates": seen_evidence(strong)}
+    return replace(failure, evidence=evidence, hints=(hint, *failure.hints))
+
+
+def _with_general_hint(failure: SkillFailure, depth_miss: SkillFailure, noun: str) -> SkillFailure:
+    """``failure`` with a retry on the depth detector when that detector sees solids of a
+    shape more general than the noun ("can" → cylinders): candidates to confirm, never an
+    answer; else ``failure`` unchanged."""
+    general = depth_miss.evidence.get("weak_candidates")
+    if not isinstance(general, list) or not general:
+        return failure
+    shapes = sorted({str(c["label"]) for c in general})
+    count = f"{len(general)} {' or '.join(shapes)}{'s' if len(general) > 1 else ''}"
+    hint = Hint.retry_with(
+        {"detector.backend": DEPTH_DETECTOR},
+        f"the depth image shows {count}, more general than '{noun}': retry with the depth "
+        f"detector for them as candidates, and confirm that one is '{noun}' before using it",
+    )
+    evidence = {**failure.evidence, "depth_candidates": general}
     return replace(failure, evidence=evidence, hints=(hint, *failure.hints))
 
 
