@@ -36,6 +36,7 @@ from ..hints import Hint
 from ..hookspecs import hookimpl
 from ..models import ModelStore
 from ..perception.clusters import Cluster, ClusterParams, find_clusters
+from ..perception.decimate import block_depth, block_intrinsics
 from ..perception.pieces import PieceParams, surface_piece
 from ..perception.rejoin import rejoin
 from ..perception.shapes import (
@@ -78,8 +79,10 @@ _MIN_FACE_POINTS = 10  # fewer points on a box's main face: too few for its plan
 class DepthObjectsParams:
     """Config section ``detector.depth_objects`` (metres, degrees, pixels)."""
 
-    # at most every stride-th pixel is worked on (2: 320x240 for VGA; 3 halves the time
-    # and loses some shapes and precision, docs/depth_objects.md)
+    # the depth is worked on in stride x stride blocks (2: 320x240 for VGA, one reading
+    # of each block; 3: 214x160, one robust reading of each, perception/decimate.py:
+    # about 0.7 of the time and better under noise, with one border case left,
+    # docs/depth_objects.md)
     stride_px: int = 2
     # ... and finer while the thinnest part kept (min_width_m) at the median depth spans
     # fewer than this many working pixels (0: always stride_px)
@@ -172,15 +175,33 @@ class DepthObjectsResult:
     up: np.ndarray | None
 
 
-def _working(frame: Frame, stride: int) -> tuple[np.ndarray, CameraIntrinsics]:
+def _working(
+    frame: Frame, stride: int, p: DepthObjectsParams
+) -> tuple[np.ndarray, np.ndarray, CameraIntrinsics]:
+    """The depth worked on (metres, 0: no reading), its valid readings and intrinsics:
+    at stride 1 the frame's depth within [min_depth, max_depth]; at an odd stride one
+    robust reading per stride x stride block (:mod:`.decimate`); at an
+    even one every stride-th reading (the lower middle of four readings leans to the
+    nearer side: on Middlebury's shelf, 2 x 2 medians lost cartons that one reading of
+    four keeps)."""
     assert frame.depth is not None and frame.intrinsics is not None
-    k = frame.intrinsics
-    depth = frame.depth[::stride, ::stride]
-    # pixel (i, j) here is (stride i, stride j) there: the principal point scales exactly
-    small = CameraIntrinsics(
-        k.fx / stride, k.fy / stride, k.cx / stride, k.cy / stride, depth.shape[1], depth.shape[0]
-    )
-    return np.ascontiguousarray(depth), small
+    full = frame.depth
+    valid = np.isfinite(full) & (full >= p.min_depth) & (full <= p.max_depth)
+    if stride == 1:
+        return where32(valid, full), valid, frame.intrinsics
+    if stride % 2 == 0:  # an even block has no middle reading: one reading of each
+        k = frame.intrinsics
+        ok = np.ascontiguousarray(valid[::stride, ::stride])
+        depth = where32(ok, np.ascontiguousarray(full[::stride, ::stride]))
+        h, w = depth.shape
+        return (
+            depth,
+            ok,
+            CameraIntrinsics(k.fx / stride, k.fy / stride, k.cx / stride, k.cy / stride, w, h),
+        )
+    depth = block_depth(full, valid, stride)
+    k = block_intrinsics(frame.intrinsics, stride, *depth.shape)
+    return depth, depth > 0, k
 
 
 def _stride(frame: Frame, p: DepthObjectsParams) -> int:
@@ -487,9 +508,7 @@ class DepthObjectDetector:
         ctx = timings or RunContext()
         stride = _stride(frame, p)
         with ctx.stage("depth_supports"):
-            depth, k = _working(frame, stride)
-            valid = np.isfinite(depth) & (depth >= p.min_depth) & (depth <= p.max_depth)
-            depth = where32(valid, depth)
+            depth, valid, k = _working(frame, stride, p)
             rays = pixel_rays(k, *depth.shape)
             hint = np.asarray(p.up, np.float64) / np.linalg.norm(p.up)
             surfaces = find_supports(depth, k, p.support_params(), valid=valid, up=hint, rays=rays)
