@@ -195,6 +195,7 @@ def _open_components(
     core: np.ndarray,
     holes: np.ndarray,
     z: np.ndarray,
+    thr: np.ndarray,
     focal: float,
     radius_m: float,
     merge_ratio: float,
@@ -205,7 +206,9 @@ def _open_components(
 
     Seeds are the core pixels at least ``radius_m`` inside it (small ``holes``, missing
     readings, count as inside: dropouts do not thin a solid); each core pixel within
-    ``radius_m`` (+1 px) of a seed joins the nearest seed's component. Noise can split
+    ``radius_m`` (+1 px) of a seed joins the nearest seed's component where its depth
+    could be on that seed's surface (within ``thr``, the neighbours' jump rule, per
+    pixel of distance). Noise can split
     a small solid's seeds where its silhouette narrows: two components that touch
     (4-neighbours, no depth edge between) along at least ``merge_ratio`` times the
     smaller one's size (the square root of its area) are one solid again; a solid
@@ -226,8 +229,12 @@ def _open_components(
     seed_flat = np.flatnonzero(seeds)
     source = np.take(seed_flat, np.maximum(nearest.reshape(-1), 1) - 1)
     label_of = np.take(seed_labels.reshape(-1), source).reshape(core.shape)
+    # ... if its depth could lie on the seed's surface: within the jump rule per pixel
+    # of distance (a shelf lip's last rows above the floor 40 cm behind are not)
+    gap = np.abs(z - np.take(z.reshape(-1), source).reshape(core.shape))
+    reached = core & (dist <= radius_px + 1.0) & (gap <= thr * np.maximum(dist, 1.0))
     # np.where(reached, label_of, 0), as a product: an image-sized np.where costs more
-    labels = (label_of * (core & (dist <= radius_px + 1.0))).astype(np.int32)
+    labels = (label_of * reached).astype(np.int32)
     return _merge_touching(labels, count, merge_ratio), count
 
 
@@ -302,7 +309,7 @@ def find_clusters(
     if params.min_width_m > 0:
         holes = _small_holes(depth > 0, params.max_hole_px)
         labels, count = _open_components(
-            core, holes, z, focal, params.min_width_m / 2, params.merge_ratio
+            core, holes, z, thr, focal, params.min_width_m / 2, params.merge_ratio
         )
     else:
         count, labels = cv2.connectedComponents(core.astype(np.uint8), connectivity=4)

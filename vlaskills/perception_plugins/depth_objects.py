@@ -79,11 +79,11 @@ _MIN_FACE_POINTS = 10  # fewer points on a box's main face: too few for its plan
 class DepthObjectsParams:
     """Config section ``detector.depth_objects`` (metres, degrees, pixels)."""
 
-    # the depth is worked on in stride x stride blocks (2: 320x240 for VGA, one reading
-    # of each block; 3: 214x160, one robust reading of each, perception/decimate.py:
-    # about 0.7 of the time and better under noise, with one border case left,
+    # the depth is worked on in stride x stride blocks, at an odd stride one robust
+    # reading of each (perception/decimate.py; 3: 214x160 for VGA, better under noise
+    # and 0.7 of stride 2's time; at an even stride one reading of each,
     # docs/depth_objects.md)
-    stride_px: int = 2
+    stride_px: int = 3
     # ... and finer while the thinnest part kept (min_width_m) at the median depth spans
     # fewer than this many working pixels (0: always stride_px)
     min_width_px: int = 5
