@@ -95,6 +95,10 @@ class ShapeParams:
             },
         )
 
+    def tolerance(self, points: np.ndarray, noise_at_1m: float) -> np.ndarray:
+        """(N,) tol(z) of the module docstring for (N, 3) points, metres."""
+        return np.asarray(self.band_m + 3 * noise_at_1m * points[:, 2] ** 2)
+
 
 @dataclass(frozen=True, eq=False)
 class ShapeEstimate:
@@ -214,7 +218,7 @@ def _fit(
     """Every primitive's best fit (the lowest cost) per cloud, by name."""
     # a deterministic subsample of at most _MAX_POINTS per cloud: enough for a share
     sample = [c[:: -(-len(c) // _MAX_POINTS)] for c in clouds]
-    batch = Clouds.pad(sample, [params.band_m + 3 * noise_at_1m * s[:, 2] ** 2 for s in sample])
+    batch = Clouds.pad(sample, [params.tolerance(s, noise_at_1m) for s in sample])
     rows = np.arange(len(batch))
     mean = batch.mean()
     views = mean / np.linalg.norm(mean, axis=1, keepdims=True)  # towards the points

@@ -289,7 +289,7 @@ def _flat(points: np.ndarray, params: ShapeParams, noise_at_1m: float) -> bool:
     centre = points.mean(axis=0)
     d = points - centre
     normal = np.linalg.eigh(d.T @ d)[1][:, 0]
-    tol = params.band_m + 3 * noise_at_1m * points[:, 2] ** 2
+    tol = params.tolerance(points, noise_at_1m)
     return bool(np.mean(np.abs(d @ normal) <= tol) >= params.min_share)
 
 
@@ -379,7 +379,7 @@ def _named(solid: _Solid, estimate: ShapeEstimate, scene: _Pass) -> ShapeEstimat
         face = _dominant_face(cluster, estimate)
         if len(face) >= _MIN_FACE_POINTS and _piece(cluster, face, False, scene):
             return None
-    tol = scene.shape_params.band_m + 3 * scene.noise * points[:, 2] ** 2
+    tol = scene.shape_params.tolerance(points, scene.noise)
     outline = in_plane(points, tol) if solid.flat else face_in_plane(estimate, points, tol)
     if rectangularity(outline) < scene.params.min_rectangularity:
         return _unnamed(cluster, scene.shape_params)  # flat or boxy, but not a box's face
