@@ -128,3 +128,21 @@ def test_a_can_miss_offers_the_cylinders_to_confirm_never_as_an_answer(perceptio
     assert isinstance(again, SkillFailure) and again.code is FailureCode.NOT_FOUND, again
     assert again.hints[0].action is HintAction.VERIFY_CANDIDATE
     assert _depth_hints(again) == []  # the depth detector in use: no second retry
+
+
+@pytest.mark.parametrize("noun", ["thing", "item"])
+def test_a_thing_or_an_item_is_any_object_as_object_is(perception, noun):
+    # "the thing on the table" names no kind: the same answer as "the object on the table"
+    (scene,) = generate_scene(SceneSpec("tabletop", seed=2, clutter="low", noise=("none",)))
+    depth = perception.derive(load_config(None, ["detector.backend=depth_objects"]))
+    for runtime in (perception, depth):
+        plain = _find(runtime, scene.frame, "the object")
+        same = _find(runtime, scene.frame, f"the {noun}")
+        assert type(same) is type(plain)
+        if isinstance(plain, SkillFailure):
+            assert same.code is plain.code, same.message
+            assert same.evidence.get("candidates") == plain.evidence.get("candidates")
+        else:
+            assert same.target.bbox == plain.target.bbox
+    out = _find(depth, scene.frame, f"the {noun}")
+    assert not (isinstance(out, SkillFailure) and out.code is FailureCode.NOT_FOUND), out

@@ -19,7 +19,17 @@ from dataclasses import dataclass
 
 from .colour_terms import ALIASES, COLOUR_WORDS
 
-__all__ = ["SUPPORT_NOUNS", "ParsedQuery", "Relation", "parse_query", "support_reference"]
+__all__ = [
+    "ANY_OBJECT",
+    "SUPPORT_NOUNS",
+    "ParsedQuery",
+    "Relation",
+    "parse_query",
+    "support_reference",
+]
+
+# nouns that name no kind: "the thing on the table" is any object on the table
+ANY_OBJECT = frozenset({"object", "objects", "thing", "things", "item", "items"})
 
 _VERBS = {
     "find",

@@ -23,7 +23,7 @@ from ..hints import Hint
 from ..perception.boxes import nms, select
 from ..perception.geometry import estimate_pose
 from ..perception.masks import box_masks
-from ..perception.query_parser import ParsedQuery, parse_query
+from ..perception.query_parser import ANY_OBJECT, ParsedQuery, parse_query
 from ..perception.zoom import candidate_crops, detect_tiles, plan_tiles
 from ..runtime import Perception
 from ..timing import RunContext
@@ -209,8 +209,8 @@ def detect_noun(
 ) -> Detected | SkillFailure:
     """Detect (or reuse ``raw``) and keep the detections whose label ``noun`` means.
 
-    ``noun`` "object" means any label; a weak (more general) label is evidence,
-    never a match. When the full-frame pass has no match, a tiled second look
+    ``noun`` "object" (or "thing", "item": :data:`ANY_OBJECT`) means any label; a weak
+    (more general) label is evidence, never a match. When the full-frame pass has no match, a tiled second look
     (config ``zoom``) runs first on the tiles nearest ``position`` ("left", ...).
     Returns NOT_FOUND when no label of a closed-set detector means the noun.
     """
@@ -229,7 +229,7 @@ def detect_noun(
         if raw is None:
             raw = perception.detect(frame, timings=context)  # once per frame and config
         with context.stage("text_match"):
-            if noun == "object":
+            if noun in ANY_OBJECT:
                 matches = tuple(TextMatch(noun, v, 1.0, "any") for v in vocabulary)
             else:
                 perception.text_matcher.load()

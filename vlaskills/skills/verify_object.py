@@ -37,7 +37,7 @@ from ..failures import FailureCode, InputError, SkillFailure, VlaskillsError
 from ..hints import Hint
 from ..perception.boxes import box_iou, select
 from ..perception.colour_terms import COLOUR_WORDS
-from ..perception.query_parser import ParsedQuery, parse_query
+from ..perception.query_parser import ANY_OBJECT, ParsedQuery, parse_query
 from ..perception.zoom import candidate_crops
 from ..runtime import Perception
 from ..types import Frame, TextMatch
@@ -66,7 +66,6 @@ MIN_OVERLAP = 0.5
 # Text-match methods that say a label *is* what the noun names. "hypernym" (a more
 # general label) and "embedding" (similar wording: "motorcycle" ~ Bicycle 0.47) do not.
 CONFIRMING_METHODS = frozenset({"exact", "synonym", "hyponym", "any"})
-_ANY_OBJECT = frozenset({"object", "objects", "thing", "things", "item", "items"})
 _GRAMMAR_WORDS = GRAMMAR_WORDS
 
 
@@ -200,7 +199,7 @@ def _split_noun(perception: Perception, noun: str) -> tuple[str, list[str]]:
     cup", "water bottle") or is in a label the noun means.
     """
     words = noun.split()
-    if not words or " ".join(words) in _ANY_OBJECT:
+    if not words or " ".join(words) in ANY_OBJECT:
         return "", []
     vocabulary = perception.detector.vocabulary
     if vocabulary is None or len(words) == 1:
