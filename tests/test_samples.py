@@ -31,3 +31,18 @@ def test_without_scikit_image_the_samples_name_what_to_install():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert "scikit-image is not installed" in out.stdout
     assert "pip install scikit-image" in out.stdout
+
+
+def test_the_photo_is_read_without_importing_scikit_image():
+    # a server's warm-up reads it: skimage.data would bring scipy and imageio in
+    code = (
+        "import sys, cv2, numpy as np\n"
+        "from vlaskills.samples import sample_photo\n"
+        "photo, _ = sample_photo()\n"
+        "print('skimage' in sys.modules, 'scipy' in sys.modules)\n"
+        "from skimage import data\n"
+        "want = cv2.resize(data.coffee(), (640, 480), interpolation=cv2.INTER_AREA)\n"
+        "print(np.array_equal(photo.rgb, want))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False", "True"]

@@ -11,6 +11,8 @@ it a :class:`~vlaskills.failures.BackendError` says what to install.
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -52,6 +54,20 @@ def _skimage_data() -> Any:
     return data
 
 
+def _skimage_photo(name: str) -> np.ndarray:
+    """RGB uint8 of scikit-image's ``data/<name>.png``, read in place where the wheel has
+    it (the same pixels as ``skimage.data.<name>()``), else through ``skimage.data``."""
+    import cv2
+
+    spec = importlib.util.find_spec("skimage")  # finds the package without running it
+    for folder in (spec.submodule_search_locations or []) if spec else []:
+        bgr = cv2.imread(str(Path(folder) / "data" / f"{name}.png"), cv2.IMREAD_COLOR)
+        if bgr is not None:
+            return np.ascontiguousarray(bgr[:, :, ::-1])
+    photo: np.ndarray = getattr(_skimage_data(), name)()
+    return photo
+
+
 def sample_photo(image: str | None = None) -> tuple[Frame, str]:
     """A real photo at 640x480 (RGB only) and where it came from: ``image`` (a file
     path), else scikit-image's coffee cup."""
@@ -62,7 +78,7 @@ def sample_photo(image: str | None = None) -> tuple[Frame, str]:
 
         rgb, source = read_image(image), image
     else:
-        rgb, source = _skimage_data().coffee(), "scikit-image coffee.png"
+        rgb, source = _skimage_photo("coffee"), "scikit-image coffee.png"
     return Frame(rgb=cv2.resize(rgb, (WIDTH, HEIGHT), interpolation=cv2.INTER_AREA)), source
 
 

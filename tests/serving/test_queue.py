@@ -247,3 +247,29 @@ def test_the_queue_is_reentrant_for_its_holder_and_refuses_bad_capacity():
     queue.release()
     with pytest.raises(ValueError, match="capacity"):
         InferenceQueue(-1)
+
+
+def test_on_idle_runs_when_the_last_holder_leaves_and_nobody_waits():
+    idle: list[int] = []
+    queue = InferenceQueue(2, on_idle=lambda: idle.append(queue.stats().waiting))
+    entered, go = threading.Event(), threading.Event()
+
+    def second_call() -> None:
+        with queue.slot():
+            entered.set()
+            go.wait(JOIN_S)
+
+    with queue.slot():
+        with queue.slot():  # the holder's nested call: not idle when it returns
+            pass
+        assert idle == []
+        thread = threading.Thread(target=second_call)
+        thread.start()
+        deadline = time.monotonic() + JOIN_S
+        while queue.stats().waiting == 0 and time.monotonic() < deadline:
+            time.sleep(0.005)
+    # handed to the waiting call: the models are not idle
+    assert entered.wait(JOIN_S) and idle == []
+    go.set()
+    thread.join(JOIN_S)
+    assert idle == [0]  # the second call left with nobody behind it

@@ -7,14 +7,14 @@ These fits recover the solid from the same points:
 
 - sphere: algebraic least squares ``|p|^2 = 2 c.p + (r^2 - |c|^2)``, refit once
   without points off the sphere by more than 3 robust sigmas;
-- cylinder: nonlinear least squares of ``distance(p, axis) - r`` over the axis
-  direction, a point on it and the radius (soft-L1 loss, so cap points act as
-  outliers), started from each principal axis of the points; the one with the
-  smallest truncated cost is refit on the points within 2.5 robust sigmas of
-  the side, so the cap (seen from above) does not pull the radius in. The
-  centre is the axis point midway between the extreme axial coordinates (the
-  1st and 99th percentiles of the side's points), so a cylinder in full view
-  gets its true mid-height.
+- cylinder: nonlinear least squares (:mod:`.levenberg_marquardt`) of
+  ``distance(p, axis) - r`` over the axis direction, a point on it and the radius (soft-L1 loss,
+  so cap points act as outliers), started from each principal axis of the points;
+  the one with the smallest truncated cost is refit on the points within 2.5 robust
+  sigmas of the side, so the cap (seen from above) does not pull the radius in. The
+  centre is the axis point midway between the extreme axial coordinates (the 1st and
+  99th percentiles of the side's points), so a cylinder in full view gets its true
+  mid-height.
 
 Points are (N, 3) metres in the camera optical frame. Used by the shape-aware
 centres of ``localize_pose`` and the eval (:mod:`.centre`) and by the class-agnostic
@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import MAD_TO_SIGMA
+from .levenberg_marquardt import levenberg_marquardt
 
 __all__ = ["MIN_FIT_POINTS", "ShapeFit", "fit_centre", "fit_cylinder", "fit_sphere"]
 
@@ -131,8 +132,6 @@ class _CylinderModel:
 
 def fit_cylinder(all_points: np.ndarray, scale: float) -> ShapeFit | None:
     """A cylinder through (N, 3) points; ``scale``: metres, the soft-L1 residual scale."""
-    from scipy.optimize import least_squares
-
     stride = -(-len(all_points) // _MAX_FIT_POINTS)
     points = all_points[::stride]  # a deterministic subsample keeps the fit to milliseconds
     centred = points - points.mean(axis=0)
@@ -140,16 +139,11 @@ def fit_cylinder(all_points: np.ndarray, scale: float) -> ShapeFit | None:
     starts = []
     for guess in vectors.T:  # a robust fit from each principal axis; keep the best
         model = _CylinderModel(points, guess)
-        fit = least_squares(
-            model.residuals,
-            model.start(),
-            jac=model.jacobian,
-            loss="soft_l1",
-            f_scale=scale,
-            max_nfev=30,
+        x = levenberg_marquardt(
+            model.residuals, model.jacobian, model.start(), max_evals=30, scale=scale
         )
-        cost = float(np.sum(np.minimum(fit.fun**2, (3 * scale) ** 2)))  # truncated squares
-        starts.append((cost, model, fit.x))
+        cost = float(np.sum(np.minimum(model.residuals(x) ** 2, (3 * scale) ** 2)))  # truncated
+        starts.append((cost, model, x))
     _, model, x = min(starts, key=lambda s: s[0])
     for _ in range(3):  # refit on the points that lie on the side (cap points are off it)
         residual = model.residuals(x)
@@ -157,7 +151,12 @@ def fit_cylinder(all_points: np.ndarray, scale: float) -> ShapeFit | None:
         inliers = np.abs(residual) <= 2.5 * sigma + _MIN_BAND_M
         if inliers.sum() < _MIN_POINTS:
             return None
-        x = least_squares(model.residuals, x, jac=model.jacobian, args=(inliers,), max_nfev=10).x
+        x = levenberg_marquardt(
+            lambda x, keep=inliers: model.residuals(x, keep),
+            lambda x, keep=inliers: model.jacobian(x, keep),
+            x,
+            max_evals=10,
+        )
     axis, origin, radius = model.unpack(x)
     residual = model.residuals(x)
     inliers = np.abs(residual) <= 3 * scale

@@ -26,7 +26,7 @@ A :class:`Tracker` follows the detections of ONE camera stream. Each
   depths (z) may differ by at most ``max_depth_gap_m`` — two objects of one class
   crossing in the image at different distances stay apart;
 - among the admissible pairs the cheapest one-to-one assignment is taken
-  (Hungarian, :func:`scipy.optimize.linear_sum_assignment`), cost
+  (Hungarian, :func:`.assignment.min_cost_assignment`), cost
   ``(1 - IoU) + centre distance / box size`` (+ ``label_change_cost``);
 - an unmatched detection starts a track with a new id.
 
@@ -48,14 +48,15 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .assignment import min_cost_assignment
 from .boxes import box_iou
 
-__all__ = ["MAX_TRACK_ID", "Track", "TrackState", "Tracker", "TrackerParams", "load_solver"]
+__all__ = ["MAX_TRACK_ID", "Track", "TrackState", "Tracker", "TrackerParams"]
 
 MAX_TRACK_ID = 65535  # ids fit a mono16 instance image; 0 is its background
 _NO_MATCH = 1e6  # the cost of an inadmissible pair (never chosen)
@@ -132,15 +133,6 @@ class Track:
         return np.concatenate([centre - half, centre + half])
 
 
-def load_solver() -> Callable[..., tuple[np.ndarray, np.ndarray]]:
-    """scipy's linear_sum_assignment. Importing scipy.optimize takes a second or more: a
-    long-running caller (the ROS node, on activate) imports it up front with this, so the
-    first frame with tracks does not stall."""
-    from scipy.optimize import linear_sum_assignment
-
-    return linear_sum_assignment
-
-
 class Tracker:
     """Track ids for one camera stream's detections (see the module docstring)."""
 
@@ -203,7 +195,6 @@ class Tracker:
         ids: list[int] = [0] * n
         matched_tracks: set[int] = set()
         if n and self.tracks:
-            linear_sum_assignment = load_solver()
             predicted = np.array([t.predicted(stamp_ns) for t in self.tracks])
             ious = box_iou(predicted, xyxy)
             cost = np.array(
@@ -215,7 +206,7 @@ class Tracker:
                     for i, t in enumerate(self.tracks)
                 ]
             )
-            rows, cols = linear_sum_assignment(cost)
+            rows, cols = min_cost_assignment(cost)
             for r, c in zip(rows, cols, strict=True):
                 if cost[r, c] >= _NO_MATCH:
                     continue

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -53,6 +53,22 @@ class _Layer:
     ffn_out_b: np.ndarray
     ln2_g: np.ndarray
     ln2_b: np.ndarray
+
+
+def _mapped_float32(path: Path, key: str) -> np.ndarray | None:
+    """Tensor ``key`` of safetensors file ``path`` memory-mapped read-only, or None
+    unless it is stored as float32. The format: an 8-byte little-endian header length,
+    a JSON header giving each tensor's dtype, shape and byte range, then the data."""
+    with path.open("rb") as f:
+        length = int.from_bytes(f.read(8), "little")
+        entry = json.loads(f.read(length)).get(key, {})
+    if entry.get("dtype") != "F32":
+        return None
+    begin, _ = entry["data_offsets"]
+    table = np.memmap(
+        path, dtype=np.float32, mode="r", offset=8 + length + begin, shape=tuple(entry["shape"])
+    )
+    return np.asarray(table)
 
 
 def _layer_norm(x: np.ndarray, gamma: np.ndarray, beta: np.ndarray, eps: float) -> np.ndarray:
@@ -115,14 +131,16 @@ class SentenceEncoder:
                 hints=(Hint.fix_setup(fix, "pull the MiniLM model"),),
             )
         # Imported here so that importing the plugin stays light.
-        from safetensors.numpy import load_file
+        from safetensors import safe_open
         from tokenizers import Tokenizer
 
+        weights_file = self.model_dir / "model.safetensors"
         try:
             config = json.loads((self.model_dir / "config.json").read_text())
-            weights = load_file(str(self.model_dir / "model.safetensors"))
+            # one tensor read at a time: never the whole 91 MB file in memory at once
+            with safe_open(str(weights_file), framework="numpy") as weights:
+                self._unpack(config, set(weights.keys()), weights.get_tensor, weights_file)
             tokenizer = Tokenizer.from_file(str(self.model_dir / "tokenizer.json"))
-            self._unpack(config, weights)
         except Exception as exc:  # safetensors/tokenizers raise bare Exception types
             raise ModelMissingError(
                 f"{self.name}: cannot read the model in {self.model_dir} ({exc}); run `{fix}`",
@@ -133,27 +151,34 @@ class SentenceEncoder:
         tokenizer.enable_padding(pad_id=0, pad_token="[PAD]")
         self._tokenizer = tokenizer
 
-    def _unpack(self, config: dict[str, Any], weights: dict[str, np.ndarray]) -> None:
+    def _unpack(
+        self,
+        config: dict[str, Any],
+        keys: set[str],
+        read: Callable[[str], np.ndarray],
+        weights_file: Path,
+    ) -> None:
         if config.get("hidden_act", "gelu") != "gelu":
             raise ValueError(f"hidden_act: expected 'gelu', got {config['hidden_act']!r}")
         prefix = next(
-            (p for p in _KEY_PREFIXES if f"{p}embeddings.word_embeddings.weight" in weights), None
+            (p for p in _KEY_PREFIXES if f"{p}embeddings.word_embeddings.weight" in keys), None
         )
         if prefix is None:
             raise KeyError("embeddings.word_embeddings.weight")
 
         def get(key: str) -> np.ndarray:
-            return np.ascontiguousarray(weights[prefix + key], dtype=np.float32)
+            return np.ascontiguousarray(read(prefix + key), dtype=np.float32)
 
         def linear(key: str) -> tuple[np.ndarray, np.ndarray]:
             return np.ascontiguousarray(get(f"{key}.weight").T), get(f"{key}.bias")
 
         self._heads = int(config.get("num_attention_heads", 12))
         self._eps = float(config.get("layer_norm_eps", 1e-12))
+        # 30522 x 384 float32 (47 MB), read in place from the file: a query reads a few
+        # rows, and only their pages become resident
+        word = _mapped_float32(weights_file, prefix + "embeddings.word_embeddings.weight")
         self._embed = {
-            # 30522 x 384: half the memory in float16 (23 MB saved); a query reads a few
-            # rows, summed in float32. Off the torch reference by 2e-5 at most (was 6e-7).
-            "word": get("embeddings.word_embeddings.weight").astype(np.float16),
+            "word": get("embeddings.word_embeddings.weight") if word is None else word,
             "position": get("embeddings.position_embeddings.weight"),
             "type0": get("embeddings.token_type_embeddings.weight")[0],
             "ln_g": get("embeddings.LayerNorm.weight"),

@@ -17,6 +17,7 @@ encoder int32 ids), and float16 outputs come back as float32.
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from collections.abc import Mapping, Sequence
@@ -127,6 +128,31 @@ def _provider_options(name: str, runtime: RuntimeParams) -> dict[str, Any]:
     return {}
 
 
+# One CPU arena for every session of the process: the models run one at a time (the
+# serving queue), so the detectors' activations reuse the segmenter's memory instead of
+# each session keeping its own (the default chain's sessions held 304 MB after a run,
+# 263 MB sharing one). The first chunk must be set: onnxruntime's doubling from a zero
+# initial chunk never ends.
+SHARED_ARENA_FIRST_CHUNK = 128 << 20
+
+
+@functools.cache
+def _shared_cpu_arena(ort: Any) -> bool:
+    """Register the process-wide CPU arena once; False if this onnxruntime cannot."""
+    try:
+        memory = ort.OrtMemoryInfo(
+            "Cpu", ort.OrtAllocatorType.ORT_ARENA_ALLOCATOR, 0, ort.OrtMemType.DEFAULT
+        )
+        arena = ort.OrtArenaCfg(
+            {"arena_extend_strategy": 0, "initial_chunk_size_bytes": SHARED_ARENA_FIRST_CHUNK}
+        )
+        ort.create_and_register_allocator(memory, arena)
+    except Exception as exc:  # older builds lack the API; sessions keep their own arenas
+        log.info("onnxruntime: no shared CPU arena (%s); each session keeps its own", exc)
+        return False
+    return True
+
+
 def create_session(
     path: Path,
     providers: Sequence[str],
@@ -157,6 +183,8 @@ def create_session(
     # held ~465 MB that way; without it ~250 MB, at the same CPU time per run (831 vs 839 ms,
     # interleaved medians on a loaded 2-core machine), the detectors the same
     options.enable_mem_pattern = False
+    if _shared_cpu_arena(ort):
+        options.add_session_config_entry("session.use_env_allocators", "1")
     levels = ort.GraphOptimizationLevel
     options.graph_optimization_level = {
         "disable": levels.ORT_DISABLE_ALL, "basic": levels.ORT_ENABLE_BASIC,

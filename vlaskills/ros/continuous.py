@@ -30,7 +30,7 @@ from collections.abc import Callable
 from typing import Any
 
 from ..failures import SkillFailure
-from ..perception.tracking import Tracker, TrackerParams, load_solver
+from ..perception.tracking import Tracker, TrackerParams
 from ..perception.transforms import StaticTransform
 from ..serving.server import SkillServer
 from .instances import Instance, instances_of, target_of, tracked
@@ -68,7 +68,6 @@ class ContinuousDetector:
     def start(self) -> None:
         if self._thread is not None:
             return
-        load_solver()  # on activate, not on the first frame with tracks (a second or more)
         self._stop.clear()
         self._thread = threading.Thread(target=self._loop, name="vlaskills-continuous", daemon=True)
         self._thread.start()

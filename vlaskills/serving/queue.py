@@ -14,7 +14,10 @@ none waits longer than the calls that were queued before it). Its promises:
 - **re-entrant**: the holder's thread may enter again (a face holds its slot
   around a call that runs through :meth:`SkillServer.run`, which enters again);
 - administration (``with queue:`` or ``acquire()`` as on a lock — load, unload, a
-  config switch) waits its turn in the same line but is never refused.
+  config switch) waits its turn in the same line but is never refused;
+- **idle**: ``on_idle`` runs when the last holder leaves and nobody waits (the
+  server returns freed memory then, :mod:`~vlaskills.serving.heap`), outside the
+  queue's lock, so a call that arrives meanwhile is not held up by it.
 
 Pure Python and thread-based: the faces' worker threads (anyio's for MCP, the
 ROS executor's for goals) wait here.
@@ -25,7 +28,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
@@ -84,13 +87,19 @@ class InferenceQueue:
     """One holder at a time; waiters served first in, first out; at most ``capacity`` wait.
 
     ``capacity``: calls that may wait behind the running one (>= 0; 0: a call is run
-    only when nothing else runs).
+    only when nothing else runs). ``on_idle``: called (in the releasing thread) each
+    time the slot is given up with nobody waiting.
     """
 
-    def __init__(self, capacity: int = DEFAULT_QUEUE_LENGTH) -> None:
+    def __init__(
+        self,
+        capacity: int = DEFAULT_QUEUE_LENGTH,
+        on_idle: Callable[[], object] | None = None,
+    ) -> None:
         if not isinstance(capacity, int) or capacity < 0:
             raise ValueError(f"capacity: expected an integer >= 0, got {capacity!r}")
         self.capacity = capacity
+        self._on_idle = on_idle
         self._mutex = threading.Lock()
         self._waiting: deque[_Ticket] = deque()
         self._holder: int | None = None  # thread ident of the holder
@@ -186,10 +195,13 @@ class InferenceQueue:
                 self._depth -= 1
                 return
             self._holder, self._depth = None, 0
-            if self._waiting:
+            idle = not self._waiting
+            if not idle:
                 ticket = self._waiting.popleft()
                 self._grant_locked(ticket.thread)
                 ticket.granted.set()
+        if idle and self._on_idle is not None:
+            self._on_idle()
 
     def stats(self) -> QueueStats:
         with self._mutex:

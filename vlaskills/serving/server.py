@@ -32,6 +32,7 @@ from ..skills.registry import Outcome
 from ..timing import RunContext
 from ..types import Detections, Frame
 from ._execute import execute, failure_of
+from .heap import return_free_heap
 from .queue import InferenceQueue
 
 if TYPE_CHECKING:  # py_trees loads only when a tree runs (a one-shot find never does)
@@ -59,7 +60,9 @@ class SkillServer:
         # re-entrant: a face may hold a slot around a call (the MCP latency book measures
         # inference alone) while run() enters again. ``with server.lock:`` (load, unload,
         # a config switch) waits its turn in the same line but is never refused
-        self.queue = InferenceQueue(perception.config.serving.queue_length)
+        # idle: glibc keeps the pages a call freed (images, crops, temporaries) mapped;
+        # handing them back keeps a resting server ~50 MB smaller (serving/heap.py)
+        self.queue = InferenceQueue(perception.config.serving.queue_length, return_free_heap)
         self.lock = self.queue
         self._cache_lock = threading.Lock()  # the derived runtimes, outside the queue
         self._derived: OrderedDict[tuple[str, ...], Perception] = OrderedDict()

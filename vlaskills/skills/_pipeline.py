@@ -209,10 +209,10 @@ def detect_noun(
 ) -> Detected | SkillFailure:
     """Detect (or reuse ``raw``) and keep the detections whose label ``noun`` means.
 
-    ``noun`` "object" (or "thing", "item": :data:`ANY_OBJECT`) means any label; a weak
-    (more general) label is evidence, never a match. When the full-frame pass has no match, a tiled second look
-    (config ``zoom``) runs first on the tiles nearest ``position`` ("left", ...).
-    Returns NOT_FOUND when no label of a closed-set detector means the noun.
+    ``noun`` "object" (or "thing", "item": :data:`ANY_OBJECT`) means any label; a weak (more
+    general) label is evidence, never a match. When the full-frame pass has no match, a
+    tiled second look (config ``zoom``) runs first on the tiles nearest ``position``
+    ("left", ...). Returns NOT_FOUND when no label of a closed-set detector means the noun.
     """
     config = perception.config.detection
     detector = perception.detector
