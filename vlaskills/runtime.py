@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import threading
 from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -52,6 +53,8 @@ class Perception:
         # per-frame results, shared with every runtime derived from this one
         self.frame_cache = frame_cache or FrameCache(self.config.frame_cache.size)
         self._backends: dict[Role, Any] = {}
+        # loads started by load_in_background, shared with derived runtimes
+        self._loading: dict[Role, threading.Thread] = {}
         for role in Role:
             self.registry.params_for(role, self.config.role(role.value))
 
@@ -79,6 +82,7 @@ class Perception:
         for role, backend in self._backends.items():
             if config.role(role.value) == self.config.role(role.value):
                 derived._backends[role] = backend
+        derived._loading = self._loading
         return derived
 
     def uncached(self) -> Perception:
@@ -88,8 +92,25 @@ class Perception:
         # through the config, so runtimes derived from this one stay uncached too
         return self.derive(dataclasses.replace(self.config, frame_cache=off))
 
+    def load_in_background(self, roles: Iterable[Role]) -> None:
+        """Start loading ``roles``' backends, each on its own thread: a one-shot command
+        builds the segmenter's session while the detector loads and runs. :meth:`backend`
+        waits for a role's load to end; a load that fails is left for the caller's own
+        ``load()`` to raise."""
+        for role in roles:
+            if role in self._loading:
+                continue
+            thread = threading.Thread(
+                target=_load_quietly, args=(self.backend(role),), daemon=True
+            )
+            self._loading[role] = thread
+            thread.start()
+
     def backend(self, role: Role | str) -> Any:
         role = Role(role)
+        loading = self._loading.get(role)
+        if loading is not None and loading is not threading.current_thread():
+            loading.join()
         if role not in self._backends:
             self._backends[role] = self.registry.create(
                 role, self.config.role(role.value), self.models
@@ -158,6 +179,13 @@ class Perception:
     def verifier(self) -> Verifier:
         backend: Verifier = self.backend(Role.VERIFIER)
         return backend
+
+
+def _load_quietly(backend: Any) -> None:
+    try:
+        backend.load()
+    except Exception:  # the caller's own load() raises it, with its hints
+        pass
 
 
 # the dummy frame of a warm-up: VGA, the size a camera sends; mid-grey with a lighter

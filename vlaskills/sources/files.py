@@ -203,9 +203,31 @@ def _short(text: str, limit: int = 200) -> str:
 
 
 def _check_pixels(data: bytes, path: str | Path, what: str) -> None:
-    """InputError when the image header claims more than ``MAX_IMAGE_PIXELS`` (read by
-    Pillow from the header alone, nothing decoded); formats Pillow cannot identify are
-    left to OpenCV, whose own guard raises what ``read_image`` turns into InputError."""
+    """InputError when the image header claims more than ``MAX_IMAGE_PIXELS``, nothing
+    decoded: PNG and JPEG headers read by :mod:`.image_header`, others by Pillow;
+    formats neither knows are left to OpenCV, whose own guard raises what
+    ``read_image`` turns into InputError."""
+    from .image_header import claimed_size
+
+    size = claimed_size(data)
+    if size is None:
+        size, claimed = _pillow_size(data)
+        if size is None:
+            return  # not a format Pillow knows: OpenCV decides
+    else:
+        claimed = f"{size[0]}x{size[1]} pixels"
+    width, height = size
+    if width * height > MAX_IMAGE_PIXELS:
+        raise InputError(
+            f"{what} file {_short(str(path))} claims {claimed}; at most "
+            f"{MAX_IMAGE_PIXELS // 1_000_000} MP are decoded",
+            hints=[Hint.fix_input("pass a camera frame (resize large images first)", "image")],
+        )
+
+
+def _pillow_size(data: bytes) -> tuple[tuple[int, int] | None, str]:
+    """(width, height) and their wording from Pillow's header reader; (None, "") when
+    Pillow cannot identify the stream."""
     from PIL import Image
 
     try:
@@ -213,18 +235,13 @@ def _check_pixels(data: bytes, path: str | Path, what: str) -> None:
             warnings.simplefilter("ignore")  # DecompressionBombWarning: we decide below
             with Image.open(io.BytesIO(data)) as header:
                 width, height = header.size
-        claimed = f"{width}x{height} pixels"
     except Image.DecompressionBombError:  # Pillow's own limit (~179 MP) is above ours
-        width = height = MAX_IMAGE_PIXELS
-        claimed = f"more than {2 * (Image.MAX_IMAGE_PIXELS or 0)} pixels"
-    except Exception:
-        return  # not a format Pillow knows: OpenCV decides
-    if width * height > MAX_IMAGE_PIXELS:
-        raise InputError(
-            f"{what} file {_short(str(path))} claims {claimed}; at most "
-            f"{MAX_IMAGE_PIXELS // 1_000_000} MP are decoded",
-            hints=[Hint.fix_input("pass a camera frame (resize large images first)", "image")],
+        return (MAX_IMAGE_PIXELS, MAX_IMAGE_PIXELS), (
+            f"more than {2 * (Image.MAX_IMAGE_PIXELS or 0)} pixels"
         )
+    except Exception:
+        return None, ""
+    return (width, height), f"{width}x{height} pixels"
 
 
 def _read_bytes(path: str | Path, what: str) -> bytes:
