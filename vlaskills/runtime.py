@@ -100,9 +100,7 @@ class Perception:
         for role in roles:
             if role in self._loading:
                 continue
-            thread = threading.Thread(
-                target=_load_quietly, args=(self.backend(role),), daemon=True
-            )
+            thread = threading.Thread(target=_load_quietly, args=(self.backend(role),), daemon=True)
             self._loading[role] = thread
             thread.start()
 

@@ -24,6 +24,7 @@ shape classifier (:mod:`.shapes`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -152,8 +153,8 @@ def fit_cylinder(all_points: np.ndarray, scale: float) -> ShapeFit | None:
         if inliers.sum() < _MIN_POINTS:
             return None
         x = levenberg_marquardt(
-            lambda x, keep=inliers: model.residuals(x, keep),
-            lambda x, keep=inliers: model.jacobian(x, keep),
+            partial(model.residuals, subset=inliers),
+            partial(model.jacobian, subset=inliers),
             x,
             max_evals=10,
         )
