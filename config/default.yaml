@@ -43,10 +43,11 @@ segmenter:
   u2netp:
     threshold: 0.5                # on the min-max normalised saliency map
     margin: 0.1                   # crop widening, as a fraction of the box size per side
-    input_size: 320               # network input side for a crop this large or larger (px)
-    # smaller crops run at their longer side rounded up to 32, at least this (below 320 masks drift
-    # from the 320 ones: docs/speed.md) (px)
-    min_input: 320
+    # network input side for a crop this large or larger (the model's own: 320; 224 masks real boxes
+    # as completely at half the cost: docs/speed.md) (px)
+    input_size: 224
+    # smaller crops run at their longer side rounded up to 32, at least this (px)
+    min_input: 224
     precision: fp32               # fp32, or int8 (QDQ, from pull)
   depth:
     min_tolerance: 0.03           # the object's depth band is at least ±this (m)

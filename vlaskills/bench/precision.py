@@ -8,6 +8,8 @@ variants take turns box by box, so a busy machine slows them alike (the medians
 compare; their absolute values depend on the load, which the report states).
 Quality: IoU of each box's mask with the FP32 320 mask of the same box, and
 with the exact mask of each object in generated scenes (vlaskills.eval.scenes).
+``--montage OUT.png`` draws every labelled box's mask per variant, to look at:
+the FP32 320 mask is itself partial or empty on some of them (docs/speed.md).
 """
 
 from __future__ import annotations
@@ -25,14 +27,15 @@ from ..models import ModelStore
 from ..perception_plugins.u2netp import U2NetPParams, U2NetPSegmenter
 from ..types import Frame
 
-__all__ = ["VARIANTS", "mask_iou", "precision_bench"]
+__all__ = ["VARIANTS", "mask_iou", "mask_montage", "precision_bench"]
 
 # name → u2netp params; the first is the reference the others are compared with
+_AT_320 = {"input_size": 320, "min_input": 320}  # the model's own size
 VARIANTS: dict[str, dict[str, Any]] = {
-    "fp32 320": {},
-    "int8 320": {"precision": "int8"},
-    "fp32 min 160": {"min_input": 160},
-    "fp32 224": {"input_size": 224, "min_input": 224},
+    "fp32 320": _AT_320,
+    "int8 320": {**_AT_320, "precision": "int8"},
+    "fp32 min 160": {**_AT_320, "min_input": 160},
+    "fp32 224 (default)": {},
 }
 
 
@@ -106,11 +109,42 @@ def precision_bench(
     return report
 
 
+def mask_montage(store: ModelStore, real: Path, tile: int = 120, columns: int = 4) -> np.ndarray:
+    """RGB grid: per labelled real box, its crop with each variant's mask tinted green
+    (variants left to right, named on each tile with the box's label)."""
+    import cv2
+
+    from ..eval.dataset import load_frame_dir
+
+    segmenters = {n: U2NetPSegmenter(U2NetPParams(**p), store) for n, p in VARIANTS.items()}
+    rows = []
+    for folder in sorted(p for p in real.iterdir() if (p / "annotations.json").is_file()):
+        item = load_frame_dir(folder)
+        for obj in item.objects:
+            x1, y1, x2, y2 = (int(round(v)) for v in obj.bbox)
+            row = []
+            for name, segmenter in segmenters.items():
+                mask = segmenter.segment(item.frame, np.array([obj.bbox], np.float32))[0]
+                crop = item.frame.rgb[y1:y2, x1:x2].copy()
+                inside = mask[y1:y2, x1:x2]
+                crop[inside] = (crop[inside] * 0.5 + (0, 127, 0)).astype(np.uint8)
+                crop = cv2.resize(crop, (tile, tile), interpolation=cv2.INTER_AREA)
+                cv2.putText(crop, f"{obj.label[:8]} {name}", (2, 11), 0, 0.33, (255, 255, 0))
+                row.append(crop)
+            rows.append(np.hstack(row))
+    while len(rows) % columns:
+        rows.append(np.zeros_like(rows[0]))
+    lines = [np.hstack(rows[i : i + columns]) for i in range(0, len(rows), columns)]
+    return np.vstack(lines)
+
+
+_SET_320 = ["segmenter.u2netp.input_size=320", "segmenter.u2netp.min_input=320"]
 FIND_VARIANTS: dict[str, list[str]] = {
-    "default (u2netp fp32 320)": [],
-    "u2netp int8": ["segmenter.u2netp.precision=int8"],
-    "u2netp 224": ["segmenter.u2netp.input_size=224", "segmenter.u2netp.min_input=224"],
-    "u2netp int8 + ssd int8": [
+    "u2netp fp32 320": _SET_320,
+    "u2netp int8 320": [*_SET_320, "segmenter.u2netp.precision=int8"],
+    "default (u2netp fp32 224)": [],
+    "u2netp int8 320 + ssd int8": [
+        *_SET_320,
         "segmenter.u2netp.precision=int8",
         "detector.mobilenet_ssd.precision=int8",
     ],
@@ -168,8 +202,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--frames", default="eval/real", help="labelled real frame folders")
     parser.add_argument("--out", help="also write the table to this file")
     parser.add_argument("--find", action="store_true", help="also time the Middlebury find")
+    parser.add_argument("--montage", help="also draw every labelled box's masks to this PNG")
     args = parser.parse_args(argv)
     store = ModelStore()
+    if args.montage:
+        import cv2
+
+        cv2.imwrite(args.montage, mask_montage(store, Path(args.frames))[:, :, ::-1])
     table = format_table(precision_bench(store, Path(args.frames), args.repeat, args.scenes))
     if args.find:
         rows = [f"| {n} | {ms:.0f} |" for n, ms in find_bench(store, args.repeat).items()]

@@ -44,14 +44,28 @@ FLOOR = (
 )
 
 
+# Runs argv[1:] and prints its wall ms, peak RSS (KiB) and exit status. A fork copies the
+# forking process' pages into the child's high-water mark before it execs: forked from a
+# large process (pytest, the bench with its models) every child "peaked" at its parent's
+# size. Forked from this small launcher instead, the peak is the command's own.
+_LAUNCHER = (
+    "import os, subprocess, sys, time\n"
+    "start = time.perf_counter()\n"
+    "proc = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL, "
+    "stderr=subprocess.DEVNULL)\n"
+    "_, status, usage = os.wait4(proc.pid, 0)\n"
+    "wall = (time.perf_counter() - start) * 1000\n"
+    "print(wall, usage.ru_maxrss, os.waitstatus_to_exitcode(status))\n"
+)
+
+
 def _run_child(command: list[str]) -> tuple[float, float, int]:
     """(wall ms, peak RSS MB, exit status) of ``command`` in a new process."""
-    start = time.perf_counter()
-    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = (time.perf_counter() - start) * 1000
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    return wall, usage.ru_maxrss / 1024, proc.returncode
+    out = subprocess.run(
+        [sys.executable, "-c", _LAUNCHER, *command], capture_output=True, text=True, check=True
+    )
+    wall, peak_kib, status = out.stdout.split()
+    return float(wall), int(peak_kib) / 1024, int(status)
 
 
 def _median(values: Sequence[float]) -> float | None:
