@@ -121,6 +121,16 @@ def test_the_key_is_source_and_stamp_else_the_pixels_never_the_frame_id():
     assert frame_key(Frame(rgb, source="file:a.png")) == frame_key(plain)  # stamp unknown
 
 
+def test_the_pixels_are_hashed_once_per_frame_object():
+    rgb = np.zeros((8, 8, 3), np.uint8)
+    frame = Frame(rgb, np.ones((8, 8), np.float32))
+    key = frame_key(frame)
+    rgb[0, 0, 0] = 1  # edited in place: the same capture to the cache (documented)
+    assert frame_key(frame) == key
+    assert frame_key(Frame(rgb, frame.depth)) != key  # a new Frame is hashed anew
+    assert frame_key(replace(frame, frame_id="other")) != key  # replace() hashes anew too
+
+
 def test_the_cache_is_bounded_least_recently_used_and_can_be_off():
     frames = [Frame(np.full((2, 2, 3), i, dtype=np.uint8)) for i in range(3)]
     calls: list[int] = []

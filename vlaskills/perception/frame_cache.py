@@ -6,8 +6,11 @@ keeps them (least recently used dropped first), so the detector runs once.
 
 Which frame: its ``source`` + ``stamp_ns`` when both are set (a camera topic or a
 file names its image, the stamp says which capture), else a content hash of the
-pixels (and depth). Never ``frame_id``: that is the TF frame's name, the same for
-every image of a camera.
+pixels (and depth), SHA-256, computed once per Frame object (a skill looks the cache
+up several times; hashing a 741x500 RGB-D frame costs 1.6 ms): a Frame is one
+capture, so editing its arrays in place and passing the same object again reuses
+the old results; a new Frame is hashed anew. Never ``frame_id``: that is the TF
+frame's name, the same for every image of a camera.
 
 Which config: a result is stored with the config that produced it (the detector
 role's backend and parameters, prompts; the segmenter role's for masks), so a
@@ -37,16 +40,27 @@ __all__ = ["FrameCache", "frame_key"]
 T = TypeVar("T")
 
 
+_DIGEST = "_pixels_digest"  # the memo's attribute on a Frame (not a field: replace() drops it)
+
+
 def frame_key(frame: Frame) -> tuple[Hashable, ...]:
     """("stamp", source, stamp_ns) when both are set, else ("pixels", shape, digest)."""
     if frame.source and frame.stamp_ns:
         return ("stamp", frame.source, frame.stamp_ns)
-    digest = hashlib.blake2b(digest_size=16)
-    digest.update(np.ascontiguousarray(frame.rgb).data)
+    depth_shape = None if frame.depth is None else frame.depth.shape
+    return ("pixels", frame.rgb.shape, depth_shape, _pixels_digest(frame))
+
+
+def _pixels_digest(frame: Frame) -> str:
+    known: str | None = frame.__dict__.get(_DIGEST)
+    if known is not None:
+        return known
+    digest = hashlib.sha256(np.ascontiguousarray(frame.rgb).data)
     if frame.depth is not None:
         digest.update(np.ascontiguousarray(frame.depth).data)
-    depth_shape = None if frame.depth is None else frame.depth.shape
-    return ("pixels", frame.rgb.shape, depth_shape, digest.hexdigest())
+    known = digest.hexdigest()
+    object.__setattr__(frame, _DIGEST, known)  # frozen: the memo is not a field
+    return known
 
 
 class FrameCache:
