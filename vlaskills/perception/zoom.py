@@ -19,6 +19,7 @@ dropped: the full-frame pass or a neighbouring tile sees the whole of it.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,8 +105,10 @@ def detect_tiles(
     tiles: list[Tile],
     budget_ms: float,
     timings: RunContext,
+    prompts: Sequence[str] | None = None,
 ) -> Detections:
-    """Detections from each tile (frame pixels), within ``budget_ms``.
+    """Detections from each tile (frame pixels), within ``budget_ms``; ``prompts``: the
+    labels wanted (a closed-set detector's), passed to every tile's ``detect``.
 
     A tile is started only when the time spent plus the slowest tile so far
     fits the budget; the first tile always runs. Each detection carries
@@ -119,7 +122,7 @@ def detect_tiles(
             break
         start = time.perf_counter()
         crop = np.ascontiguousarray(rgb[tile.y0 : tile.y1, tile.x0 : tile.x1])
-        raw = detector.detect(crop, timings=timings)
+        raw = detector.detect(crop, prompts=prompts, timings=timings)
         elapsed = (time.perf_counter() - start) * 1000.0
         spent += elapsed
         slowest = max(slowest, elapsed)

@@ -191,10 +191,15 @@ class FusedDetector:
         frame: Frame | None = None,
     ) -> Detections:
         """Every member's detections fused; ``frame`` (with depth) reaches the members
-        that take one, and a depth member without depth is skipped."""
+        that take one, and a depth member without depth is skipped. With ``prompts``
+        (labels), a member with no word for any of them does not run: the zoom's tiles
+        for "a box" run the one member that knows boxes."""
         timings = timings or RunContext()
+        wanted = None if prompts is None else frozenset(prompts)
         parts = []
         for name, member in self.members:
+            if wanted is not None and not wanted & self._vocabularies[name]:
+                continue
             own = timings.fork()
             try:
                 if frame is not None:

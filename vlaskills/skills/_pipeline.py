@@ -254,14 +254,19 @@ def detect_noun(
         tiles = candidate_crops(faint.xyxy, frame.width, frame.height) + plan_tiles(
             frame.width, frame.height, zoom.grid, zoom.overlap, position
         )
+        # the tiles look for the wanted labels only: a fused detector runs just the
+        # members that can name them
+        prompts = None if vocabulary is None else tuple(sorted(wanted))
         # once per frame too: a localize or grasp after the find reuses its second look
-        key = (repr(perception.config.detector), repr(zoom), tuple(tiles))
+        key = (repr(perception.config.detector), repr(zoom), tuple(tiles), prompts)
         with context.stage("zoom"):  # its forward passes are counted here, not in "model"
             zoomed = perception.frame_cache.get_or_compute(
                 frame,
                 "zoom",
                 key,
-                lambda: detect_tiles(detector, frame.rgb, tiles, zoom.budget_ms, context.fork()),
+                lambda: detect_tiles(
+                    detector, frame.rgb, tiles, zoom.budget_ms, context.fork(), prompts
+                ),
             )
         # a tile sees part of the scene: only its answer to the query joins the evidence
         zoomed = zoomed.only(wanted)
