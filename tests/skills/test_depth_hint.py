@@ -146,3 +146,15 @@ def test_a_thing_or_an_item_is_any_object_as_object_is(perception, noun):
             assert same.target.bbox == plain.target.bbox
     out = _find(depth, scene.frame, f"the {noun}")
     assert not (isinstance(out, SkillFailure) and out.code is FailureCode.NOT_FOUND), out
+
+
+@pytest.mark.parametrize(("query", "depth_pass"), [("the red bin", False), ("the box", True)])
+def test_a_noun_no_shape_names_costs_no_depth_pass(case, perception, query, depth_pass):
+    # "bin" names no shape, not even a more general one: the miss is told without the
+    # depth detector; "box" is a shape, so its miss looks at the depth
+    fresh = perception.derive(perception.config)
+    fresh.frame_cache = type(perception.frame_cache)(8)
+    out = _find(fresh, case.frame, query)
+    assert isinstance(out, SkillFailure) and out.code is FailureCode.NOT_FOUND
+    assert fresh.frame_cache.misses["detections"] == (2 if depth_pass else 1)
+    assert bool(_depth_hints(out)) == depth_pass

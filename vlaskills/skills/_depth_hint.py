@@ -10,7 +10,8 @@ evidence (``depth_candidates``). Solids of a shape more general than the noun ("
 confirm: the depth detector never answers such a noun itself (it answers NOT_FOUND with
 them as ``weak_candidates`` and a ``verify_candidate`` hint). Without depth shaped like
 the noun nothing changes: a planner is never sent to the depth detector to see what is
-not there.
+not there. A noun that no shape names, not even a more general one ("bin", "door",
+"helmet"), costs no depth pass at all (≈ 140 ms on the native Middlebury frame).
 
 Not for a query that ranks ("the box on the left", "the farthest box", "the second
 box", "the large box"): the depth detector does not see every box (Middlebury: not the
@@ -56,10 +57,13 @@ def with_depth_hint(
     noun = parsed.noun
     if frame.intrinsics is None or _uses_depth_detector(perception):
         return failure
-    from ._pipeline import detect_noun  # the pipeline imports this module's callers
+    from ._pipeline import detect_noun, label_matches  # the pipeline imports our callers
 
     setting = f"detector.backend={DEPTH_DETECTOR}"
     depth = perception.derive(override_config(perception.config, [setting]))
+    vocabulary = depth.detector.vocabulary
+    if vocabulary is not None and not label_matches(depth, noun, vocabulary)[0]:
+        return failure  # no shape names the noun, not even a more general one: no depth pass
     try:
         detected = detect_noun(depth, frame, noun, context.fork(), position=None)
     except (InputError, BackendError) as exc:  # the depth it cannot use: the miss stands

@@ -229,15 +229,7 @@ def detect_noun(
         if raw is None:
             raw = perception.detect(frame, timings=context)  # once per frame and config
         with context.stage("text_match"):
-            if noun in ANY_OBJECT:
-                matches = tuple(TextMatch(noun, v, 1.0, "any") for v in vocabulary)
-            else:
-                perception.text_matcher.load()
-                lookup = _label_lookup(perception, noun, vocabulary)
-                if lookup is not None:
-                    matches = lookup.matches + lookup.weak  # what match() returns
-                else:
-                    matches = perception.text_matcher.match(noun, vocabulary)
+            matches, lookup = label_matches(perception, noun, vocabulary)
         wanted = {m.label for m in matches if not m.is_weak}
     with context.stage("select"):
         seen, relevant, strong = _select_wanted(raw, wanted, config)
@@ -407,6 +399,20 @@ def _segment(
         for i in np.flatnonzero(weak):
             sources[i] = settings.fallback
     return masks, sources
+
+
+def label_matches(
+    perception: Perception, noun: str, vocabulary: tuple[str, ...]
+) -> tuple[tuple[TextMatch, ...], LabelLookup | None]:
+    """The labels of ``vocabulary`` that ``noun`` means, more general ones (weak) included,
+    and the matcher's lookup when it gives one; "object", "thing"...: every label."""
+    if noun in ANY_OBJECT:
+        return tuple(TextMatch(noun, v, 1.0, "any") for v in vocabulary), None
+    perception.text_matcher.load()
+    lookup = _label_lookup(perception, noun, vocabulary)
+    if lookup is not None:
+        return lookup.matches + lookup.weak, lookup  # what match() returns
+    return tuple(perception.text_matcher.match(noun, vocabulary)), None
 
 
 def _label_lookup(
