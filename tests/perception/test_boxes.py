@@ -59,3 +59,13 @@ def test_masks_area_centroid_and_box_masks():
     assert masks.shape == (1, 5, 6) and mask_area(masks[0]) == 3
     assert mask_centroid(masks[0]) == (2.0, 2.0)
     assert mask_centroid(np.zeros((3, 3), bool)) is None
+
+
+def test_the_centroid_is_the_mean_of_the_mask_pixels_exactly():
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        h, w = rng.integers(1, 300, 2)
+        mask = rng.random((h, w)) < rng.random() * 0.5
+        v, u = np.nonzero(mask)
+        want = (float(u.mean()), float(v.mean())) if len(u) else None
+        assert mask_centroid(mask) == want  # bit for bit: integer sums, one division

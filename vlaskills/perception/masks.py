@@ -14,10 +14,16 @@ def mask_area(mask: np.ndarray) -> int:
 
 def mask_centroid(mask: np.ndarray) -> tuple[float, float] | None:
     """Mean pixel position ``(u, v)`` of the mask, or None for an empty mask."""
-    v, u = np.nonzero(mask)
-    if len(u) == 0:
+    # from the per-column and per-row counts: the same sums as over np.nonzero's indices
+    # (integers, exact in float64), without building them (1.3 ms for a 741x500 mask)
+    columns = np.count_nonzero(mask, axis=0)
+    area = int(columns.sum())
+    if area == 0:
         return None
-    return float(u.mean()), float(v.mean())
+    rows = np.count_nonzero(mask, axis=1)
+    u = float(columns @ np.arange(len(columns), dtype=np.int64))
+    v = float(rows @ np.arange(len(rows), dtype=np.int64))
+    return u / area, v / area
 
 
 def box_masks(xyxy: np.ndarray, height: int, width: int) -> np.ndarray:
