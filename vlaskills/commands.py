@@ -59,10 +59,6 @@ def build_server(args: argparse.Namespace) -> Any:
     return SkillServer(build_perception(args))
 
 
-# the skills whose answer carries the target's mask (a one-shot command loads the segmenter)
-_MASKING_SKILLS = frozenset({"find_object", "localize_pose", "propose_grasp", "ground_query"})
-
-
 def run_skill_command(
     args: argparse.Namespace, skill: str, skill_args: dict[str, Any], frame: Any
 ) -> int:
@@ -73,10 +69,11 @@ def run_skill_command(
 
         check_output_file(args.annotate, "--annotate")
     server = build_server(args)
-    if skill in _MASKING_SKILLS:  # the mask model's session and the lexicon load while the
-        from .backends import Role  # detector loads and runs (-80 ms of a 1.25 s find)
+    from .backends import Role
 
-        server.perception.load_in_background([Role.SEGMENTER, Role.TEXT_MATCHER])
+    # every skill masks its object and reads its query: the mask model's session and the
+    # lexicon load while the detector loads and runs (-80 ms of a 1.25 s find)
+    server.perception.load_in_background([Role.SEGMENTER, Role.TEXT_MATCHER])
     context = server.context()
     outcome = server.run(skill, frame, skill_args, context=context)
     if isinstance(outcome, SkillFailure):

@@ -8,13 +8,13 @@ These fits recover the solid from the same points:
 - sphere: algebraic least squares ``|p|^2 = 2 c.p + (r^2 - |c|^2)``, refit once
   without points off the sphere by more than 3 robust sigmas;
 - cylinder: nonlinear least squares (:mod:`.levenberg_marquardt`) of
-  ``distance(p, axis) - r`` over the axis direction, a point on it and the radius (soft-L1 loss,
-  so cap points act as outliers), started from each principal axis of the points;
-  the one with the smallest truncated cost is refit on the points within 2.5 robust
-  sigmas of the side, so the cap (seen from above) does not pull the radius in. The
-  centre is the axis point midway between the extreme axial coordinates (the 1st and
-  99th percentiles of the side's points), so a cylinder in full view gets its true
-  mid-height.
+  ``distance(p, axis) - r`` over the axis direction, a point on it and the radius
+  (soft-L1 loss, so cap points act as outliers), started from each principal axis
+  of the points; the one with the smallest truncated cost is refit on the points
+  within 2.5 robust sigmas of the side, so the cap (seen from above) does not pull
+  the radius in. The centre is the axis point midway between the extreme axial
+  coordinates (the 1st and 99th percentiles of the side's points), so a cylinder in
+  full view gets its true mid-height.
 
 Points are (N, 3) metres in the camera optical frame. Used by the shape-aware
 centres of ``localize_pose`` and the eval (:mod:`.centre`) and by the class-agnostic

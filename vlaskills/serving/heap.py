@@ -4,9 +4,9 @@ glibc keeps the pages of freed allocations mapped for reuse: after a find, the
 images, crops and numpy temporaries it freed stay in the process' RSS, and the
 holes between live blocks are never returned on their own. ``malloc_trim(0)``
 hands every free page back (measured on the default chain: 519 -> 472 MB after
-a find on the Middlebury frame, 1.4 ms per call, later finds as fast). The
-servers call it when the inference queue empties. Memory that onnxruntime's
-arenas hold is not free to glibc and stays.
+a find on the Middlebury frame, 1.4 ms per call; finds with it 365 ms against
+357 without, within the machine's noise). The servers call it when the inference
+queue empties. Memory that onnxruntime's arenas hold is not free to glibc and stays.
 
 Elsewhere than glibc (musl, macOS) it does nothing.
 """

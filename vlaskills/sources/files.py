@@ -210,14 +210,11 @@ def _check_pixels(data: bytes, path: str | Path, what: str) -> None:
     from .image_header import claimed_size
 
     size = claimed_size(data)
-    if size is None:
-        size, claimed = _pillow_size(data)
-        if size is None:
-            return  # not a format Pillow knows: OpenCV decides
-    else:
-        claimed = f"{size[0]}x{size[1]} pixels"
-    width, height = size
-    if width * height > MAX_IMAGE_PIXELS:
+    claim = (size[0] * size[1], f"{size[0]}x{size[1]} pixels") if size else _pillow_claim(data)
+    if claim is None:
+        return  # not a format Pillow knows: OpenCV decides
+    pixels, claimed = claim
+    if pixels > MAX_IMAGE_PIXELS:
         raise InputError(
             f"{what} file {_short(str(path))} claims {claimed}; at most "
             f"{MAX_IMAGE_PIXELS // 1_000_000} MP are decoded",
@@ -225,23 +222,21 @@ def _check_pixels(data: bytes, path: str | Path, what: str) -> None:
         )
 
 
-def _pillow_size(data: bytes) -> tuple[tuple[int, int] | None, str]:
-    """(width, height) and their wording from Pillow's header reader; (None, "") when
-    Pillow cannot identify the stream."""
+def _pillow_claim(data: bytes) -> tuple[int, str] | None:
+    """The pixels a stream's header claims and their wording, by Pillow's header reader;
+    None when Pillow cannot identify the stream."""
     from PIL import Image
 
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # DecompressionBombWarning: we decide below
+            warnings.simplefilter("ignore")  # DecompressionBombWarning: we decide
             with Image.open(io.BytesIO(data)) as header:
                 width, height = header.size
     except Image.DecompressionBombError:  # Pillow's own limit (~179 MP) is above ours
-        return (MAX_IMAGE_PIXELS, MAX_IMAGE_PIXELS), (
-            f"more than {2 * (Image.MAX_IMAGE_PIXELS or 0)} pixels"
-        )
+        return MAX_IMAGE_PIXELS + 1, f"more than {2 * (Image.MAX_IMAGE_PIXELS or 0)} pixels"
     except Exception:
-        return None, ""
-    return (width, height), f"{width}x{height} pixels"
+        return None
+    return width * height, f"{width}x{height} pixels"
 
 
 def _read_bytes(path: str | Path, what: str) -> bytes:
