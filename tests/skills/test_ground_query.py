@@ -145,3 +145,10 @@ def test_relation_with_a_missing_reference_is_not_found(perception, astronaut):
     failure = find_object(perception, astronaut, "the person next to the laptop")
     assert isinstance(failure, SkillFailure) and failure.code is FailureCode.NOT_FOUND
     assert "laptop" in failure.message
+
+
+def test_a_missing_reference_names_what_is_in_view_with_its_article(perception, middlebury):
+    # "the object on the bench": no bench seen; the substitute drops the relation
+    failure = find_object(perception, middlebury, "the object on the bench")
+    assert isinstance(failure, SkillFailure) and failure.code is FailureCode.NOT_FOUND
+    assert "an object is in view but no bench" in failure.hints[0].text

@@ -85,7 +85,8 @@ def ground(
                     hints=(
                         Hint.change_query(
                             parsed.noun,
-                            f"a {parsed.noun} is in view but no {relation.reference}: "
+                            f"{_indefinite(parsed.noun)} is in view but no "
+                            f"{relation.reference}: "
                             f"drop the relation only if any {parsed.noun} will do",
                             substitute=True,
                         ),
@@ -230,3 +231,9 @@ def _failure(
     code: FailureCode, message: str, candidates: list[FoundObject], hints: tuple[Hint, ...]
 ) -> SkillFailure:
     return SkillFailure(code, message, {"candidates": [c.evidence() for c in candidates]}, hints)
+
+
+def _indefinite(noun: str) -> str:
+    """The noun with its article, by its first letter: "an object", "a box" (the sound is
+    not known: "an hour" and "a unit" come out wrong, which a planner reads past)."""
+    return f"{'an' if noun[:1].lower() in 'aeiou' else 'a'} {noun}"
